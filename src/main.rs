@@ -81,6 +81,22 @@ enum Command {
         /// Fault injection for tests: ROBOT=FAULT, passed to that robot's agent as `--fault`.
         #[arg(long, hide = true)]
         inject: Vec<String>,
+        /// Zenoh over TLS with mutual authentication and access control, with the
+        /// certificates `weldcell certs DIR` made (endpoints must then be quic/HOST:PORT).
+        #[arg(long, value_name = "DIR")]
+        tls: Option<PathBuf>,
+    },
+    /// Make a demo CA and per-role certificates (coordinator, one per robot's agent, monitor)
+    /// for Zenoh TLS into DIR, which must not exist yet.
+    Certs {
+        /// Directory to create.
+        dir: PathBuf,
+        /// The cell whose robots get agent certificates (default: the embedded cell).
+        #[arg(long)]
+        cell: Option<PathBuf>,
+        /// Host names or IP addresses the coordinator is reached at (its certificate's names).
+        #[arg(long = "host", default_values_t = ["localhost".to_string(), "127.0.0.1".to_string()])]
+        hosts: Vec<String>,
     },
     /// Watch a running cell: terminal dashboard, one snapshot, Foxglove, MCAP.
     Monitor {
@@ -110,6 +126,9 @@ enum Command {
         /// The plan file, for the planned paths in the 3-D scene.
         #[arg(long)]
         plan: Option<PathBuf>,
+        /// TLS material (`weldcell certs`): attach over Zenoh TLS as the `monitor` role.
+        #[arg(long, value_name = "DIR")]
+        tls: Option<PathBuf>,
         /// Give up after this many seconds without a sample.
         #[arg(long, default_value_t = 10.0)]
         timeout: f64,
@@ -147,6 +166,9 @@ enum Command {
         /// Also listen for remote agents over Zenoh at this endpoint (e.g. tcp/0.0.0.0:7447).
         #[arg(long)]
         listen: Vec<String>,
+        /// TLS material (`weldcell certs`): TLS with mutual authentication and access control.
+        #[arg(long, value_name = "DIR")]
+        tls: Option<PathBuf>,
     },
     /// A simulated robot agent (started by `run`).
     Agent {
@@ -178,6 +200,9 @@ enum Command {
         /// Write the true simulated trajectory to this file (one line per tick).
         #[arg(long)]
         trace: Option<PathBuf>,
+        /// TLS material (`weldcell certs`): connect over Zenoh TLS as `agent-<robot>`.
+        #[arg(long, value_name = "DIR")]
+        tls: Option<PathBuf>,
     },
     /// Benchmarks that print tables.
     Bench {
@@ -324,6 +349,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             record,
             foxglove,
             inject,
+            tls,
         } => {
             let c = match load(cell.clone()) {
                 Ok(c) => c,
@@ -368,7 +394,30 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 record,
                 foxglove,
                 faults,
+                tls,
             })
+        }
+        Command::Certs { dir, cell, hosts } => {
+            let c = match load(cell) {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return Ok(ExitCode::from(EXIT_BAD_INPUT));
+                }
+            };
+            let robots: Vec<String> = c.robots.iter().map(|r| r.id.clone()).collect();
+            match weldcell_coordinator::certs::make(&dir, &robots, &hosts) {
+                Ok(files) => {
+                    for f in files {
+                        println!("{}", f.display());
+                    }
+                    Ok(ExitCode::SUCCESS)
+                }
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    Ok(ExitCode::from(EXIT_BAD_INPUT))
+                }
+            }
         }
         Command::Monitor {
             cell,
@@ -380,6 +429,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             foxglove,
             headless,
             plan,
+            tls,
             timeout,
         } => {
             let c = match load(cell) {
@@ -411,6 +461,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 headless,
                 plan,
                 timeout,
+                tls,
             };
             match weldcell_monitor::run(&c, &args) {
                 Ok(()) => Ok(ExitCode::SUCCESS),
@@ -444,7 +495,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 }
             }
         }
-        Command::Coordinator { cell, plan, log, summary, prefix, time_scale, listen } => {
+        Command::Coordinator { cell, plan, log, summary, prefix, time_scale, listen, tls } => {
             let Some((c, p)) = load_with_plan(cell, &plan) else {
                 return Ok(ExitCode::from(EXIT_BAD_INPUT));
             };
@@ -455,6 +506,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 stall_timeout: 30.0,
                 session: session_id(),
                 listen,
+                tls,
             };
             let s = weldcell_coordinator::run::run(&c, &p, &args)?;
             let code = if s.interrupted { ExitCode::from(130) } else { ExitCode::SUCCESS };
@@ -466,7 +518,18 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             }
             Ok(code)
         }
-        Command::Agent { cell, robot, plan, prefix, time_scale, rate, connect, fault, trace } => {
+        Command::Agent {
+            cell,
+            robot,
+            plan,
+            prefix,
+            time_scale,
+            rate,
+            connect,
+            fault,
+            trace,
+            tls,
+        } => {
             let fault = match fault.as_deref().map(|f| (f, f.split_once('='))) {
                 None => None,
                 Some(("ignore-leases", _)) => Some(weldcell_robot_agents::Fault::IgnoreLeases),
@@ -492,6 +555,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 rate_hz: rate,
                 session: session_id(),
                 connect,
+                tls,
                 fault,
                 trace,
             };

@@ -33,6 +33,9 @@ pub struct LaunchArgs {
     pub foxglove: Option<String>,
     /// Faults to inject, as (robot id, `weldcell agent --fault` value): tests only.
     pub faults: Vec<(String, String)>,
+    /// TLS material (`weldcell certs`): Zenoh runs TLS with mutual authentication and the
+    /// coordinator's access control; the default endpoint becomes `quic/localhost:PORT`.
+    pub tls: Option<PathBuf>,
 }
 
 struct Kids(Vec<(String, Child)>);
@@ -105,7 +108,8 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         None
     } else {
         let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
-        Some(format!("tcp/127.0.0.1:{port}"))
+        let proto = if args.tls.is_some() { "quic/localhost" } else { "tcp/127.0.0.1" };
+        Some(format!("{proto}:{port}"))
     };
     // The recorder attaches before anything moves, and says when it has.
     let mut recorder_out = None;
@@ -135,6 +139,9 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     if let Some(ep) = &endpoint {
         coord_cmd.args(["--listen", ep]);
     }
+    if let Some(t) = &args.tls {
+        coord_cmd.arg("--tls").arg(t);
+    }
     let coord = coord_cmd
         .args(["--plan"])
         .arg(&plan)
@@ -158,6 +165,9 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
                 // Its own iceoryx2 prefix: it cannot reach the coordinator's shared memory.
                 let own = format!("{prefix}remote_{r}_");
                 a.args(["--connect", ep, "--prefix", &own]);
+                if let Some(t) = &args.tls {
+                    a.arg("--tls").arg(t);
+                }
                 remote_prefixes.push(own);
             }
             _ => {

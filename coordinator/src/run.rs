@@ -46,6 +46,9 @@ pub struct CoordArgs {
     pub session: u64,
     /// Zenoh endpoints to listen on for remote agents (empty: iceoryx2 only).
     pub listen: Vec<String>,
+    /// TLS material (`weldcell certs`): with it, Zenoh runs TLS with mutual authentication and
+    /// the coordinator routes under access control ([`weldcell_proto::zen::access_control`]).
+    pub tls: Option<PathBuf>,
 }
 
 /// What the run did.
@@ -459,7 +462,16 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         (None, None)
     } else {
         use zenoh::Wait;
-        let cfg = weldcell_proto::zen::config(&args.listen, &[]).map_err(|e| anyhow::anyhow!(e))?;
+        let cfg = match &args.tls {
+            None => weldcell_proto::zen::config(&args.listen, &[]),
+            Some(dir) => weldcell_proto::zen::Tls::new(dir, "coordinator").and_then(|t| {
+                let ids: Vec<(usize, String)> =
+                    robots.iter().map(|&r| (r, cell.robots[r].id.clone())).collect();
+                let acl = weldcell_proto::zen::access_control(&cell.name, &ids);
+                weldcell_proto::zen::secure_config(&args.listen, &[], Some(&t), Some(acl))
+            }),
+        }
+        .map_err(|e| anyhow::anyhow!(e))?;
         let session = zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("zenoh session: {e}"))?;
         let poses = session
             .declare_subscriber(format!("weldcell/{}/robot/*/pose", cell.name))

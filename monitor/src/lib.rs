@@ -31,6 +31,8 @@ pub struct MonitorArgs {
     pub prefix: String,
     /// Zenoh endpoints (empty: iceoryx2).
     pub connect: Vec<String>,
+    /// TLS material (`weldcell certs`) for Zenoh; the monitor presents `monitor`.
+    pub tls: Option<PathBuf>,
     /// Print one snapshot and exit.
     pub once: bool,
     /// The snapshot as JSON.
@@ -51,8 +53,14 @@ pub struct MonitorArgs {
 pub fn run(cell: &Cell, args: &MonitorArgs) -> anyhow::Result<()> {
     let ids: Vec<String> = cell.robots.iter().map(|r| r.id.clone()).collect();
     let want_poses = args.record.is_some() || args.foxglove.is_some();
-    let src =
-        Source::attach(&cell.name, cell.robots.len(), &args.prefix, &args.connect, want_poses)?;
+    let src = Source::attach(
+        &cell.name,
+        cell.robots.len(),
+        &args.prefix,
+        &args.connect,
+        args.tls.as_deref(),
+        want_poses,
+    )?;
     let mut view = View::new(&cell.name, ids);
     let timeout = Duration::from_secs_f64(args.timeout.max(0.1));
     if args.once {

@@ -54,6 +54,7 @@ impl Source {
         n: usize,
         prefix: &str,
         connect: &[String],
+        tls: Option<&std::path::Path>,
         poses: bool,
     ) -> anyhow::Result<Source> {
         use zenoh::Wait;
@@ -81,7 +82,12 @@ impl Source {
             }
             Ok(Source::Ice { node, status, events, poses: subs })
         } else {
-            let cfg = zen::config(&[], connect).map_err(|e| anyhow::anyhow!(e))?;
+            let cfg = match tls {
+                None => zen::config(&[], connect),
+                Some(dir) => zen::Tls::new(dir, "monitor")
+                    .and_then(|t| zen::secure_config(&[], connect, Some(&t), None)),
+            }
+            .map_err(|e| anyhow::anyhow!(e))?;
             let session =
                 zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("zenoh session: {e}"))?;
             let sub = |k: String| {

@@ -40,19 +40,184 @@ pub fn alive_key(cell: &str, role: &str, id: &str) -> String {
 /// A peer configuration that listens on `listen` and connects to `connect` endpoints only
 /// (e.g. `tcp/127.0.0.1:7447`), with a 1 s link lease.
 pub fn config(listen: &[String], connect: &[String]) -> Result<zenoh::Config, String> {
+    secure_config(listen, connect, None, None)
+}
+
+/// The TLS material of one process: the cell's CA and this role's certificate and private key,
+/// as `weldcell certs DIR` writes them: `DIR/ca.pem`, `DIR/<role>.pem`, `DIR/<role>.key`.
+/// Roles are `coordinator`, `agent-<robot id>` and `monitor`; each certificate's common name is
+/// its role, which is what the coordinator's access control matches on.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Tls {
+    /// Directory of the PEM files.
+    pub dir: std::path::PathBuf,
+    /// This process's role (the file stem and the certificate's common name).
+    pub role: String,
+}
+
+impl Tls {
+    /// The material of `role` in `dir`, checked to exist and be readable.
+    pub fn new(dir: &std::path::Path, role: &str) -> Result<Tls, String> {
+        let t = Tls { dir: dir.to_path_buf(), role: role.to_string() };
+        for f in [t.ca(), t.cert(), t.key()] {
+            std::fs::File::open(&f).map_err(|e| {
+                format!(
+                    "TLS file {} for role '{role}': {e} (make them with `weldcell certs`)",
+                    f.display()
+                )
+            })?;
+        }
+        Ok(t)
+    }
+    /// The CA certificate.
+    pub fn ca(&self) -> std::path::PathBuf {
+        self.dir.join("ca.pem")
+    }
+    /// This role's certificate.
+    pub fn cert(&self) -> std::path::PathBuf {
+        self.dir.join(format!("{}.pem", self.role))
+    }
+    /// This role's private key.
+    pub fn key(&self) -> std::path::PathBuf {
+        self.dir.join(format!("{}.key", self.role))
+    }
+}
+
+/// The role name of robot `id`'s agent (its certificate's common name).
+pub fn agent_role(id: &str) -> String {
+    format!("agent-{id}")
+}
+
+/// The coordinator's access control for cell `cell` with robots `(index, id)`: deny by
+/// default; the agent of robot `id` (common name `agent-<id>`) may put only on its own pose key,
+/// subscribe only to its own command key and declare only its own liveliness token; a monitor
+/// (`monitor`) may subscribe to the cell's keys and put on none; a `coordinator` identity
+/// (a standby or a tool of the cell's operator) may do everything on the cell's keys. The
+/// rules also name what the coordinator sends each identity (egress), since a router forwards
+/// only what the access control allows.
+pub fn access_control(cell: &str, robots: &[(usize, String)]) -> String {
+    let mut rules = Vec::new();
+    let mut subjects = Vec::new();
+    let mut policies = Vec::new();
+    let rule = |id: &str, messages: &[&str], flow: &str, keys: &[String]| {
+        format!(
+            r#"{{"id":"{id}","messages":[{}],"flows":["{flow}"],"permission":"allow","key_exprs":[{}]}}"#,
+            messages.iter().map(|m| format!("\"{m}\"")).collect::<Vec<_>>().join(","),
+            keys.iter().map(|k| format!("\"{k}\"")).collect::<Vec<_>>().join(",")
+        )
+    };
+    for (index, id) in robots {
+        let role = agent_role(id);
+        let r_in = format!("{role}-in");
+        let r_in_cmd = format!("{role}-in-cmd");
+        let r_in_alive = format!("{role}-in-alive");
+        let r_out_pose = format!("{role}-out-pose");
+        let r_out_cmd = format!("{role}-out-cmd");
+        rules.push(rule(&r_in, &["put"], "ingress", &[pose_key(cell, *index)]));
+        rules.push(rule(
+            &r_in_cmd,
+            &["declare_subscriber"],
+            "ingress",
+            &[command_key(cell, *index)],
+        ));
+        rules.push(rule(
+            &r_in_alive,
+            &["liveliness_token"],
+            "ingress",
+            &[alive_key(cell, "agent", id)],
+        ));
+        // The coordinator's one subscriber covers every robot's pose key.
+        let poses = [pose_key(cell, *index), format!("weldcell/{cell}/robot/*/pose")];
+        rules.push(rule(&r_out_pose, &["declare_subscriber"], "egress", &poses));
+        rules.push(rule(&r_out_cmd, &["put"], "egress", &[command_key(cell, *index)]));
+        subjects.push(format!(r#"{{"id":"{role}","cert_common_names":["{role}"]}}"#));
+        policies.push(format!(
+            r#"{{"rules":["{r_in}","{r_in_cmd}","{r_in_alive}","{r_out_pose}","{r_out_cmd}"],"subjects":["{role}"]}}"#
+        ));
+    }
+    let all = [format!("weldcell/{cell}/**")];
+    rules.push(rule(
+        "monitor-in",
+        &["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
+        "ingress",
+        &all,
+    ));
+    rules.push(rule("monitor-out", &["put", "liveliness_token", "reply"], "egress", &all));
+    subjects.push(r#"{"id":"monitor","cert_common_names":["monitor"]}"#.to_string());
+    policies.push(r#"{"rules":["monitor-in","monitor-out"],"subjects":["monitor"]}"#.to_string());
+    let every = [
+        "put",
+        "delete",
+        "declare_subscriber",
+        "query",
+        "reply",
+        "declare_queryable",
+        "liveliness_token",
+        "liveliness_query",
+        "declare_liveliness_subscriber",
+    ];
+    rules.push(rule("coordinator-in", &every, "ingress", &all));
+    rules.push(rule("coordinator-out", &every, "egress", &all));
+    subjects.push(r#"{"id":"coordinator","cert_common_names":["coordinator"]}"#.to_string());
+    policies.push(
+        r#"{"rules":["coordinator-in","coordinator-out"],"subjects":["coordinator"]}"#.to_string(),
+    );
+    format!(
+        r#"{{"enabled":true,"default_permission":"deny","rules":[{}],"subjects":[{}],"policies":[{}]}}"#,
+        rules.join(","),
+        subjects.join(","),
+        policies.join(",")
+    )
+}
+
+/// [`config`] with, when `tls` is given, TLS with mutual authentication on every link (over
+/// QUIC: the endpoints must then be `quic/HOST:PORT`; a peer without a certificate of the
+/// cell's CA cannot connect), and, when `acl` is given ([`access_control`]), router mode with that access
+/// control: the coordinator routes between the cell's remote processes and enforces who may
+/// put and subscribe on which key.
+pub fn secure_config(
+    listen: &[String],
+    connect: &[String],
+    tls: Option<&Tls>,
+    acl: Option<String>,
+) -> Result<zenoh::Config, String> {
     let mut c = zenoh::Config::default();
     let list = |v: &[String]| {
         format!("[{}]", v.iter().map(|e| format!("\"{e}\"")).collect::<Vec<_>>().join(","))
     };
-    for (k, v) in [
-        ("mode", "\"peer\"".to_string()),
+    let mode = if acl.is_some() { "\"router\"" } else { "\"peer\"" };
+    let mut keys: Vec<(&str, String)> = vec![
+        ("mode", mode.to_string()),
         ("scouting/multicast/enabled", "false".into()),
         ("scouting/gossip/enabled", "false".into()),
         ("listen/endpoints", list(listen)),
         ("connect/endpoints", list(connect)),
         ("transport/link/tx/lease", "1000".into()),
         ("transport/link/tx/keep_alive", "4".into()),
-    ] {
+    ];
+    if let Some(t) = tls {
+        for e in listen.iter().chain(connect) {
+            if !e.starts_with("quic/") {
+                return Err(format!(
+                    "endpoint '{e}': with TLS every endpoint must be quic/HOST:PORT (Zenoh's TLS over QUIC)"
+                ));
+            }
+        }
+        let path = |p: std::path::PathBuf| format!("{:?}", p.display().to_string());
+        keys.extend([
+            ("transport/link/tls/root_ca_certificate", path(t.ca())),
+            ("transport/link/tls/listen_certificate", path(t.cert())),
+            ("transport/link/tls/listen_private_key", path(t.key())),
+            ("transport/link/tls/connect_certificate", path(t.cert())),
+            ("transport/link/tls/connect_private_key", path(t.key())),
+            ("transport/link/tls/enable_mtls", "true".into()),
+            ("transport/link/tls/verify_name_on_connect", "true".into()),
+        ]);
+    }
+    if let Some(acl) = acl {
+        keys.push(("access_control", acl));
+    }
+    for (k, v) in keys {
         c.insert_json5(k, &v).map_err(|e| format!("zenoh config {k} = {v}: {e}"))?;
     }
     Ok(c)

@@ -45,6 +45,8 @@ pub struct AgentArgs {
     pub session: u64,
     /// Zenoh endpoints to connect to (e.g. `tcp/127.0.0.1:7447`); empty: iceoryx2.
     pub connect: Vec<String>,
+    /// TLS material (`weldcell certs`) for Zenoh; the agent presents `agent-<robot>`.
+    pub tls: Option<std::path::PathBuf>,
     /// A fault to inject (tests and demos only).
     pub fault: Option<Fault>,
     /// Write the true simulated trajectory here, one line per tick (for fault-test oracles).
@@ -138,7 +140,12 @@ impl Link {
                 wake.notifier_builder().create().map_err(|e| anyhow::anyhow!("notifier: {e:?}"))?;
             Ok(Link::Ice { node, publisher, commands, notifier })
         } else {
-            let cfg = zen::config(&[], &args.connect).map_err(|e| anyhow::anyhow!(e))?;
+            let cfg = match &args.tls {
+                None => zen::config(&[], &args.connect),
+                Some(dir) => zen::Tls::new(dir, &zen::agent_role(&args.robot))
+                    .and_then(|t| zen::secure_config(&[], &args.connect, Some(&t), None)),
+            }
+            .map_err(|e| anyhow::anyhow!(e))?;
             let session =
                 zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("zenoh session: {e}"))?;
             let publisher = session
