@@ -561,8 +561,16 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             };
             let rep = weldcell_robot_agents::run(&c, &p, &args)?;
             eprintln!(
-                "[agent {}] {} welds, {} poses, {} leases rejected, stopped {:.2} s of cell time",
-                args.robot, rep.welds, rep.poses, rep.rejected, rep.stopped_time
+                "[agent {}] {} welds, {} poses, {} leases rejected (malformed {}, addressee {}, session {}, order {}), stopped {:.2} s of cell time",
+                args.robot,
+                rep.welds,
+                rep.poses,
+                rep.rejected.total(),
+                rep.rejected.malformed,
+                rep.rejected.addressee,
+                rep.rejected.session,
+                rep.rejected.order,
+                rep.stopped_time
             );
             Ok(ExitCode::SUCCESS)
         }

@@ -36,12 +36,41 @@ pub fn default_prefix(cell: &str) -> String {
     format!("wc_{cell}_")
 }
 
-/// A node named `name` under `prefix`.
+/// A node named `name` under `prefix`; then [`restrict_to_owner`].
 pub fn node(name: &str, prefix: &str) -> Result<Node<ipc::Service>, IceError> {
-    Ok(NodeBuilder::new()
+    let node = NodeBuilder::new()
         .name(&name.try_into()?)
         .config(&config(prefix)?)
-        .create::<ipc::Service>()?)
+        .create::<ipc::Service>()?;
+    if !prefix.is_empty() {
+        restrict_to_owner(prefix)?;
+    }
+    Ok(node)
+}
+
+/// Takes group and other access off the cell's shared memory under `prefix` that this user
+/// owns. iceoryx2 creates its services' shared memory for the owner only, but one segment per
+/// prefix — the node counter, `<prefix>…_node….global_mgmt` — for everyone (mode 0666), so
+/// that users could share a prefix; a cell's prefix is the cell's own, so it is the owner's
+/// too. Returns the files changed.
+pub fn restrict_to_owner(prefix: &str) -> Result<usize, IceError> {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    let uid = std::fs::metadata("/proc/self")?.uid();
+    let mut changed = 0;
+    let Ok(dir) = std::fs::read_dir("/dev/shm") else { return Ok(0) };
+    for e in dir.flatten() {
+        if !e.file_name().to_string_lossy().starts_with(prefix) {
+            continue;
+        }
+        let Ok(m) = e.metadata() else { continue };
+        if m.uid() == uid && m.permissions().mode() & 0o077 != 0 {
+            let mode = m.permissions().mode() & 0o700;
+            std::fs::set_permissions(e.path(), std::fs::Permissions::from_mode(mode))
+                .map_err(|err| format!("restricting {}: {err}", e.path().display()))?;
+            changed += 1;
+        }
+    }
+    Ok(changed)
 }
 
 fn service_name(cell: &str, what: &str) -> Result<ServiceName, IceError> {

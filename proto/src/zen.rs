@@ -94,7 +94,8 @@ pub fn agent_role(id: &str) -> String {
 /// (`monitor`) may subscribe to the cell's keys and put on none; a `coordinator` identity
 /// (a standby or a tool of the cell's operator) may do everything on the cell's keys. The
 /// rules also name what the coordinator sends each identity (egress), since a router forwards
-/// only what the access control allows.
+/// only what the access control allows; every identity learns where the cell's subscribers
+/// are, so that a denied put is denied by the rule on it, not by the sender's ignorance.
 pub fn access_control(cell: &str, robots: &[(usize, String)]) -> String {
     let mut rules = Vec::new();
     let mut subjects = Vec::new();
@@ -126,9 +127,14 @@ pub fn access_control(cell: &str, robots: &[(usize, String)]) -> String {
             "ingress",
             &[alive_key(cell, "agent", id)],
         ));
-        // The coordinator's one subscriber covers every robot's pose key.
-        let poses = [pose_key(cell, *index), format!("weldcell/{cell}/robot/*/pose")];
-        rules.push(rule(&r_out_pose, &["declare_subscriber"], "egress", &poses));
+        // Where the cell's subscribers are (so that a client sends at all; what it may send is
+        // the ingress rules' business).
+        rules.push(rule(
+            &r_out_pose,
+            &["declare_subscriber"],
+            "egress",
+            &[format!("weldcell/{cell}/**")],
+        ));
         rules.push(rule(&r_out_cmd, &["put"], "egress", &[command_key(cell, *index)]));
         subjects.push(format!(r#"{{"id":"{role}","cert_common_names":["{role}"]}}"#));
         policies.push(format!(
@@ -142,7 +148,12 @@ pub fn access_control(cell: &str, robots: &[(usize, String)]) -> String {
         "ingress",
         &all,
     ));
-    rules.push(rule("monitor-out", &["put", "liveliness_token", "reply"], "egress", &all));
+    rules.push(rule(
+        "monitor-out",
+        &["put", "liveliness_token", "reply", "declare_subscriber"],
+        "egress",
+        &all,
+    ));
     subjects.push(r#"{"id":"monitor","cert_common_names":["monitor"]}"#.to_string());
     policies.push(r#"{"rules":["monitor-in","monitor-out"],"subjects":["monitor"]}"#.to_string());
     let every = [
@@ -171,10 +182,10 @@ pub fn access_control(cell: &str, robots: &[(usize, String)]) -> String {
 }
 
 /// [`config`] with, when `tls` is given, TLS with mutual authentication on every link (over
-/// QUIC: the endpoints must then be `quic/HOST:PORT`; a peer without a certificate of the
-/// cell's CA cannot connect), and, when `acl` is given ([`access_control`]), router mode with that access
-/// control: the coordinator routes between the cell's remote processes and enforces who may
-/// put and subscribe on which key.
+/// QUIC: the endpoints must then be `quic/HOST:PORT`; a process without a certificate of the
+/// cell's CA cannot connect; such a session is a client of the coordinator), and, when `acl`
+/// is given ([`access_control`]), router mode with that access control: the coordinator routes
+/// between the cell's remote processes and enforces who may put and subscribe on which key.
 pub fn secure_config(
     listen: &[String],
     connect: &[String],
@@ -185,7 +196,14 @@ pub fn secure_config(
     let list = |v: &[String]| {
         format!("[{}]", v.iter().map(|e| format!("\"{e}\"")).collect::<Vec<_>>().join(","))
     };
-    let mode = if acl.is_some() { "\"router\"" } else { "\"peer\"" };
+    // Secure cells are a star: the coordinator routes (and enforces the access control), the
+    // agents and monitors are its clients — a Zenoh router forwards between its clients, but
+    // does not broker between peers that could meet directly.
+    let mode = match (&acl, tls) {
+        (Some(_), _) => "\"router\"",
+        (None, Some(_)) => "\"client\"",
+        (None, None) => "\"peer\"",
+    };
     let mut keys: Vec<(&str, String)> = vec![
         ("mode", mode.to_string()),
         ("scouting/multicast/enabled", "false".into()),
@@ -195,6 +213,11 @@ pub fn secure_config(
         ("transport/link/tx/lease", "1000".into()),
         ("transport/link/tx/keep_alive", "4".into()),
     ];
+    if tls.is_some() && acl.is_none() {
+        // A client waits up to 30 s for the coordinator, then gives up with an error.
+        keys.push(("connect/timeout_ms", "30000".into()));
+        keys.push(("connect/exit_on_failure", "true".into()));
+    }
     if let Some(t) = tls {
         for e in listen.iter().chain(connect) {
             if !e.starts_with("quic/") {

@@ -10,8 +10,9 @@
 //! lease after receipt, so no two clocks need to agree. Between two ticks the robot advances
 //! only for the part of the interval its lease covered (a descheduled agent does not jump ahead
 //! on an expired lease). On `Hold` or `Stop` or expiry it stops where it is (this simulation
-//! stops instantly; the coordinator's margin budgets a stopping time). A lease for another
-//! robot, another agent session, or out of sequence is rejected and counted.
+//! stops instantly; the coordinator's margin budgets a stopping time). Which commands it obeys
+//! is [`gate`]'s rule: a lease for another robot or agent session, of another or an earlier
+//! coordinator session, or out of sequence is refused and counted by reason.
 //!
 //! # Clock
 //! Cell time = wall time since start × `time_scale`; leases and the plan are in cell time.
@@ -21,6 +22,8 @@
 //!
 //! Not built yet: acceleration limits, the weld-interrupted rule, the true-trajectory
 //! log of the fault-injection issue.
+
+pub mod gate;
 
 use std::time::{Duration, Instant};
 
@@ -234,8 +237,8 @@ pub struct AgentReport {
     pub welds: u32,
     /// Poses published.
     pub poses: u64,
-    /// Leases rejected (CRC, version, session, order).
-    pub rejected: u64,
+    /// Leases refused, by reason ([`gate`]).
+    pub rejected: gate::Refusals,
     /// Cell time at the end (s).
     pub cell_time: f64,
     /// Cell time spent not moving while work was left (s).
@@ -445,10 +448,9 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
     let mut welds = 0u32;
     let mut seq = 0u64;
     let mut lease_seq = 0u64;
-    let mut lease_session: Option<u64> = None;
+    let mut gate = gate::Gate::new(r as u32, args.session);
     let mut go_until = f64::NEG_INFINITY;
     let mut go_speed = 0.0f64;
-    let mut rejected = 0u64;
     let mut stopped_time = 0.0;
     let mut last = clock();
     let mut done_since: Option<f64> = None;
@@ -473,27 +475,11 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         last = now;
         // Leases: strict, in sequence, one coordinator session, addressed to this agent.
         for l in link.receive()? {
-            let Ok(l) = l.map_err(|_| ()).and_then(|l| {
-                if l.robot as usize == r && l.agent_session == args.session {
-                    Ok(l)
-                } else {
-                    Err(())
-                }
-            }) else {
-                rejected += 1;
+            let Ok(l) = l else {
+                gate.malformed();
                 continue;
             };
-            match lease_session {
-                Some(sess) if sess != l.session => {
-                    // A new coordinator session: accept it from its first lease on.
-                    lease_session = Some(l.session);
-                    lease_seq = 0;
-                }
-                None => lease_session = Some(l.session),
-                _ => {}
-            }
-            if l.seq <= lease_seq {
-                rejected += 1;
+            if gate.admit(&l, now).is_err() {
                 continue;
             }
             lease_seq = l.seq;
@@ -601,7 +587,13 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
             done_since.get_or_insert(now);
         }
         if end_seen || done_since.is_some_and(|since| now - since > 60.0 * args.time_scale) {
-            return Ok(AgentReport { welds, poses: seq, rejected, cell_time: now, stopped_time });
+            return Ok(AgentReport {
+                welds,
+                poses: seq,
+                rejected: gate.refused,
+                cell_time: now,
+                stopped_time,
+            });
         }
         next += period;
         let wait = next.saturating_duration_since(Instant::now());
