@@ -39,7 +39,10 @@
 //!   is first), so a robot moves at most one lease past the pose the core judged, however late
 //!   the decision arrives.
 //! - **Black channel**: a pose of another session, repeated or out of order is rejected and
-//!   counted, never used.
+//!   counted, never used. A new agent session takes a robot over ([`Event::Joined`]) only when
+//!   the robot has none yet or its session has fallen silent past the deadline, and never a
+//!   session the robot had before: a replay of an earlier run's poses, or a second sender, does
+//!   not displace a live agent.
 
 use weldcell_model::Cell;
 use weldcell_model::clearance::{WorkpieceParts, robot_robot, robot_workpiece};
@@ -148,7 +151,10 @@ pub struct Pose {
 /// Input of the core.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Event {
-    /// An agent joined with a new session.
+    /// A pose of a new agent session arrived: it takes the robot over if the robot has no
+    /// session, or its session has been silent past the deadline, and the new one is not a
+    /// session the robot had before; otherwise nothing changes (the pose that follows is then
+    /// rejected as of another session).
     Joined {
         /// Robot index in the cell.
         robot: usize,
@@ -405,6 +411,8 @@ pub struct Core {
     open: Vec<((usize, Option<usize>), f64)>,
     deadlocked: bool,
     now: Now,
+    /// Per robot, the agent sessions it had before its current one.
+    left: Vec<Vec<u64>>,
 }
 
 impl Core {
@@ -413,6 +421,7 @@ impl Core {
         Core {
             cfg,
             robots: vec![RobotState::default(); n],
+            left: vec![Vec::new(); n],
             posed: vec![PosedRobot::default(); n],
             prev_posed: vec![PosedRobot::default(); n],
             links: Vec::new(),
@@ -431,6 +440,11 @@ impl Core {
                 margin: f64::NAN,
             },
         }
+    }
+
+    /// The agent session robot `r` follows.
+    pub fn session(&self, r: usize) -> Option<u64> {
+        self.robots[r].session
     }
 
     /// What the core knows of robot `r` now.
@@ -535,6 +549,18 @@ impl Core {
         let mut out = Output::default();
         match event {
             Event::Joined { robot, session } => {
+                let live = self.robots[robot].session.is_some()
+                    && !self.robots[robot].lost
+                    && self.robots[robot].last.is_some_and(|(t, _)| now - t <= self.cfg.deadline);
+                if self.robots[robot].session == Some(session)
+                    || live
+                    || self.left[robot].contains(&session)
+                {
+                    return out;
+                }
+                if let Some(old) = self.robots[robot].session {
+                    self.left[robot].push(old);
+                }
                 let s = &mut self.robots[robot];
                 // Weld progress survives a new session (a restarted agent, a recovered log).
                 *s = RobotState { session: Some(session), welds: s.welds, ..RobotState::default() };

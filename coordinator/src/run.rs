@@ -629,12 +629,13 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
             }
             any = true;
             counters.poses += 1;
-            if outbox.sessions[k] != Some(p.session) {
-                outbox.sessions[k] = Some(p.session);
+            if core.session(robots[k]) != Some(p.session) {
+                // The core decides whether this session may take the robot over.
                 let out =
                     core.step(cell, Event::Joined { robot: robots[k], session: p.session }, now);
                 events |= !out.events.is_empty();
                 outbox.apply(out, core.violations)?;
+                outbox.sessions[k] = core.session(robots[k]);
             }
             let state = MotionState::from_u8(p.state).unwrap_or(MotionState::Idle);
             last_state[k] = state;

@@ -486,3 +486,32 @@ fn a_skewed_agent_clock_is_caught() {
         "the true clock passes"
     );
 }
+
+/// A second agent session does not displace a live one (a replay, a second sender): it is
+/// refused while the robot's session reports within the deadline; after a silence past the
+/// deadline a new session takes over (a restarted agent), and an earlier session never returns.
+#[test]
+fn a_new_session_takes_a_robot_over_only_after_silence_and_an_old_one_never_again() {
+    let c = cell();
+    let cfg = Config::for_cell(c);
+    let mut core = Core::new(cfg.clone(), 2);
+    joined(&mut core);
+    let home = c.robots[1].home;
+    core.step(c, Event::Pose { robot: 1, pose: pose(20, 1, home, 10.0, 0.0) }, 0.001);
+    // Session 99 while 20 is live: refused; its pose is rejected as of another session.
+    let out = core.step(c, Event::Joined { robot: 1, session: 99 }, 0.002);
+    assert!(out.events.is_empty());
+    assert_eq!(core.session(1), Some(20));
+    let before = core.rejected.session;
+    core.step(c, Event::Pose { robot: 1, pose: pose(99, 1, home, 10.0, 0.0) }, 0.002);
+    assert_eq!(core.rejected.session, before + 1);
+    // Silence past the deadline: a restarted agent (session 30) takes over.
+    let t = 0.001 + cfg.deadline * 1.5;
+    let out = core.step(c, Event::Joined { robot: 1, session: 30 }, t);
+    assert!(out.events.iter().any(|e| matches!(e, CellEvent::AgentJoined { robot: 1, .. })));
+    assert_eq!(core.session(1), Some(30));
+    // The old session 20, replayed after 30 fell silent too: never again.
+    let out = core.step(c, Event::Joined { robot: 1, session: 20 }, t + 10.0);
+    assert!(out.events.is_empty());
+    assert_eq!(core.session(1), Some(30));
+}
