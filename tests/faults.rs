@@ -19,6 +19,9 @@ mod s3_coordinator_killed;
 #[path = "faults/s4_planner_crash.rs"]
 mod s4_planner_crash;
 
+#[path = "faults/s6_message_faults.rs"]
+mod s6_message_faults;
+
 #[path = "faults/s7_clock_skew.rs"]
 mod s7_clock_skew;
 

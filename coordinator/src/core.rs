@@ -717,6 +717,14 @@ impl Core {
             for b in a + 1..n {
                 let (Some((_, pa)), Some((_, pb))) = (self.robots[a].last, self.robots[b].last)
                 else {
+                    // A robot not heard from yet stands somewhere unknown: whoever could meet
+                    // it holds (S6 found the cell moving r2 before r1 had ever reported).
+                    if self.robots[a].last.is_none() {
+                        allowed[b] = false;
+                    }
+                    if self.robots[b].last.is_none() {
+                        allowed[a] = false;
+                    }
                     continue;
                 };
                 if self.posed[a].caps.is_empty() || self.posed[b].caps.is_empty() {

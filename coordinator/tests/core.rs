@@ -515,3 +515,27 @@ fn a_new_session_takes_a_robot_over_only_after_silence_and_an_old_one_never_agai
     assert!(out.events.is_empty());
     assert_eq!(core.session(1), Some(30));
 }
+
+/// A robot that has never reported stands somewhere unknown: the other one is held until it
+/// does.
+#[test]
+fn no_robot_moves_before_every_robot_has_reported() {
+    let c = cell();
+    let cfg = Config::for_cell(c);
+    let mut core = Core::new(cfg.clone(), 2);
+    core.step(c, Event::Joined { robot: 1, session: 20 }, 0.0);
+    let out = core.step(
+        c,
+        Event::Pose { robot: 1, pose: pose(20, 1, c.robots[1].home, 10.0, 0.0) },
+        0.001,
+    );
+    assert_eq!(lease(&out, 1), Some(Lease::Hold));
+    joined(&mut core);
+    core.step(c, Event::Pose { robot: 0, pose: pose(10, 1, c.robots[0].home, 10.0, 0.0) }, 0.002);
+    let out = core.step(
+        c,
+        Event::Pose { robot: 1, pose: pose(20, 2, c.robots[1].home, 10.0, 0.0) },
+        0.003,
+    );
+    assert!(matches!(lease(&out, 1), Some(Lease::Go { .. })), "{out:?}");
+}
