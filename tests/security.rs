@@ -112,6 +112,10 @@ fn put_while_watching(
         waited += 1;
         assert!(waited < 5000, "{key}: the sender never learned of a subscriber");
     }
+    // What queued before the first attempt is not what this looks at.
+    while let Ok(Some(s)) = watch.try_recv() {
+        out.push(s.payload().to_bytes().to_vec());
+    }
     for i in 0..2 * n {
         if i < n {
             for p in payloads {
@@ -154,13 +158,21 @@ fn zenoh_tls_admits_only_the_cells_identities_and_each_only_on_its_own_keys() {
     let t0 = Instant::now();
     let monitor = session(&ep, &pki, "monitor").expect("monitor connects");
     eprintln!("[test] monitor connected at {:?}", t0.elapsed());
-    let status = monitor.declare_subscriber(zen::status_key("default")).wait().unwrap();
+    let status = monitor
+        .declare_subscriber(zen::status_key("default"))
+        .with(zenoh::handlers::FifoChannel::new(1 << 16))
+        .wait()
+        .unwrap();
     let s = status.recv_timeout(Duration::from_secs(30)).unwrap().expect("a status sample");
     weldcell_proto::status::StatusSample::decode(&s.payload().to_bytes()).expect("valid status");
 
     // An observer with r2's identity sees r2's commands (index 1).
     let observer = session(&ep, &pki, "agent-r2").expect("agent identity connects");
-    let commands = observer.declare_subscriber(zen::command_key("default", 1)).wait().unwrap();
+    let commands = observer
+        .declare_subscriber(zen::command_key("default", 1))
+        .with(zenoh::handlers::FifoChannel::new(1 << 16))
+        .wait()
+        .unwrap();
     let first = next_leases(&commands, 5, &err_path);
     eprintln!("[test] observing r2's commands at {:?}", t0.elapsed());
     let real = first.last().unwrap();
@@ -189,7 +201,11 @@ fn zenoh_tls_admits_only_the_cells_identities_and_each_only_on_its_own_keys() {
 
     // r1's identity forging poses of r2: dropped, the monitor never sees one among r2's.
     let r1 = session(&ep, &pki, "agent-r1").expect("agent identity connects");
-    let poses = monitor.declare_subscriber(zen::pose_key("default", 1)).wait().unwrap();
+    let poses = monitor
+        .declare_subscriber(zen::pose_key("default", 1))
+        .with(zenoh::handlers::FifoChannel::new(1 << 16))
+        .wait()
+        .unwrap();
     let fake = weldcell_proto::wire::PoseSample {
         robot: 1,
         session: 0xF0F0_F0F0,

@@ -633,9 +633,10 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
                 // The core decides whether this session may take the robot over.
                 let out =
                     core.step(cell, Event::Joined { robot: robots[k], session: p.session }, now);
+                // Addressed to the session the core follows now, this step's leases included.
+                outbox.sessions[k] = core.session(robots[k]);
                 events |= !out.events.is_empty();
                 outbox.apply(out, core.violations)?;
-                outbox.sessions[k] = core.session(robots[k]);
             }
             let state = MotionState::from_u8(p.state).unwrap_or(MotionState::Idle);
             last_state[k] = state;
