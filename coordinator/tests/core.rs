@@ -494,7 +494,7 @@ fn a_skewed_agent_clock_is_caught() {
 fn a_new_session_takes_a_robot_over_only_after_silence_and_an_old_one_never_again() {
     let c = cell();
     let cfg = Config::for_cell(c);
-    let mut core = Core::new(cfg.clone(), 2);
+    let mut core = Core::new(cfg, 2);
     joined(&mut core);
     let home = c.robots[1].home;
     core.step(c, Event::Pose { robot: 1, pose: pose(20, 1, home, 10.0, 0.0) }, 0.001);
@@ -522,7 +522,7 @@ fn a_new_session_takes_a_robot_over_only_after_silence_and_an_old_one_never_agai
 fn no_robot_moves_before_every_robot_has_reported() {
     let c = cell();
     let cfg = Config::for_cell(c);
-    let mut core = Core::new(cfg.clone(), 2);
+    let mut core = Core::new(cfg, 2);
     core.step(c, Event::Joined { robot: 1, session: 20 }, 0.0);
     let out = core.step(
         c,
