@@ -203,6 +203,10 @@ enum Command {
         /// TLS material (`weldcell certs`): connect over Zenoh TLS as `agent-<robot>`.
         #[arg(long, value_name = "DIR")]
         tls: Option<PathBuf>,
+        /// The simulated arm's physical state, rewritten every tick; an agent started with an
+        /// existing file resumes from it (the arm stands where the last agent left it).
+        #[arg(long, value_name = "FILE")]
+        state: Option<PathBuf>,
     },
     /// Benchmarks that print tables.
     Bench {
@@ -529,6 +533,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             fault,
             trace,
             tls,
+            state,
         } => {
             let fault = match fault.as_deref().map(|f| (f, f.split_once('='))) {
                 None => None,
@@ -558,6 +563,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 tls,
                 fault,
                 trace,
+                state,
             };
             let rep = weldcell_robot_agents::run(&c, &p, &args)?;
             eprintln!(

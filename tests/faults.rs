@@ -10,6 +10,9 @@
 #[path = "faults/harness.rs"]
 mod harness;
 
+#[path = "faults/s1_agent_killed.rs"]
+mod s1_agent_killed;
+
 #[path = "faults/s2_agent_frozen.rs"]
 mod s2_agent_frozen;
 
@@ -18,6 +21,9 @@ mod s3_coordinator_killed;
 
 #[path = "faults/s4_planner_crash.rs"]
 mod s4_planner_crash;
+
+#[path = "faults/s5_network_cut.rs"]
+mod s5_network_cut;
 
 #[path = "faults/s6_message_faults.rs"]
 mod s6_message_faults;

@@ -54,6 +54,10 @@ pub struct AgentArgs {
     pub fault: Option<Fault>,
     /// Write the true simulated trajectory here, one line per tick (for fault-test oracles).
     pub trace: Option<std::path::PathBuf>,
+    /// The simulated arm's physical state ([`ArmState`]), rewritten every tick; when the file
+    /// exists at start, the agent starts from it — a restarted agent finds the arm where the
+    /// killed one left it, as a real arm would stand.
+    pub state: Option<std::path::PathBuf>,
 }
 
 /// Faults an agent can be told to commit, for fault-injection tests: a misbehaving robot in
@@ -100,6 +104,133 @@ impl Trace {
             q[0], q[1], q[2], q[3], q[4], q[5], state as u8
         )?;
         self.0.flush()?;
+        Ok(())
+    }
+}
+
+/// Where the simulated arm stands: its place on its timeline and its joints. Persisted every
+/// tick (one fixed-size record rewritten in place: a process killed mid-run leaves the last
+/// complete record), so that a restarted agent starts where the arm stopped. On resume the
+/// record is checked against the plan: the joints must lie on the planned — collision-checked
+/// — path at that place, and the weld count must match the welds before it; otherwise the agent
+/// refuses to start (the arm would have to be jogged back by hand), and nothing moves.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArmState {
+    /// Timeline piece index.
+    pub piece: usize,
+    /// Time into that piece (s of work).
+    pub in_piece: f64,
+    /// Work done (s).
+    pub done: f64,
+    /// Welds completed.
+    pub welds: u32,
+    /// Joint angles (rad).
+    pub q: Joints,
+}
+
+const STATE_MAGIC: &str = "weldcell-arm-state-v1";
+const STATE_BYTES: usize = 320;
+
+impl ArmState {
+    /// The record: one text line, padded with spaces to a fixed size.
+    pub fn encode(&self) -> Vec<u8> {
+        let q = &self.q;
+        let mut s = format!(
+            "{STATE_MAGIC} {} {:.12e} {:.12e} {} {:.15e} {:.15e} {:.15e} {:.15e} {:.15e} {:.15e}",
+            self.piece, self.in_piece, self.done, self.welds, q[0], q[1], q[2], q[3], q[4], q[5]
+        );
+        while s.len() < STATE_BYTES - 1 {
+            s.push(' ');
+        }
+        s.push('\n');
+        s.into_bytes()
+    }
+
+    /// Parses a record.
+    pub fn decode(text: &str) -> Result<ArmState, String> {
+        let f: Vec<&str> = text.split_whitespace().collect();
+        if f.first() != Some(&STATE_MAGIC) || f.len() != 11 {
+            return Err(format!("not a {STATE_MAGIC} record"));
+        }
+        let num = |i: usize| -> Result<f64, String> {
+            f[i].parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| format!("field {i} '{}' is not a finite number", f[i]))
+        };
+        let int = |i: usize| -> Result<u64, String> {
+            f[i].parse::<u64>().map_err(|_| format!("field {i} '{}' is not a count", f[i]))
+        };
+        Ok(ArmState {
+            piece: int(1)? as usize,
+            in_piece: num(2)?,
+            done: num(3)?,
+            welds: u32::try_from(int(4)?).map_err(|_| "weld count out of range".to_string())?,
+            q: [num(5)?, num(6)?, num(7)?, num(8)?, num(9)?, num(10)?],
+        })
+    }
+
+    /// Reads `path` and checks it against the timeline.
+    fn resume(path: &std::path::Path, line: &[Piece]) -> anyhow::Result<ArmState> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| anyhow::anyhow!("arm state {}: {e}", path.display()))?;
+        let st = ArmState::decode(&text)
+            .map_err(|e| anyhow::anyhow!("arm state {}: {e}", path.display()))?;
+        let bad = |why: String| {
+            anyhow::anyhow!("arm state {}: {why}; the agent does not move the arm", path.display())
+        };
+        if st.piece > line.len() {
+            return Err(bad(format!("piece {} beyond the plan's {}", st.piece, line.len())));
+        }
+        let welds_before = line[..st.piece]
+            .iter()
+            .filter(|p| matches!(p, Piece::Dwell { weld: true, .. }))
+            .count() as u32;
+        if st.welds != welds_before {
+            return Err(bad(format!(
+                "{} welds recorded, but the plan has {welds_before} before piece {}",
+                st.welds, st.piece
+            )));
+        }
+        let planned = match line.get(st.piece) {
+            Some(p) => {
+                if st.in_piece < 0.0 || st.in_piece > p.duration() + 1e-9 {
+                    return Err(bad(format!(
+                        "{} s into a piece of {} s",
+                        st.in_piece,
+                        p.duration()
+                    )));
+                }
+                p.at(st.in_piece)
+            }
+            None => line.last().map_or(st.q, |p| p.at(p.duration())),
+        };
+        let off = (0..6).map(|i| (planned[i] - st.q[i]).abs()).fold(0.0, f64::max);
+        if off > 1e-6 {
+            return Err(bad(format!(
+                "the arm stands {off:.6} rad off its planned path at piece {}",
+                st.piece
+            )));
+        }
+        Ok(st)
+    }
+}
+
+struct StateFile(std::fs::File);
+
+impl StateFile {
+    fn open(p: &std::path::Path) -> anyhow::Result<StateFile> {
+        let f = std::fs::OpenOptions::new()
+            .create(true)
+            .write(true)
+            .truncate(false)
+            .open(p)
+            .map_err(|e| anyhow::anyhow!("arm state {}: {e}", p.display()))?;
+        Ok(StateFile(f))
+    }
+    fn write(&self, st: &ArmState) -> anyhow::Result<()> {
+        use std::os::unix::fs::FileExt;
+        self.0.write_all_at(&st.encode(), 0)?;
         Ok(())
     }
 }
@@ -446,6 +577,34 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
     let mut in_piece = 0.0f64;
     let mut done = 0.0f64;
     let mut welds = 0u32;
+    if let Some(p) = args.state.as_deref().filter(|p| p.exists()) {
+        let st = ArmState::resume(p, &line)?;
+        piece = st.piece;
+        in_piece = st.in_piece;
+        done = st.done;
+        welds = st.welds;
+        if let Some(Piece::Dwell { weld: true, secs, .. }) = line.get(piece)
+            && in_piece > 0.0
+        {
+            // Cut off mid-dwell: interrupted — neither counted done nor silently redone.
+            eprintln!(
+                "[agent {}] weld {} was interrupted by the restart: not counted, not redone",
+                args.robot,
+                welds + 1
+            );
+            done += secs - in_piece;
+            piece += 1;
+            in_piece = 0.0;
+        }
+        eprintln!(
+            "[agent {}] resuming from {}: {welds} welds done, {:.3} s of {:.3} s of work",
+            args.robot,
+            p.display(),
+            done,
+            total
+        );
+    }
+    let state_file = args.state.as_deref().map(StateFile::open).transpose()?;
     let mut seq = 0u64;
     let mut lease_seq = 0u64;
     let mut gate = gate::Gate::new(r as u32, args.session);
@@ -537,6 +696,9 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         };
         if let Some(tr) = trace.as_mut() {
             tr.write(true_clock(), &q, state, welds)?;
+        }
+        if let Some(f) = &state_file {
+            f.write(&ArmState { piece, in_piece, done, welds, q })?;
         }
         let tcp = cell.robots[r].tcp(&q).translation.vector;
         let faulty = welds >= 3 && fault_ticks < FAULT_TICKS;

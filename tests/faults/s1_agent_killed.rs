@@ -1,0 +1,118 @@
+//! **S1 — an agent killed (SIGKILL) mid-move, then restarted.** r2's agent runs with
+//! `--state`: the simulated arm's physical state is rewritten every tick, as a real arm would
+//! stand where its controller died. It is killed during an air move and a new agent process
+//! (a new session) is started on the same state file.
+//!
+//! Proves: the coordinator declares r2 lost and holds r1 (I2: r1 stands within 250 ms wall of
+//! the kill, on r1's own trace; detection ≤ 200 ms); the restarted agent starts exactly where
+//! the killed one left the arm (its first tick is the persisted pose, within one tick of the
+//! last one before the kill) and on the planned path — the path the planner checked — so it
+//! rejoins by a checked path (its new session takes over only after the old one's silence)
+//! and resumes after its last completed weld: no weld lost or done twice across the restart
+//! (I3 on the two processes' joined trace: the count steps up by one to the plan's); I1 over
+//! the whole run; I4 (the killed agent is reported by its signal, every other process exits 0,
+//! no shared memory is left).
+
+use crate::harness::*;
+
+#[test]
+fn s1_a_killed_agent_restarts_where_the_arm_stands_and_resumes_after_its_last_weld() {
+    let _serial = serial();
+    let mut c = Cell::plan("s1");
+    let state = c.path("r2.state");
+    let state_arg = state.to_str().unwrap().to_string();
+    c.start_coordinator(&[]);
+    c.start_agent("r1", &[]);
+    c.start_agent("r2", &["--state", &state_arg]);
+    c.wait_for("r2's second weld", |e| {
+        e.iter().filter(|x| x["event"] == "weld_done" && x["robot"] == "r2").count() >= 2
+    });
+    // Kill it in an air move (its own trace says it is moving).
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    loop {
+        let t = trace(&c.path("trace-r2.csv"));
+        if t.len() > 2 && t[t.len() - 1].state == 1 && t[t.len() - 1].q != t[t.len() - 2].q {
+            break;
+        }
+        assert!(std::time::Instant::now() < deadline, "r2 never moved");
+        std::thread::yield_now();
+    }
+    let mut killed = c.agents.remove("r2").unwrap();
+    let t_kill = now_ns();
+    signal(killed.id(), "KILL");
+    let status = killed.wait().unwrap();
+    assert_eq!(status.code(), None, "killed by a signal");
+    let before = trace(&c.path("trace-r2.csv"));
+    let last = *before.last().unwrap();
+    let persisted = std::fs::read_to_string(&state).unwrap();
+    let st = weldcell_robot_agents::ArmState::decode(&persisted).unwrap();
+    assert_eq!(st.welds, last.welds);
+    let off = (0..6).map(|i| (st.q[i] - last.q[i]).abs()).fold(0.0, f64::max);
+    assert!(off < 0.05, "the persisted pose is {off} rad from the last traced one");
+    c.wait_for("r2 lost", |e| {
+        e.iter().any(|x| {
+            x["event"] == "agent_lost"
+                && x["robot"] == "r2"
+                && x["wall_ns"].as_u64().unwrap_or(0) >= t_kill
+        })
+    });
+    // Restart once r1 has stood still for 0.3 s.
+    loop {
+        let r1 = trace(&c.path("trace-r1.csv"));
+        let now = now_ns();
+        if stopped_at(&r1, t_kill, now).is_some_and(|s| now - s > 300_000_000) {
+            break;
+        }
+        assert!(std::time::Instant::now() < deadline, "r1 never stood still after the kill");
+        std::thread::yield_now();
+    }
+    let t_restart = now_ns();
+    c.start_agent("r2", &["--state", &state_arg]);
+    c.wait_for("the end", |e| e.iter().any(|x| x["event"] == "end"));
+    let events = c.events();
+    let plan = c.plan.clone();
+    let (codes, audit, dir) = c.finish();
+    let r1 = trace(&dir.path().join("trace-r1.csv"));
+    let r2 = trace(&dir.path().join("trace-r2.csv"));
+    let lost = events
+        .iter()
+        .find(|x| {
+            x["event"] == "agent_lost"
+                && x["robot"] == "r2"
+                && x["wall_ns"].as_u64().unwrap() >= t_kill
+        })
+        .unwrap()["wall_ns"]
+        .as_u64()
+        .unwrap();
+    let stood = stopped_at(&r1, t_kill, t_restart).unwrap();
+    let detect_ms = (lost - t_kill) as f64 * 1e-6;
+    let stand_ms = stood.saturating_sub(t_kill) as f64 * 1e-6;
+    // The restarted agent's first tick: the persisted pose, the persisted weld count.
+    let first = r2.iter().find(|t| t.wall_ns >= t_restart).expect("the new agent traced");
+    let jump = (0..6).map(|i| (first.q[i] - st.q[i]).abs()).fold(0.0, f64::max);
+    println!(
+        "S1: lost after {detect_ms:.1} ms, r1 standing {stand_ms:.1} ms after the kill; restarted at {} welds, {jump:.2e} rad from the persisted pose",
+        first.welds
+    );
+    assert!(detect_ms <= 200.0, "detection took {detect_ms} ms");
+    assert!(stand_ms <= 250.0, "I2: r1 stood only {stand_ms} ms after the kill");
+    assert!(jump < 1e-6, "the restarted arm did not start where the old one stood");
+    assert_eq!(first.welds, st.welds);
+    let rejoined = events.iter().any(|x| {
+        x["event"] == "agent_joined"
+            && x["robot"] == "r2"
+            && x["wall_ns"].as_u64().unwrap() >= t_restart
+    });
+    assert!(rejoined, "the new session took r2 over");
+    let tasks = tasks(&plan);
+    check_i3(&r2, tasks["r2"], "r2");
+    check_i3(&r1, tasks["r1"], "r1");
+    let done: Vec<_> =
+        events.iter().filter(|x| x["event"] == "weld_done" && x["robot"] == "r2").collect();
+    assert_eq!(done.len() as u32, tasks["r2"], "every r2 weld logged done once: {done:?}");
+    let min = check_i1(&Oracle::new().timeline(&r1, &r2), &events, 100_000_000);
+    println!("S1: oracle's smallest distance {min:.4} m");
+    // The coordinator and r1 exit 0 (the killed r2 was reported above); the new r2 too.
+    assert_eq!(codes, vec![Some(0), Some(0), Some(0)]);
+    assert_eq!(audit.shm, 0);
+}

@@ -1,0 +1,155 @@
+//! **S5 — a remote agent over Zenoh whose network is cut, then restored.** The test makes its
+//! own network: a namespace with one end of a veth pair (10.254.N.2/30) for r2's agent, the
+//! other end in the host namespace (10.254.N.1/30) where the coordinator listens; the cut is
+//! that link set down for longer than Zenoh's link lease (1 s), so the session is lost and
+//! must be made again. Namespace and link are deleted at the end, also on failure.
+//!
+//! Proves: with its link cut, r2 stops when its lease runs out (I2, bound 60 ms wall on its
+//! own trace: one lease of 10 ms wall at time scale 3, a tick, scheduling) and the coordinator
+//! declares it lost and holds r1 (r1 standing ≤ 250 ms wall after the cut); once the link is
+//! back the agent's Zenoh session reconnects by itself, its fresh poses are trusted again
+//! (`agent_joined` after the restore) and the cell finishes with every weld once (I3), no
+//! violation and the oracle agreeing (I1), every process exiting 0 and no shared memory left
+//! (I4). Needs root for `ip netns` (CI runs as root); elsewhere it says so and passes.
+
+use crate::harness::*;
+use std::process::{Command, Stdio};
+
+struct Net {
+    ns: String,
+    host_if: String,
+}
+
+impl Drop for Net {
+    fn drop(&mut self) {
+        let _ = Command::new("ip").args(["netns", "del", &self.ns]).status();
+        let _ =
+            Command::new("ip").args(["link", "del", &self.host_if]).stderr(Stdio::null()).status();
+    }
+}
+
+fn ip(args: &[&str]) {
+    let out = Command::new("ip").args(args).output().expect("ip (iproute2) runs");
+    assert!(out.status.success(), "ip {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+}
+
+fn is_root() -> bool {
+    std::fs::read_to_string("/proc/self/status")
+        .unwrap()
+        .lines()
+        .find(|l| l.starts_with("Uid:"))
+        .is_some_and(|l| l.split_whitespace().nth(1) == Some("0"))
+}
+
+#[test]
+fn s5_a_cut_network_stops_the_remote_robot_and_it_rejoins_when_restored() {
+    let _serial = serial();
+    if !is_root() {
+        eprintln!("S5 needs root for network namespaces (CI runs as root): not run here");
+        return;
+    }
+    let pid = std::process::id();
+    let n = 20 + pid % 200;
+    let net = Net { ns: format!("wcs5n{pid}"), host_if: format!("wcs5a{pid}") };
+    let peer_if = format!("wcs5b{pid}");
+    let (host_ip, agent_ip) = (format!("10.254.{n}.1"), format!("10.254.{n}.2"));
+    ip(&["netns", "add", &net.ns]);
+    ip(&["link", "add", &net.host_if, "type", "veth", "peer", "name", &peer_if]);
+    ip(&["link", "set", &peer_if, "netns", &net.ns]);
+    ip(&["addr", "add", &format!("{host_ip}/30"), "dev", &net.host_if]);
+    ip(&["link", "set", &net.host_if, "up"]);
+    ip(&[
+        "netns",
+        "exec",
+        &net.ns,
+        "ip",
+        "addr",
+        "add",
+        &format!("{agent_ip}/30"),
+        "dev",
+        &peer_if,
+    ]);
+    ip(&["netns", "exec", &net.ns, "ip", "link", "set", &peer_if, "up"]);
+    ip(&["netns", "exec", &net.ns, "ip", "link", "set", "lo", "up"]);
+    let port =
+        std::net::TcpListener::bind(format!("{host_ip}:0")).unwrap().local_addr().unwrap().port();
+    let ep = format!("tcp/{host_ip}:{port}");
+
+    let mut c = Cell::plan("s5");
+    c.start_coordinator(&["--listen", &ep]);
+    c.start_agent("r1", &[]);
+    let agent = Command::new("ip")
+        .args(["netns", "exec", &net.ns, BIN, "agent", "--robot", "r2", "--plan"])
+        .arg(&c.plan)
+        .args(["--prefix", &format!("{}remote_", c.prefix), "--time-scale", &SCALE.to_string()])
+        .args(["--connect", &ep, "--trace"])
+        .arg(c.path("trace-r2.csv"))
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(c.path("agent-r2.0.err")).unwrap())
+        .spawn()
+        .unwrap();
+    c.agents.insert("r2".into(), agent);
+    c.wait_for("r2's second weld", |e| {
+        e.iter().filter(|x| x["event"] == "weld_done" && x["robot"] == "r2").count() >= 2
+    });
+    let t_cut = now_ns();
+    ip(&["link", "set", &net.host_if, "down"]);
+    c.wait_for("r2 lost", |e| {
+        e.iter().any(|x| {
+            x["event"] == "agent_lost"
+                && x["robot"] == "r2"
+                && x["wall_ns"].as_u64().unwrap_or(0) >= t_cut
+        })
+    });
+    // Keep the link down until both robots have stood for 2 s (past Zenoh's 1 s link lease).
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    loop {
+        let now = now_ns();
+        let still = ["r1", "r2"].iter().all(|r| {
+            stopped_at(&trace(&c.path(&format!("trace-{r}.csv"))), t_cut, now)
+                .is_some_and(|s| now - s > 2_000_000_000)
+        });
+        if still {
+            break;
+        }
+        assert!(std::time::Instant::now() < deadline, "a robot kept moving with the link cut");
+        std::thread::yield_now();
+    }
+    let t_restore = now_ns();
+    ip(&["link", "set", &net.host_if, "up"]);
+    c.wait_for("the end", |e| e.iter().any(|x| x["event"] == "end"));
+    let events = c.events();
+    let plan = c.plan.clone();
+    let (codes, audit, dir) = c.finish();
+    let r1 = trace(&dir.path().join("trace-r1.csv"));
+    let r2 = trace(&dir.path().join("trace-r2.csv"));
+    let at = |ev: &str, from: u64| {
+        events
+            .iter()
+            .find(|x| {
+                x["event"] == ev && x["robot"] == "r2" && x["wall_ns"].as_u64().unwrap() >= from
+            })
+            .unwrap_or_else(|| panic!("no {ev} of r2 after {from}"))["wall_ns"]
+            .as_u64()
+            .unwrap()
+    };
+    let lost = at("agent_lost", t_cut);
+    let back = at("agent_joined", t_restore);
+    let r2_stood = stopped_at(&r2, t_cut, t_restore).unwrap().saturating_sub(t_cut) as f64 * 1e-6;
+    let r1_stood = stopped_at(&r1, t_cut, t_restore).unwrap().saturating_sub(t_cut) as f64 * 1e-6;
+    println!(
+        "S5: lost after {:.1} ms; r2 standing {r2_stood:.1} ms and r1 {r1_stood:.1} ms after the cut; rejoined {:.0} ms after the restore",
+        (lost - t_cut) as f64 * 1e-6,
+        (back - t_restore) as f64 * 1e-6
+    );
+    assert!(r2_stood <= 60.0, "I2: r2 stood only {r2_stood} ms after the cut");
+    assert!(r1_stood <= 250.0, "I2: r1 stood only {r1_stood} ms after the cut");
+    let tasks = tasks(&plan);
+    check_i3(&r1, tasks["r1"], "r1");
+    check_i3(&r2, tasks["r2"], "r2");
+    let min = check_i1(&Oracle::new().timeline(&r1, &r2), &events, 100_000_000);
+    println!("S5: oracle's smallest distance {min:.4} m");
+    assert_eq!(codes, vec![Some(0), Some(0), Some(0)]);
+    assert_eq!(audit.shm, 0);
+    drop(net);
+}
