@@ -382,16 +382,19 @@ fn publish<T: std::fmt::Debug + ZeroCopySend + Copy>(
 }
 
 /// What an earlier coordinator of this run left in the log.
-struct Recovered {
-    last_seq: u64,
-    welds: Vec<u32>,
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Recovered {
+    /// The last event number.
+    pub last_seq: u64,
+    /// Welds logged done, per robot of the cell.
+    pub welds: Vec<u32>,
 }
 
 /// Reads the event log of an earlier coordinator of this run, if any: its last sequence
 /// number and each robot's welds done. A line that is not a JSON event is an error naming the
 /// line (the log is ours, append-only: corruption must be seen, not skipped); a torn last line
 /// (a crash mid-write) is ignored.
-fn recover(cell: &Cell, log: &std::path::Path) -> anyhow::Result<Recovered> {
+pub fn recover(cell: &Cell, log: &std::path::Path) -> anyhow::Result<Recovered> {
     let mut out = Recovered { last_seq: 0, welds: vec![0; cell.robots.len()] };
     let Ok(text) = std::fs::read_to_string(log) else { return Ok(out) };
     let lines: Vec<&str> = text.lines().collect();
