@@ -15,6 +15,25 @@ struct Cli {
     command: Command,
 }
 
+/// Which running cell an operator command goes to.
+#[derive(clap::Args)]
+struct OperatorTarget {
+    /// A cell.toml, or a directory holding one (default: the embedded cell).
+    cell: Option<PathBuf>,
+    /// iceoryx2 prefix of the cell (default: `wc_<cell name>_`, as `weldcell run` uses).
+    #[arg(long)]
+    prefix: Option<String>,
+    /// Go over Zenoh to the coordinator at this endpoint instead of iceoryx2.
+    #[arg(long)]
+    connect: Vec<String>,
+    /// TLS material (`weldcell certs`): present the `operator` identity.
+    #[arg(long, value_name = "DIR")]
+    tls: Option<PathBuf>,
+    /// Give up after this many seconds without the coordinator's answer.
+    #[arg(long, default_value_t = 5.0)]
+    timeout: f64,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Load and validate a cell and print a summary (the embedded default cell without CELL).
@@ -86,6 +105,12 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         tls: Option<PathBuf>,
     },
+    /// Pause a running cell: every robot holds where it is until `weldcell resume`.
+    Pause(OperatorTarget),
+    /// Resume a paused cell.
+    Resume(OperatorTarget),
+    /// Stop a running cell: every robot stops, the cell ends, every process exits.
+    Stop(OperatorTarget),
     /// Make a demo CA and per-role certificates (coordinator, one per robot's agent, monitor)
     /// for Zenoh TLS into DIR, which must not exist yet.
     Certs {
@@ -331,6 +356,37 @@ fn load_with_plan(
     }
 }
 
+/// `weldcell pause | resume | stop`.
+fn operator(
+    t: OperatorTarget,
+    command: weldcell_coordinator::core::OperatorCommand,
+) -> anyhow::Result<ExitCode> {
+    let c = match load(t.cell) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return Ok(ExitCode::from(EXIT_BAD_INPUT));
+        }
+    };
+    let args = weldcell_coordinator::operator::OperatorArgs {
+        prefix: t.prefix.unwrap_or_else(|| weldcell_proto::ice::default_prefix(&c.name)),
+        cell: c.name,
+        connect: t.connect,
+        tls: t.tls,
+        timeout: t.timeout,
+    };
+    match weldcell_coordinator::operator::send(&args, command) {
+        Ok(at) => {
+            println!("{}: applied by the coordinator at {at:.3} s of cell time", command.name());
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            Ok(ExitCode::FAILURE)
+        }
+    }
+}
+
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Check { cell } => match load(cell) {
@@ -401,6 +457,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 tls,
             })
         }
+        Command::Pause(t) => operator(t, weldcell_coordinator::core::OperatorCommand::Pause),
+        Command::Resume(t) => operator(t, weldcell_coordinator::core::OperatorCommand::Resume),
+        Command::Stop(t) => operator(t, weldcell_coordinator::core::OperatorCommand::Stop),
         Command::Certs { dir, cell, hosts } => {
             let c = match load(cell) {
                 Ok(c) => c,

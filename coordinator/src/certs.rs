@@ -3,7 +3,8 @@
 //!
 //! Files: `ca.pem` (the CA's certificate; its key is not kept, so no further certificate can be
 //! signed with it), and `<role>.pem` + `<role>.key` for the roles `coordinator`,
-//! `agent-<robot id>` for every robot, and `monitor`. Each certificate's common name is its role,
+//! `agent-<robot id>` for every robot, `monitor`, and `operator` (a monitor that may also send
+//! `weldcell pause | resume | stop`). Each certificate's common name is its role,
 //! which is what the coordinator's access control matches; the coordinator's also names the
 //! hosts it is reached at. ECDSA P-256 keys, PKCS#8 PEM, mode 0600. The directory is written
 //! under a temporary name and renamed when complete: a failure leaves nothing half-written.
@@ -60,6 +61,7 @@ fn write_all(tmp: &Path, robots: &[String], hosts: &[String]) -> anyhow::Result<
     let mut roles: Vec<(String, Vec<String>)> = vec![("coordinator".into(), hosts.to_vec())];
     roles.extend(robots.iter().map(|r| (weldcell_proto::zen::agent_role(r), vec![])));
     roles.push(("monitor".into(), vec![]));
+    roles.push(("operator".into(), vec![]));
     for (role, sans) in roles {
         let mut p = CertificateParams::new(sans)?;
         p.distinguished_name.push(DnType::CommonName, role.as_str());

@@ -148,6 +148,45 @@ pub struct Pose {
     pub welds: u32,
 }
 
+/// What an operator can tell the cell.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OperatorCommand {
+    /// Every robot holds until resumed.
+    Pause,
+    /// The pause ends.
+    Resume,
+    /// Every robot stops; the cell ends.
+    Stop,
+}
+
+impl OperatorCommand {
+    /// From the wire (1 pause, 2 resume, 3 stop).
+    pub fn from_wire(v: u32) -> Option<OperatorCommand> {
+        match v {
+            1 => Some(OperatorCommand::Pause),
+            2 => Some(OperatorCommand::Resume),
+            3 => Some(OperatorCommand::Stop),
+            _ => None,
+        }
+    }
+    /// The wire value.
+    pub fn wire(self) -> u32 {
+        match self {
+            OperatorCommand::Pause => 1,
+            OperatorCommand::Resume => 2,
+            OperatorCommand::Stop => 3,
+        }
+    }
+    /// Its name in the event log.
+    pub fn name(self) -> &'static str {
+        match self {
+            OperatorCommand::Pause => "pause",
+            OperatorCommand::Resume => "resume",
+            OperatorCommand::Stop => "stop",
+        }
+    }
+}
+
 /// Input of the core.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Event {
@@ -170,6 +209,13 @@ pub enum Event {
     },
     /// The deadline tick (1 kHz in the runtime): judges silence.
     Tick,
+    /// An operator command (`weldcell pause | resume | stop`).
+    Operator {
+        /// Which.
+        command: OperatorCommand,
+        /// Its sequence number (echoed in the event, so the sender sees it applied).
+        seq: u64,
+    },
     /// The transport says the agent is gone (liveliness, dead node).
     Lost {
         /// Robot index.
@@ -271,6 +317,15 @@ pub enum CellEvent {
         robot: usize,
         /// Why.
         reason: &'static str,
+        /// When.
+        t: f64,
+    },
+    /// An operator command was applied.
+    Operator {
+        /// Which.
+        command: OperatorCommand,
+        /// The command's sequence number.
+        seq: u64,
         /// When.
         t: f64,
     },
@@ -413,6 +468,10 @@ pub struct Core {
     now: Now,
     /// Per robot, the agent sessions it had before its current one.
     left: Vec<Vec<u64>>,
+    /// An operator paused the cell: every robot holds.
+    paused: bool,
+    /// An operator stopped the cell.
+    operator_stop: bool,
 }
 
 impl Core {
@@ -422,6 +481,8 @@ impl Core {
             cfg,
             robots: vec![RobotState::default(); n],
             left: vec![Vec::new(); n],
+            paused: false,
+            operator_stop: false,
             posed: vec![PosedRobot::default(); n],
             prev_posed: vec![PosedRobot::default(); n],
             links: Vec::new(),
@@ -440,6 +501,16 @@ impl Core {
                 margin: f64::NAN,
             },
         }
+    }
+
+    /// Whether an operator paused the cell (and has not resumed it).
+    pub fn paused(&self) -> bool {
+        self.paused
+    }
+
+    /// Whether an operator stopped the cell.
+    pub fn operator_stopped(&self) -> bool {
+        self.operator_stop
     }
 
     /// The agent session robot `r` follows.
@@ -680,6 +751,19 @@ impl Core {
                 self.judge((robot, None), wd, self.cfg.d_ws, now, &mut out);
             }
             Event::Tick => {}
+            Event::Operator { command, seq } => {
+                match command {
+                    OperatorCommand::Pause => self.paused = true,
+                    OperatorCommand::Resume => self.paused = false,
+                    OperatorCommand::Stop => {
+                        self.operator_stop = true;
+                        for s in &mut self.robots {
+                            s.stopped = true;
+                        }
+                    }
+                }
+                out.events.push(CellEvent::Operator { command, seq, t: now });
+            }
             Event::Lost { robot } => {
                 if !self.robots[robot].lost {
                     self.robots[robot].lost = true;
@@ -709,7 +793,7 @@ impl Core {
     fn decide(&mut self, cell: &Cell, now: f64, out: &mut Output) {
         let n = self.robots.len();
         let mut allowed: Vec<bool> =
-            (0..n).map(|r| self.fresh(r, now) && !self.robots[r].stopped).collect();
+            (0..n).map(|r| self.fresh(r, now) && !self.robots[r].stopped && !self.paused).collect();
         let mut speed = vec![1.0f64; n];
         let mut now_c =
             Now { robot_clearance: f64::INFINITY, gun_clearance: f64::INFINITY, margin: f64::NAN };

@@ -8,6 +8,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode, Stdio};
 use std::time::{Duration, Instant};
 
+/// Exit status of `weldcell run` when an operator stopped the cell (`weldcell stop`): every
+/// process ended cleanly, but the cell's work is not done.
+pub const EXIT_OPERATOR_STOP: u8 = 3;
+
 /// Launcher settings.
 #[derive(Clone, Debug)]
 pub struct LaunchArgs {
@@ -249,6 +253,16 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         use std::io::Read;
         let _ = out.read_to_string(&mut rest);
         eprintln!("[run] recorded {}: {}", f.display(), rest.trim());
+    }
+    let stopped = serde_json::from_str::<serde_json::Value>(&s)
+        .is_ok_and(|v| v["stopped_by_operator"] == true);
+    if stopped {
+        eprintln!(
+            "[run] stopped by the operator after {:.1} s wall; event log {}",
+            t0.elapsed().as_secs_f64(),
+            log.display()
+        );
+        return Ok(ExitCode::from(EXIT_OPERATOR_STOP));
     }
     eprintln!(
         "[run] done in {:.1} s wall; event log {}",

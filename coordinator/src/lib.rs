@@ -10,4 +10,5 @@
 pub mod certs;
 pub mod core;
 pub mod launch;
+pub mod operator;
 pub mod run;

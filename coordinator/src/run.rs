@@ -18,7 +18,7 @@ use weldcell_proto::status::{
     ENDED, EventKind, EventSample, INTERRUPTED, MAX_ROBOTS, NONE, RobotState, RobotStatus,
     StatusSample, wall_ns,
 };
-use weldcell_proto::wire::{LeaseSample, MotionState, PoseSample};
+use weldcell_proto::wire::{LeaseSample, MotionState, OperatorSample, PoseSample};
 
 use weldcell_robot_agents::{SpeedBound, Timeline};
 
@@ -78,6 +78,8 @@ pub struct RunSummary {
     pub leases: u64,
     /// The run was interrupted (SIGINT/SIGTERM): every robot was sent Stop.
     pub interrupted: bool,
+    /// An operator stopped the cell (`weldcell stop`): every robot was sent Stop, then End.
+    pub stopped_by_operator: bool,
 }
 
 impl RunSummary {
@@ -97,6 +99,7 @@ impl RunSummary {
             "poses": self.poses,
             "leases": self.leases,
             "interrupted": self.interrupted,
+            "stopped_by_operator": self.stopped_by_operator,
         });
         v.to_string()
     }
@@ -131,6 +134,9 @@ fn event_json(cell: &Cell, seq: u64, wall: u64, e: &CellEvent) -> serde_json::Va
         }
         CellEvent::Untrusted { robot, reason, t } => {
             serde_json::json!({"event": "untrusted", "t": t, "robot": id(*robot), "reason": reason})
+        }
+        CellEvent::Operator { command, seq, t } => {
+            serde_json::json!({"event": "operator", "t": t, "command": command.name(), "command_seq": seq})
         }
     };
     v["seq"] = seq.into();
@@ -174,6 +180,9 @@ fn event_sample(session: u64, seq: u64, wall: u64, violations: u64, e: &CellEven
             f64::NAN,
             u64::from(*reason == "clock"),
         ),
+        CellEvent::Operator { command, seq, t } => {
+            (EventKind::Operator, NONE, command.wire() as u8, *t, f64::NAN, f64::NAN, *seq)
+        }
     };
     EventSample {
         event: kind as u8,
@@ -500,7 +509,11 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
             .declare_token(weldcell_proto::zen::alive_key(&cell.name, "coordinator", "0"))
             .wait()
             .map_err(|e| anyhow::anyhow!("zenoh liveliness: {e}"))?;
-        (Some((session, poses, token)), Some(out))
+        let ops = session
+            .declare_subscriber(weldcell_proto::zen::operator_key(&cell.name))
+            .wait()
+            .map_err(|e| anyhow::anyhow!("zenoh subscriber: {e}"))?;
+        (Some((session, poses, token, ops)), Some(out))
     };
     // A restarted coordinator recovers from its log: the event numbering goes on, and welds
     // logged done stay done.
@@ -564,6 +577,12 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
     let mut finished_at: Option<f64> = None;
     let mut interrupted = false;
     let mut failure = None;
+    let mut applied_ops: Vec<(u64, u64)> = Vec::new();
+    let op_sub = ice::operator_service(&node, &cell.name)
+        .map_err(|e| anyhow::anyhow!("operator service: {e}"))?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| anyhow::anyhow!("operator subscriber: {e:?}"))?;
     if recovered.last_seq > 0 {
         outbox.event_seq += 1;
         let line = serde_json::json!({
@@ -600,7 +619,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
                 batch.push((k, p.verify().map(|_| p).map_err(|_| ())));
             }
         }
-        if let Some((_, zsub, _)) = &zen_in {
+        if let Some((_, zsub, _, _)) = &zen_in {
             while let Ok(Some(s)) = zsub.try_recv() {
                 // The key names the robot; a sample claiming another robot's id is rejected.
                 let keyed = s
@@ -668,12 +687,50 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
                 last_progress = (Instant::now(), p.progress);
             }
         }
+        // Operator commands, from either transport, each applied once.
+        let mut ops = Vec::new();
+        while let Some(s) = op_sub.receive().map_err(|e| anyhow::anyhow!("receive: {e:?}"))? {
+            let o: OperatorSample = *s;
+            match o.verify() {
+                Ok(()) => ops.push(o),
+                Err(_) => counters.corrupt += 1,
+            }
+        }
+        if let Some((_, _, _, zops)) = &zen_in {
+            while let Ok(Some(s)) = zops.try_recv() {
+                match OperatorSample::decode(&s.payload().to_bytes()) {
+                    Ok(o) => ops.push(o),
+                    Err(_) => counters.corrupt += 1,
+                }
+            }
+        }
+        for o in ops {
+            let Some(command) = crate::core::OperatorCommand::from_wire(o.command) else {
+                continue;
+            };
+            if applied_ops.contains(&(o.session, o.seq)) {
+                continue;
+            }
+            applied_ops.push((o.session, o.seq));
+            eprintln!("[coordinator] operator: {} at {now:.3} s", command.name());
+            let out = core.step(cell, Event::Operator { command, seq: o.seq }, now);
+            events |= !out.events.is_empty();
+            outbox.apply(out, core.violations)?;
+        }
+        if core.paused() {
+            // A paused cell makes no progress by design: not a stall.
+            last_progress.0 = Instant::now();
+        }
         if !any {
             let out = core.step(cell, Event::Tick, now);
             events |= !out.events.is_empty();
             outbox.apply(out, core.violations)?;
         }
         outbox.status(&core, &counters, &tasks, now, 0, events)?;
+        if core.operator_stopped() {
+            // Every robot got Stop in this pass; the cell ends below (End to every agent).
+            break;
+        }
         if last_state.iter().all(|s| *s == MotionState::Done) {
             finished_at = Some(now);
             break;
@@ -749,5 +806,6 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         poses: counters.poses,
         leases: outbox.leases_sent,
         interrupted,
+        stopped_by_operator: core.operator_stopped(),
     })
 }

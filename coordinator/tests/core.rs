@@ -539,3 +539,38 @@ fn no_robot_moves_before_every_robot_has_reported() {
     );
     assert!(matches!(lease(&out, 1), Some(Lease::Go { .. })), "{out:?}");
 }
+
+/// Operator commands: a pause holds every robot (and says so in an event), a resume lets them
+/// go again, a stop stops them all for good.
+#[test]
+fn pause_holds_everyone_resume_releases_and_stop_stops_for_good() {
+    use weldcell_coordinator::core::OperatorCommand;
+    let c = cell();
+    let cfg = Config::for_cell(c);
+    let mut core = Core::new(cfg, 2);
+    joined(&mut core);
+    let home = [c.robots[0].home, c.robots[1].home];
+    let mut seq = 1;
+    let mut step = |core: &mut Core, t: f64| {
+        seq += 1;
+        core.step(c, Event::Pose { robot: 0, pose: pose(10, seq, home[0], 10.0, 0.0) }, t);
+        core.step(c, Event::Pose { robot: 1, pose: pose(20, seq, home[1], 10.0, 0.0) }, t)
+    };
+    let out = step(&mut core, 0.001);
+    assert!(matches!(lease(&out, 1), Some(Lease::Go { .. })));
+    let out = core.step(c, Event::Operator { command: OperatorCommand::Pause, seq: 7 }, 0.002);
+    assert!(out.events.iter().any(|e| matches!(
+        e,
+        CellEvent::Operator { command: OperatorCommand::Pause, seq: 7, .. }
+    )));
+    assert!(core.paused());
+    let out = step(&mut core, 0.003);
+    assert_eq!((lease(&out, 0), lease(&out, 1)), (Some(Lease::Hold), Some(Lease::Hold)));
+    core.step(c, Event::Operator { command: OperatorCommand::Resume, seq: 8 }, 0.004);
+    let out = step(&mut core, 0.005);
+    assert!(matches!(lease(&out, 0), Some(Lease::Go { .. })), "{out:?}");
+    core.step(c, Event::Operator { command: OperatorCommand::Stop, seq: 9 }, 0.006);
+    assert!(core.operator_stopped());
+    let out = step(&mut core, 0.007);
+    assert_eq!((lease(&out, 0), lease(&out, 1)), (Some(Lease::Stop), Some(Lease::Stop)));
+}

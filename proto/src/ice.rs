@@ -198,6 +198,29 @@ pub fn event_service(
         .open_or_create()?)
 }
 
+/// The operator's command service `weldcell/<cell>/operator` (`weldcell pause | resume |
+/// stop` publish, the coordinator subscribes).
+pub fn operator_service(
+    node: &Node<ipc::Service>,
+    cell: &str,
+) -> Result<
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+        ipc::Service,
+        crate::wire::OperatorSample,
+        (),
+    >,
+    IceError,
+> {
+    Ok(node
+        .service_builder(&service_name(cell, "operator")?)
+        .publish_subscribe::<crate::wire::OperatorSample>()
+        .max_publishers(4)
+        .max_subscribers(2)
+        .history_size(0)
+        .subscriber_max_buffer_size(16)
+        .open_or_create()?)
+}
+
 /// The coordinator's wake-up event service.
 pub fn wake_service(
     node: &Node<ipc::Service>,

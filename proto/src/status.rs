@@ -125,6 +125,8 @@ pub enum EventKind {
     End = 10,
     /// A robot's poses are rejected as untrustworthy (count: 0 impossible motion, 1 clock).
     Untrusted = 11,
+    /// An operator command was applied (other: 1 pause, 2 resume, 3 stop; count: its seq).
+    Operator = 12,
 }
 
 impl EventKind {
@@ -143,6 +145,7 @@ impl EventKind {
             WeldInterrupted,
             End,
             Untrusted,
+            Operator,
         ]
         .get((v as usize).wrapping_sub(1))
         .copied()
@@ -162,6 +165,7 @@ impl EventKind {
             EventKind::WeldInterrupted => "weld_interrupted",
             EventKind::End => "end",
             EventKind::Untrusted => "untrusted",
+            EventKind::Operator => "operator",
         }
     }
 }

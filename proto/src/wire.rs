@@ -39,6 +39,10 @@
 //! the agent's own timestamp comes back, so no two clocks need to agree, and however late the
 //! decision arrives the robot moves at most `duration` past the pose the coordinator judged.
 //!
+//! `OperatorSample`, 32 bytes (`weldcell pause | resume | stop` → coordinator): version u16 @0,
+//! kind (= 5) u16 @2, command u32 @4 (1 pause, 2 resume, 3 stop), session u64 @8 (the
+//! operator tool's), seq u64 @16, crc32 of bytes 0..24 u32 @24, padding u32 @28.
+//!
 //! Decoding is strict: a wrong length, version, kind, CRC or a non-zero padding byte is an error.
 
 use iceoryx2::prelude::ZeroCopySend;
@@ -49,6 +53,95 @@ pub const WIRE_VERSION: u16 = 2;
 pub const POSE_BYTES: usize = 152;
 /// Encoded size of a [`LeaseSample`].
 pub const LEASE_BYTES: usize = 72;
+/// Encoded size of an [`OperatorSample`].
+pub const OPERATOR_BYTES: usize = 32;
+
+/// An operator's command to the cell, through the coordinator.
+#[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
+#[type_name("weldcell::OperatorSample")]
+#[repr(C)]
+pub struct OperatorSample {
+    /// [`WIRE_VERSION`].
+    pub version: u16,
+    /// 5.
+    pub kind: u16,
+    /// 1 pause, 2 resume, 3 stop.
+    pub command: u32,
+    /// The operator tool's session.
+    pub session: u64,
+    /// Sequence number (unique per command).
+    pub seq: u64,
+    /// CRC-32 of the encoding before this field.
+    pub crc: u32,
+    /// Zero.
+    pub pad: u32,
+}
+
+impl OperatorSample {
+    fn body(&self) -> W {
+        let mut w = W(Vec::with_capacity(OPERATOR_BYTES));
+        w.u16(self.version);
+        w.u16(self.kind);
+        w.u32(self.command);
+        w.u64(self.session);
+        w.u64(self.seq);
+        w
+    }
+
+    /// Sets version, kind and the CRC.
+    #[must_use]
+    pub fn sealed(mut self) -> OperatorSample {
+        self.version = WIRE_VERSION;
+        self.kind = 5;
+        self.pad = 0;
+        self.crc = crc32fast::hash(&self.body().0);
+        self
+    }
+
+    /// Checks version, kind, command, padding and CRC.
+    pub fn verify(&self) -> Result<(), WireError> {
+        if self.version != WIRE_VERSION {
+            return Err(WireError::Version(self.version));
+        }
+        if self.kind != 5 {
+            return Err(WireError::Kind(self.kind));
+        }
+        if self.pad != 0 || !(1..=3).contains(&self.command) {
+            return Err(WireError::Malformed);
+        }
+        if crc32fast::hash(&self.body().0) != self.crc {
+            return Err(WireError::Crc);
+        }
+        Ok(())
+    }
+
+    /// The Zenoh encoding.
+    pub fn encode(&self) -> Vec<u8> {
+        let mut w = self.body();
+        w.u32(self.crc);
+        w.u32(self.pad);
+        w.0
+    }
+
+    /// Strict decoding.
+    pub fn decode(b: &[u8]) -> Result<OperatorSample, WireError> {
+        if b.len() != OPERATOR_BYTES {
+            return Err(WireError::Length(b.len()));
+        }
+        let mut r = R(b, 0);
+        let s = OperatorSample {
+            version: r.u16(),
+            kind: r.u16(),
+            command: r.u32(),
+            session: r.u64(),
+            seq: r.u64(),
+            crc: r.u32(),
+            pad: r.u32(),
+        };
+        s.verify()?;
+        Ok(s)
+    }
+}
 
 /// What a robot is doing.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

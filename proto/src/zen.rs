@@ -32,6 +32,11 @@ pub fn event_key(cell: &str) -> String {
     format!("weldcell/{cell}/events")
 }
 
+/// Key of the operator's commands ([`crate::wire::OperatorSample`] encoding).
+pub fn operator_key(cell: &str) -> String {
+    format!("weldcell/{cell}/operator")
+}
+
 /// Liveliness token of a role.
 pub fn alive_key(cell: &str, role: &str, id: &str) -> String {
     format!("weldcell/{cell}/alive/{role}/{id}")
@@ -155,6 +160,14 @@ pub fn access_control(cell: &str, robots: &[(usize, String)]) -> String {
         &all,
     ));
     subjects.push(r#"{"id":"monitor","cert_common_names":["monitor"]}"#.to_string());
+    // The operator (`weldcell pause | resume | stop`): a monitor that may also put its
+    // commands on the operator key.
+    rules.push(rule("operator-in-cmd", &["put"], "ingress", &[operator_key(cell)]));
+    subjects.push(r#"{"id":"operator","cert_common_names":["operator"]}"#.to_string());
+    policies.push(
+        r#"{"rules":["monitor-in","monitor-out","operator-in-cmd"],"subjects":["operator"]}"#
+            .to_string(),
+    );
     policies.push(r#"{"rules":["monitor-in","monitor-out"],"subjects":["monitor"]}"#.to_string());
     let every = [
         "put",

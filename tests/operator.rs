@@ -1,0 +1,160 @@
+//! Operator commands from another terminal, end to end: `weldcell pause | resume | stop` go
+//! through the coordinator like everything else (iceoryx2 on the cell's host, Zenoh with
+//! `--connect`) and return once the coordinator has applied them.
+//!
+//! - Pause holds every robot where it is (the monitor shows both held, no weld completes while
+//!   paused), resume lets the cell finish every weld with no violation.
+//! - Stop (over Zenoh) stops every robot and ends the cell: every process exits, `weldcell run`
+//!   with status 3, the summary says so, no shared memory is left.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_weldcell");
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    static L: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    L.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn events(dir: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(dir.join("events.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect()
+}
+
+fn wait_welds(dir: &Path, n: usize) {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while events(dir).iter().filter(|e| e["event"] == "weld_done").count() < n {
+        assert!(Instant::now() < deadline, "the cell never reached {n} welds");
+        std::thread::yield_now();
+    }
+}
+
+fn operator(cmd: &str, target: &[&str]) -> std::process::Output {
+    Command::new(BIN).arg(cmd).args(target).output().unwrap()
+}
+
+fn snapshot(prefix: &str) -> Option<serde_json::Value> {
+    let out = Command::new(BIN)
+        .args(["monitor", "--once", "--json", "--timeout", "2", "--prefix", prefix])
+        .stderr(Stdio::null())
+        .output()
+        .unwrap();
+    out.status.success().then(|| serde_json::from_slice(&out.stdout).ok()).flatten()
+}
+
+#[test]
+fn pause_holds_every_robot_and_resume_lets_the_cell_finish() {
+    let _s = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let prefix = format!("wcop{}_", std::process::id());
+    let run = Command::new(BIN)
+        .args(["run", "--time-scale", "2", "--prefix", &prefix])
+        .arg("--dir")
+        .arg(tmp.path())
+        .env("WELDCELL_CACHE", tmp.path().join("cache"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_welds(tmp.path(), 4);
+    let out = operator("pause", &["--prefix", &prefix]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).starts_with("pause: applied"));
+    // Both robots held, and three snapshots later still held with the same welds.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let held = |s: &serde_json::Value| {
+        s["robots"].as_array().unwrap().iter().all(|r| r["state"] == "held")
+    };
+    let first = loop {
+        if let Some(s) = snapshot(&prefix).filter(held) {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "the robots were not held after the pause");
+    };
+    for _ in 0..3 {
+        let s = snapshot(&prefix).expect("the paused cell answers");
+        assert!(held(&s), "{s}");
+        for (a, b) in
+            first["robots"].as_array().unwrap().iter().zip(s["robots"].as_array().unwrap())
+        {
+            assert_eq!(a["welds"], b["welds"], "a weld completed while paused");
+        }
+    }
+    let out = operator("resume", &["--prefix", &prefix]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = run.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let ev = events(tmp.path());
+    let t_of = |c: &str| {
+        ev.iter()
+            .find(|e| e["event"] == "operator" && e["command"] == c)
+            .unwrap_or_else(|| panic!("no operator {c} event"))["t"]
+            .as_f64()
+            .unwrap()
+    };
+    let (t_pause, t_resume) = (t_of("pause"), t_of("resume"));
+    assert!(t_resume > t_pause);
+    // Nothing welded between the pause (plus one lease and the stopping time) and the resume.
+    let during: Vec<_> = ev
+        .iter()
+        .filter(|e| e["event"] == "weld_done")
+        .filter(|e| (t_pause + 0.1..t_resume).contains(&e["t"].as_f64().unwrap()))
+        .collect();
+    assert!(during.is_empty(), "welds while paused: {during:?}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(tmp.path().join("summary.json")).unwrap()).unwrap();
+    let welds: u64 = summary["welds"].as_array().unwrap().iter().map(|w| w.as_u64().unwrap()).sum();
+    assert_eq!(welds, 31, "{summary}");
+    assert_eq!(summary["violations"], 0);
+    assert_eq!(summary["stopped_by_operator"], false);
+}
+
+#[test]
+fn stop_over_zenoh_stops_every_robot_and_ends_the_cell_cleanly() {
+    let _s = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let prefix = format!("wcops{}_", std::process::id());
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let run = Command::new(BIN)
+        .args(["run", "--time-scale", "2", "--prefix", &prefix, "--listen", &ep])
+        .arg("--dir")
+        .arg(tmp.path())
+        .env("WELDCELL_CACHE", tmp.path().join("cache"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_welds(tmp.path(), 4);
+    let out = operator("stop", &["--connect", &ep, "--timeout", "20"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = run.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{stderr}");
+    assert!(stderr.contains("stopped by the operator"), "{stderr}");
+    // Both agents reported and exited (their last lines), nothing left in shared memory.
+    assert!(stderr.contains("[agent r1]") && stderr.contains("[agent r2]"), "{stderr}");
+    let left: Vec<_> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(tmp.path().join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["stopped_by_operator"], true, "{summary}");
+    assert_eq!(summary["violations"], 0);
+    let welds: u64 = summary["welds"].as_array().unwrap().iter().map(|w| w.as_u64().unwrap()).sum();
+    assert!(welds < 31, "the cell was stopped before its end: {summary}");
+    let ev = events(tmp.path());
+    let stop = ev.iter().position(|e| e["event"] == "operator" && e["command"] == "stop");
+    let end = ev.iter().position(|e| e["event"] == "end");
+    assert!(stop.is_some() && end.is_some() && stop < end, "{ev:?}");
+    // No weld after the stop.
+    assert!(!ev[stop.unwrap()..].iter().any(|e| e["event"] == "weld_done"));
+}
