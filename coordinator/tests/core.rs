@@ -559,10 +559,12 @@ fn pause_holds_everyone_resume_releases_and_stop_stops_for_good() {
     let out = step(&mut core, 0.001);
     assert!(matches!(lease(&out, 1), Some(Lease::Go { .. })));
     let out = core.step(c, Event::Operator { command: OperatorCommand::Pause, seq: 7 }, 0.002);
-    assert!(out.events.iter().any(|e| matches!(
-        e,
-        CellEvent::Operator { command: OperatorCommand::Pause, seq: 7, .. }
-    )));
+    assert!(
+        out.events.iter().any(|e| matches!(
+            e,
+            CellEvent::Operator { command: OperatorCommand::Pause, seq: 7, .. }
+        ))
+    );
     assert!(core.paused());
     let out = step(&mut core, 0.003);
     assert_eq!((lease(&out, 0), lease(&out, 1)), (Some(Lease::Hold), Some(Lease::Hold)));
