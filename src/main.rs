@@ -202,9 +202,10 @@ enum Command {
         /// Robot id.
         #[arg(long)]
         robot: String,
-        /// The plan file.
+        /// The plan file (with --connect and without it: the plan is fetched from the
+        /// coordinator over Zenoh and checked against the cell like a file).
         #[arg(long)]
-        plan: PathBuf,
+        plan: Option<PathBuf>,
         /// iceoryx2 prefix of the cell.
         #[arg(long, default_value = "")]
         prefix: String,
@@ -609,8 +610,39 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     return Ok(ExitCode::from(EXIT_BAD_INPUT));
                 }
             };
-            let Some((c, p)) = load_with_plan(cell, &plan) else {
-                return Ok(ExitCode::from(EXIT_BAD_INPUT));
+            let (c, p) = match &plan {
+                Some(plan) => match load_with_plan(cell, plan) {
+                    Some(x) => x,
+                    None => return Ok(ExitCode::from(EXIT_BAD_INPUT)),
+                },
+                None if !connect.is_empty() => {
+                    let c = match load(cell) {
+                        Ok(c) => c,
+                        Err(e) => {
+                            eprintln!("error: {e}");
+                            return Ok(ExitCode::from(EXIT_BAD_INPUT));
+                        }
+                    };
+                    match weldcell_robot_agents::fetch_plan(
+                        &c,
+                        &robot,
+                        &connect,
+                        tls.as_deref(),
+                        30.0,
+                    ) {
+                        Ok(p) => (c, p),
+                        Err(e) => {
+                            eprintln!("error: {e:#}");
+                            return Ok(ExitCode::from(EXIT_BAD_INPUT));
+                        }
+                    }
+                }
+                None => {
+                    eprintln!(
+                        "error: --plan FILE is needed (or --connect, to get the plan from the coordinator)"
+                    );
+                    return Ok(ExitCode::from(EXIT_BAD_INPUT));
+                }
             };
             let args = weldcell_robot_agents::AgentArgs {
                 robot,

@@ -345,3 +345,12 @@ fn plan_one_joint_cell_and_refuse_bad_ones() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("the joint list is empty"));
     assert!(!out.exists());
 }
+
+/// An agent with neither a plan file nor a coordinator to get one from does not start.
+#[test]
+fn an_agent_without_a_plan_or_a_coordinator_to_ask_is_refused() {
+    let out = Command::new(BIN).args(["agent", "--robot", "r1"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("--plan FILE is needed"), "{stderr}");
+}

@@ -160,7 +160,11 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     let mut remote_prefixes = Vec::new();
     for r in &args.robots {
         let mut a = cmd(&exe, "agent", &args.cell);
-        a.args(["--robot", r, "--plan"]).arg(&plan).args(["--time-scale", &scale]);
+        a.args(["--robot", r, "--time-scale", &scale]);
+        if !(endpoint.is_some() && args.remote.contains(r)) {
+            // A remote agent gets the plan from the coordinator over Zenoh, as on another host.
+            a.arg("--plan").arg(&plan);
+        }
         for (_, f) in args.faults.iter().filter(|(x, _)| x == r) {
             a.args(["--fault", f]);
         }

@@ -513,7 +513,16 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
             .declare_subscriber(weldcell_proto::zen::operator_key(&cell.name))
             .wait()
             .map_err(|e| anyhow::anyhow!("zenoh subscriber: {e}"))?;
-        (Some((session, poses, token, ops)), Some(out))
+        // The plan, for remote agents started without a plan file.
+        let plan_bytes = plan.encode();
+        let plan_queryable = session
+            .declare_queryable(weldcell_proto::zen::plan_key(&cell.name))
+            .callback(move |q| {
+                let _ = q.reply(q.key_expr().clone(), plan_bytes.clone()).wait();
+            })
+            .wait()
+            .map_err(|e| anyhow::anyhow!("zenoh queryable: {e}"))?;
+        (Some((session, poses, (token, plan_queryable), ops)), Some(out))
     };
     // A restarted coordinator recovers from its log: the event numbering goes on, and welds
     // logged done stay done.

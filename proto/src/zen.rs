@@ -32,6 +32,12 @@ pub fn event_key(cell: &str) -> String {
     format!("weldcell/{cell}/events")
 }
 
+/// Key of the coordinator's plan queryable: a remote agent started without a plan file gets
+/// the plan here (the plan file's JSON; the agent checks it against its cell's hash).
+pub fn plan_key(cell: &str) -> String {
+    format!("weldcell/{cell}/plan")
+}
+
 /// Key of the operator's commands ([`crate::wire::OperatorSample`] encoding).
 pub fn operator_key(cell: &str) -> String {
     format!("weldcell/{cell}/operator")
@@ -141,9 +147,13 @@ pub fn access_control(cell: &str, robots: &[(usize, String)]) -> String {
             &[format!("weldcell/{cell}/**")],
         ));
         rules.push(rule(&r_out_cmd, &["put"], "egress", &[command_key(cell, *index)]));
+        let r_plan_in = format!("{role}-plan-in");
+        let r_plan_out = format!("{role}-plan-out");
+        rules.push(rule(&r_plan_in, &["query"], "ingress", &[plan_key(cell)]));
+        rules.push(rule(&r_plan_out, &["reply", "declare_queryable"], "egress", &[plan_key(cell)]));
         subjects.push(format!(r#"{{"id":"{role}","cert_common_names":["{role}"]}}"#));
         policies.push(format!(
-            r#"{{"rules":["{r_in}","{r_in_cmd}","{r_in_alive}","{r_out_pose}","{r_out_cmd}"],"subjects":["{role}"]}}"#
+            r#"{{"rules":["{r_in}","{r_in_cmd}","{r_in_alive}","{r_out_pose}","{r_out_cmd}","{r_plan_in}","{r_plan_out}"],"subjects":["{role}"]}}"#
         ));
     }
     let all = [format!("weldcell/{cell}/**")];
