@@ -101,6 +101,17 @@ fn run_default_cell(extra: &[&str]) {
     assert_eq!(starts, field(&summary, "waits").as_u64().unwrap());
     assert!(!events.iter().any(|e| e["event"] == "violation"));
     assert!(events.iter().filter(|e| e["event"] == "agent_joined").count() >= 2);
+    // The wait rule: where neither robot's own move closed the gap, the one with less work
+    // left waits (each wait says why, with both robots' remaining work).
+    for w in events.iter().filter(|e| e["event"] == "wait_start") {
+        let reason = w["reason"].as_str().unwrap();
+        assert!(["closing", "less_remaining", "swap"].contains(&reason), "{w}");
+        if reason == "less_remaining" {
+            let (mine, other) =
+                (w["remaining_s"].as_f64().unwrap(), w["other_remaining_s"].as_f64().unwrap());
+            assert!(mine <= other + 1e-9, "the robot with more work left waited: {w}");
+        }
+    }
     // The measured cell time is the plan's prediction plus start-up and scheduling slack, in
     // cell time as recorded by the coordinator.
     let measured = field(&summary, "cell_time_s").as_f64().unwrap();

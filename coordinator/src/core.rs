@@ -148,6 +148,28 @@ pub struct Pose {
     pub welds: u32,
 }
 
+/// Why a robot yields in a conflict.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WaitReason {
+    /// Its own last move closed the gap (holding the other would not help).
+    Closing,
+    /// The paper's rule: it has less work left (ties: the second robot of the pair).
+    LessRemaining,
+    /// The robot it yielded to made no progress: roles swapped.
+    Swap,
+}
+
+impl WaitReason {
+    /// Its name in the event log.
+    pub fn name(self) -> &'static str {
+        match self {
+            WaitReason::Closing => "closing",
+            WaitReason::LessRemaining => "less_remaining",
+            WaitReason::Swap => "swap",
+        }
+    }
+}
+
 /// What an operator can tell the cell.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum OperatorCommand {
@@ -281,6 +303,10 @@ pub enum CellEvent {
         for_robot: usize,
         /// Clearance at that moment (m).
         clearance: f64,
+        /// Why this robot yields.
+        reason: WaitReason,
+        /// Planned work left (s) of the waiter and of the robot it yields to.
+        remaining: (f64, f64),
         /// When.
         t: f64,
     },
@@ -865,18 +891,19 @@ impl Core {
                         .distance;
                         mine < before - 1e-6
                     };
-                    let waiter = if self.robots[a].waiting_for == Some(b) {
-                        a
+                    let (waiter, reason) = if self.robots[a].waiting_for == Some(b) {
+                        (a, WaitReason::LessRemaining)
                     } else if self.robots[b].waiting_for == Some(a) {
-                        b
+                        (b, WaitReason::LessRemaining)
                     } else {
                         match (closing(a, b), closing(b, a)) {
-                            (true, false) => a,
-                            (false, true) => b,
-                            _ if pa.remaining < pb.remaining => a,
-                            _ => b,
+                            (true, false) => (a, WaitReason::Closing),
+                            (false, true) => (b, WaitReason::Closing),
+                            _ if pa.remaining < pb.remaining => (a, WaitReason::LessRemaining),
+                            _ => (b, WaitReason::LessRemaining),
                         }
                     };
+                    let remaining_of = |r: usize| if r == a { pa.remaining } else { pb.remaining };
                     let mover = if waiter == a { b } else { a };
                     if self.robots[waiter].waiting_for.is_none() {
                         self.robots[waiter].waiting_for = Some(mover);
@@ -885,6 +912,8 @@ impl Core {
                             robot: waiter,
                             for_robot: mover,
                             clearance: d,
+                            reason,
+                            remaining: (remaining_of(waiter), remaining_of(mover)),
                             t: now,
                         });
                     }
@@ -918,6 +947,8 @@ impl Core {
                                     robot: mover,
                                     for_robot: waiter,
                                     clearance: d,
+                                    reason: WaitReason::Swap,
+                                    remaining: (remaining_of(mover), remaining_of(waiter)),
                                     t: now,
                                 });
                                 allowed[waiter] = self.fresh(waiter, now);

@@ -116,8 +116,9 @@ fn event_json(cell: &Cell, seq: u64, wall: u64, e: &CellEvent) -> serde_json::Va
             "event": "violation_end", "t": t, "robot": id(*a), "other": b.map(id).unwrap_or_else(|| "workpiece".into()),
             "min_distance_m": min_distance
         }),
-        CellEvent::WaitStart { robot, for_robot, clearance, t } => {
-            serde_json::json!({"event": "wait_start", "t": t, "robot": id(*robot), "for": id(*for_robot), "clearance_m": clearance})
+        CellEvent::WaitStart { robot, for_robot, clearance, reason, remaining, t } => {
+            serde_json::json!({"event": "wait_start", "t": t, "robot": id(*robot), "for": id(*for_robot), "clearance_m": clearance,
+                "reason": reason.name(), "remaining_s": remaining.0, "other_remaining_s": remaining.1})
         }
         CellEvent::WaitEnd { robot, t } => {
             serde_json::json!({"event": "wait_end", "t": t, "robot": id(*robot)})
@@ -155,7 +156,7 @@ fn event_sample(session: u64, seq: u64, wall: u64, violations: u64, e: &CellEven
         CellEvent::ViolationEnd { a, b, min_distance, t } => {
             (EventKind::ViolationEnd, idx(*a), other(b), *t, *min_distance, f64::NAN, 0)
         }
-        CellEvent::WaitStart { robot, for_robot, clearance, t } => {
+        CellEvent::WaitStart { robot, for_robot, clearance, t, .. } => {
             (EventKind::WaitStart, idx(*robot), idx(*for_robot), *t, *clearance, f64::NAN, 0)
         }
         CellEvent::WaitEnd { robot, t } => {
