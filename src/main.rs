@@ -100,10 +100,21 @@ enum Command {
         /// Fault injection for tests: ROBOT=FAULT, passed to that robot's agent as `--fault`.
         #[arg(long, hide = true)]
         inject: Vec<String>,
+        /// Benchmark: every agent writes its pose → lease latencies to `DIR/latency-<robot>.txt`.
+        #[arg(long, hide = true)]
+        latency_dir: Option<PathBuf>,
         /// Zenoh over TLS with mutual authentication and access control, with the
         /// certificates `weldcell certs DIR` made (endpoints must then be quic/HOST:PORT).
         #[arg(long, value_name = "DIR")]
         tls: Option<PathBuf>,
+    },
+    /// The far side of `bench runtime`'s floor measurement.
+    #[command(hide = true)]
+    BenchEcho {
+        /// `ice` or `zenoh`.
+        transport: String,
+        /// The iceoryx2 prefix, or the Zenoh endpoint to listen on.
+        at: String,
     },
     /// Pause a running cell: every robot holds where it is until `weldcell resume`.
     Pause(OperatorTarget),
@@ -229,6 +240,9 @@ enum Command {
         /// TLS material (`weldcell certs`): connect over Zenoh TLS as `agent-<robot>`.
         #[arg(long, value_name = "DIR")]
         tls: Option<PathBuf>,
+        /// Benchmark: measure each pose's round trip to its lease, write them (ns) here.
+        #[arg(long, hide = true)]
+        latency: Option<PathBuf>,
         /// The simulated arm's physical state, rewritten every tick; an agent started with an
         /// existing file resumes from it (the arm stands where the last agent left it).
         #[arg(long, value_name = "FILE")]
@@ -243,6 +257,16 @@ enum Command {
 
 #[derive(Subcommand)]
 enum Bench {
+    /// The runtime's pose → lease latency over iceoryx2 and Zenoh beside each transport's
+    /// ping-pong floor, the safety core's time per decision, the coordinator's CPU share.
+    Runtime {
+        /// Seconds of each floor measurement.
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+        /// Pose rate (Hz) of the floor measurements (the cell's agents use their default).
+        #[arg(long, default_value_t = 500.0)]
+        rate: f64,
+    },
     /// Cost of the clearance queries on the coordinator's hot path.
     Clearance {
         /// A cell.toml (default: the embedded cell).
@@ -410,6 +434,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             record,
             foxglove,
             inject,
+            latency_dir,
             tls,
         } => {
             let c = match load(cell.clone()) {
@@ -456,6 +481,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 foxglove,
                 faults,
                 tls,
+                latency_dir,
             })
         }
         Command::Pause(t) => operator(t, weldcell_coordinator::core::OperatorCommand::Pause),
@@ -594,6 +620,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             trace,
             tls,
             state,
+            latency,
         } => {
             let fault = match fault.as_deref().map(|f| (f, f.split_once('='))) {
                 None => None,
@@ -655,6 +682,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 fault,
                 trace,
                 state,
+                latency,
             };
             let rep = weldcell_robot_agents::run(&c, &p, &args)?;
             eprintln!(
@@ -706,6 +734,15 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let mut p = weldcell_planner::costs::CostParams::default();
             p.aco.seed = seed;
             print!("{}", weldcell_planner::report::bench_paths(&c, &p, rounds)?);
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bench { what: Bench::Runtime { seconds, rate } } => {
+            let exe = std::env::current_exe()?;
+            print!("{}", weldcell_coordinator::bench::runtime(&exe, seconds, rate)?);
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::BenchEcho { transport, at } => {
+            weldcell_coordinator::bench::echo(&transport, &at)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench { what: Bench::Clearance { cell, samples, rounds } } => {

@@ -40,6 +40,8 @@ pub struct LaunchArgs {
     /// TLS material (`weldcell certs`): Zenoh runs TLS with mutual authentication and the
     /// coordinator's access control; the default endpoint becomes `quic/localhost:PORT`.
     pub tls: Option<PathBuf>,
+    /// Benchmark: each agent writes its pose → lease latencies to `DIR/latency-<robot>.txt`.
+    pub latency_dir: Option<PathBuf>,
 }
 
 struct Kids(Vec<(String, Child)>);
@@ -161,6 +163,9 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     for r in &args.robots {
         let mut a = cmd(&exe, "agent", &args.cell);
         a.args(["--robot", r, "--time-scale", &scale]);
+        if let Some(d) = &args.latency_dir {
+            a.arg("--latency").arg(d.join(format!("latency-{r}.txt")));
+        }
         if !(endpoint.is_some() && args.remote.contains(r)) {
             // A remote agent gets the plan from the coordinator over Zenoh, as on another host.
             a.arg("--plan").arg(&plan);

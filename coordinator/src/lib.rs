@@ -7,6 +7,7 @@
 //! Not built yet (runtime issue): the iceoryx2 and Zenoh adapters, the event log, weld
 //! progress across restarts, and the `weldcell coordinator` process.
 
+pub mod bench;
 pub mod certs;
 pub mod core;
 pub mod launch;

@@ -80,6 +80,10 @@ pub struct RunSummary {
     pub interrupted: bool,
     /// An operator stopped the cell (`weldcell stop`): every robot was sent Stop, then End.
     pub stopped_by_operator: bool,
+    /// The core's time per pose decision (ns): median and 99th percentile.
+    pub step_ns: (u64, u64),
+    /// CPU time of the coordinator process (s, user + system, every thread).
+    pub cpu_s: f64,
 }
 
 impl RunSummary {
@@ -100,6 +104,9 @@ impl RunSummary {
             "leases": self.leases,
             "interrupted": self.interrupted,
             "stopped_by_operator": self.stopped_by_operator,
+            "step_ns_p50": self.step_ns.0,
+            "step_ns_p99": self.step_ns.1,
+            "coordinator_cpu_s": self.cpu_s,
         });
         v.to_string()
     }
@@ -213,6 +220,8 @@ struct Outbox<'a> {
     events: IcePub<EventSample>,
     status: IcePub<StatusSample>,
     leases: Vec<IcePub<LeaseSample>>,
+    /// Notified after each lease to the robot (its agent may wait on it).
+    leased: Vec<iceoryx2::port::notifier::Notifier<ipc::Service>>,
     zen: Option<ZenOut>,
     event_seq: u64,
     lease_seq: Vec<u64>,
@@ -268,6 +277,7 @@ impl Outbox<'_> {
             }
             .sealed();
             publish(&self.leases[k], self.zen.as_ref().map(|z| &z.leases[k]), s, s.encode())?;
+            let _ = self.leased[k].notify();
             self.leases_sent += 1;
         }
         Ok(())
@@ -389,6 +399,22 @@ fn publish<T: std::fmt::Debug + ZeroCopySend + Copy>(
         z.put(encoded).wait().map_err(|e| anyhow::anyhow!("zenoh put: {e}"))?;
     }
     Ok(())
+}
+
+/// This process's CPU time (user + system, all threads) from /proc/self/stat, in seconds
+/// (clock ticks of 10 ms, Linux's USER_HZ); NaN where that cannot be read.
+fn own_cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
+            let rest = s.rsplit_once(')')?.1;
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            let ut: f64 = f.get(11)?.parse().ok()?;
+            let st: f64 = f.get(12)?.parse().ok()?;
+            Some((ut + st) / 100.0)
+        })
+        .unwrap_or(f64::NAN)
 }
 
 /// What an earlier coordinator of this run left in the log.
@@ -547,6 +573,16 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         events,
         status,
         leases: pubs,
+        leased: robots
+            .iter()
+            .map(|&r| {
+                ice::lease_event_service(&node, &cell.name, r)
+                    .map_err(|e| anyhow::anyhow!("lease event service: {e}"))?
+                    .notifier_builder()
+                    .create()
+                    .map_err(|e| anyhow::anyhow!("lease notifier: {e:?}"))
+            })
+            .collect::<anyhow::Result<_>>()?,
         zen: zen_out,
         event_seq: recovered.last_seq,
         lease_seq: vec![0; robots.len()],
@@ -588,6 +624,8 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
     let mut interrupted = false;
     let mut failure = None;
     let mut applied_ops: Vec<(u64, u64)> = Vec::new();
+    // The safety core's cost per pose decision (ns), for the summary.
+    let mut step_ns: Vec<u32> = Vec::with_capacity(1 << 16);
     let op_sub = ice::operator_service(&node, &cell.name)
         .map_err(|e| anyhow::anyhow!("operator service: {e}"))?
         .subscriber_builder()
@@ -690,7 +728,9 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
                 v_plan: bounds[k].at(p.progress),
                 welds: p.welds_done,
             };
+            let t_step = Instant::now();
             let out = core.step(cell, Event::Pose { robot: robots[k], pose }, now);
+            step_ns.push(t_step.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32);
             events |= !out.events.is_empty();
             outbox.apply(out, core.violations)?;
             if p.progress > last_progress.1 + 1e-9 {
@@ -817,5 +857,14 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         leases: outbox.leases_sent,
         interrupted,
         stopped_by_operator: core.operator_stopped(),
+        step_ns: {
+            step_ns.sort_unstable();
+            let q = |p: f64| {
+                step_ns
+                    .get(((step_ns.len() as f64 * p) as usize).min(step_ns.len().saturating_sub(1)))
+            };
+            (q(0.5).map_or(0, |&x| u64::from(x)), q(0.99).map_or(0, |&x| u64::from(x)))
+        },
+        cpu_s: own_cpu_seconds(),
     })
 }

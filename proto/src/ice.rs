@@ -221,6 +221,22 @@ pub fn operator_service(
         .open_or_create()?)
 }
 
+/// Robot `robot`'s lease event `weldcell/<cell>/robot/<index>/leased`: the coordinator
+/// notifies it after each lease it publishes, so that an agent can wait for its lease
+/// event-driven (the runtime benchmark's agents do).
+pub fn lease_event_service(
+    node: &Node<ipc::Service>,
+    cell: &str,
+    robot: usize,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IceError> {
+    Ok(node
+        .service_builder(&service_name(cell, &format!("robot/{robot}/leased"))?)
+        .event()
+        .max_notifiers(4)
+        .max_listeners(4)
+        .open_or_create()?)
+}
+
 /// The coordinator's wake-up event service.
 pub fn wake_service(
     node: &Node<ipc::Service>,

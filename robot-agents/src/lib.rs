@@ -48,6 +48,9 @@ pub struct AgentArgs {
     pub session: u64,
     /// Zenoh endpoints to connect to (e.g. `tcp/127.0.0.1:7447`); empty: iceoryx2.
     pub connect: Vec<String>,
+    /// Measure each pose's round trip to its lease (wait for the lease event-driven after each
+    /// pose) and write the latencies (ns, one per line) here at the end: the runtime benchmark.
+    pub latency: Option<std::path::PathBuf>,
     /// TLS material (`weldcell certs`) for Zenoh; the agent presents `agent-<robot>`.
     pub tls: Option<std::path::PathBuf>,
     /// A fault to inject (tests and demos only).
@@ -248,6 +251,8 @@ enum Link {
             (),
         >,
         notifier: iceoryx2::port::notifier::Notifier<iceoryx2::prelude::ipc::Service>,
+        /// The lease event, when the agent waits for its leases event-driven (`--latency`).
+        leased: Option<iceoryx2::port::listener::Listener<iceoryx2::prelude::ipc::Service>>,
     },
     Zen {
         _session: zenoh::Session,
@@ -272,7 +277,17 @@ impl Link {
                 .map_err(|e| anyhow::anyhow!("wake service: {e}"))?;
             let notifier =
                 wake.notifier_builder().create().map_err(|e| anyhow::anyhow!("notifier: {e:?}"))?;
-            Ok(Link::Ice { node, publisher, commands, notifier })
+            let leased = match &args.latency {
+                Some(_) => Some(
+                    ice::lease_event_service(&node, &cell.name, r)
+                        .map_err(|e| anyhow::anyhow!("lease event service: {e}"))?
+                        .listener_builder()
+                        .create()
+                        .map_err(|e| anyhow::anyhow!("lease listener: {e:?}"))?,
+                ),
+                None => None,
+            };
+            Ok(Link::Ice { node, publisher, commands, notifier, leased })
         } else {
             let cfg = match &args.tls {
                 None => zen::config(&[], &args.connect),
@@ -337,6 +352,28 @@ impl Link {
             }
         }
         Ok(())
+    }
+
+    /// Waits up to `d` for leases, woken by their arrival (iceoryx2: the coordinator's lease
+    /// event; Zenoh: the subscriber's channel), and returns what came.
+    fn wait_lease(&self, d: Duration) -> anyhow::Result<Vec<Result<LeaseSample, ()>>> {
+        match self {
+            Link::Ice { leased: Some(l), .. } => {
+                l.timed_wait(|_| {}, d).map_err(|e| anyhow::anyhow!("lease wait: {e:?}"))?;
+            }
+            Link::Ice { node, .. } => {
+                let _ = node.wait(d);
+            }
+            Link::Zen { commands, .. } => {
+                if let Ok(Some(s)) = commands.recv_timeout(d) {
+                    let mut out =
+                        vec![LeaseSample::decode(&s.payload().to_bytes()).map_err(|_| ())];
+                    out.extend(self.receive()?);
+                    return Ok(out);
+                }
+            }
+        }
+        self.receive()
     }
 
     fn wait(&self, d: Duration) -> anyhow::Result<()> {
@@ -655,6 +692,8 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
     let mut seq = 0u64;
     let mut lease_seq = 0u64;
     let mut gate = gate::Gate::new(r as u32, args.session);
+    let mut pending: Vec<Result<LeaseSample, ()>> = Vec::new();
+    let mut latencies: Vec<u64> = Vec::new();
     let mut go_until = f64::NEG_INFINITY;
     let mut go_speed = 0.0f64;
     let mut stopped_time = 0.0;
@@ -680,7 +719,9 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         };
         last = now;
         // Leases: strict, in sequence, one coordinator session, addressed to this agent.
-        for l in link.receive()? {
+        let mut got = std::mem::take(&mut pending);
+        got.extend(link.receive()?);
+        for l in got {
             let Ok(l) = l else {
                 gate.malformed();
                 continue;
@@ -788,6 +829,28 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         }
         .sealed();
         link.send(&sample)?;
+        if args.latency.is_some() {
+            // The round trip of this pose: until its lease (the one decided on it) is back, or
+            // the next tick. What arrives is handled at the next tick, like any lease.
+            let sent = Instant::now();
+            let until = next + period;
+            let mut found = false;
+            while !found {
+                let left = until.saturating_duration_since(Instant::now());
+                if left.is_zero() {
+                    break;
+                }
+                let got = link.wait_lease(left)?;
+                let at = Instant::now();
+                for l in got {
+                    if l.as_ref().is_ok_and(|x| x.basis_t_ns == sample.t_ns) {
+                        found = true;
+                        latencies.push((at - sent).as_nanos() as u64);
+                    }
+                    pending.push(l);
+                }
+            }
+        }
         // Keep reporting (Done included: the other robot's safety depends on knowing where this
         // one is) until the coordinator ends the cell with End — a Stop only makes the robot
         // stand (it is sent to a robot judged lost, which must come back) — or, once done, for
@@ -796,6 +859,10 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
             done_since.get_or_insert(now);
         }
         if end_seen || done_since.is_some_and(|since| now - since > 60.0 * args.time_scale) {
+            if let Some(p) = &args.latency {
+                let text: String = latencies.iter().map(|x| format!("{x}\n")).collect();
+                std::fs::write(p, text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+            }
             return Ok(AgentReport {
                 welds,
                 poses: seq,

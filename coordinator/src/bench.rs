@@ -1,0 +1,282 @@
+//! `weldcell bench runtime`: the runtime's latency beside its transports' floor, measured in
+//! one run on this machine.
+//!
+//! - **Floor**: a bare ping-pong between two processes over the same transport with the same
+//!   wake-up mechanism and no decision — iceoryx2 publish + event notify, the other side woken
+//!   by its listener; Zenoh TCP on loopback, the other side woken by its subscriber's channel —
+//!   with the cell's own sample types (a pose up, a lease down) at the cell's pose rate.
+//! - **Ours**: `weldcell run` of the default cell at time scale 1 with r1 over iceoryx2 and r2
+//!   over Zenoh, both at 500 Hz, a recorder attached; each agent measures every pose's round
+//!   trip to the lease decided on it (`--latency`: after each pose it waits, event-driven, for
+//!   that lease). Also the core's time per decision and the coordinator's CPU share, from the
+//!   run's summary, and how many robots were judged lost (spurious stops).
+//!
+//! Percentiles are nearest-rank over every sample; nothing is dropped.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::*;
+use weldcell_proto::wire::{LeaseSample, PoseSample};
+
+/// p50, p99, p99.9 and max (µs) of `ns`.
+pub fn percentiles(ns: &mut [u64]) -> [f64; 4] {
+    ns.sort_unstable();
+    if ns.is_empty() {
+        return [f64::NAN; 4];
+    }
+    let at =
+        |p: f64| ns[(((ns.len() as f64) * p).ceil() as usize).clamp(1, ns.len()) - 1] as f64 * 1e-3;
+    [at(0.5), at(0.99), at(0.999), *ns.last().unwrap() as f64 * 1e-3]
+}
+
+fn node(prefix: &str, name: &str) -> anyhow::Result<Node<ipc::Service>> {
+    weldcell_proto::ice::node(name, prefix).map_err(|e| anyhow::anyhow!("iceoryx2 node: {e}"))
+}
+
+type Ports = (
+    iceoryx2::port::publisher::Publisher<ipc::Service, PoseSample, ()>,
+    iceoryx2::port::subscriber::Subscriber<ipc::Service, LeaseSample, ()>,
+    iceoryx2::port::notifier::Notifier<ipc::Service>,
+    iceoryx2::port::listener::Listener<ipc::Service>,
+);
+
+type PubSub<T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
+type Events = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+
+fn ice_services(
+    n: &Node<ipc::Service>,
+) -> anyhow::Result<(PubSub<PoseSample>, PubSub<LeaseSample>, Events, Events)> {
+    let e = |e: &dyn std::fmt::Debug| anyhow::anyhow!("bench service: {e:?}");
+    let name = |s: &str| -> anyhow::Result<ServiceName> { s.try_into().map_err(|x| e(&x)) };
+    Ok((
+        n.service_builder(&name("bench/up")?)
+            .publish_subscribe::<PoseSample>()
+            .history_size(0)
+            .subscriber_max_buffer_size(16)
+            .open_or_create()
+            .map_err(|x| e(&x))?,
+        n.service_builder(&name("bench/down")?)
+            .publish_subscribe::<LeaseSample>()
+            .history_size(0)
+            .subscriber_max_buffer_size(16)
+            .open_or_create()
+            .map_err(|x| e(&x))?,
+        n.service_builder(&name("bench/up_ev")?).event().open_or_create().map_err(|x| e(&x))?,
+        n.service_builder(&name("bench/down_ev")?).event().open_or_create().map_err(|x| e(&x))?,
+    ))
+}
+
+/// The far side of a floor measurement (`weldcell bench-echo`): answers every pose with a
+/// lease at once, woken like the coordinator (iceoryx2 listener / Zenoh channel), until it
+/// has been idle for 5 s.
+pub fn echo(transport: &str, where_: &str) -> anyhow::Result<()> {
+    let idle = Duration::from_secs(5);
+    if transport == "ice" {
+        let n = node(where_, "bench_echo")?;
+        let (up, down, up_ev, down_ev) = ice_services(&n)?;
+        let sub = up.subscriber_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let publ = down.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let listener = up_ev.listener_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let notifier = down_ev.notifier_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        println!("ready");
+        let mut last = Instant::now();
+        while last.elapsed() < idle {
+            listener
+                .timed_wait(|_| {}, Duration::from_millis(100))
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            while let Some(s) = sub.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+                let l =
+                    LeaseSample { seq: s.seq, basis_t_ns: s.t_ns, ..Default::default() }.sealed();
+                publ.send_copy(l).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+                notifier.notify().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+                last = Instant::now();
+            }
+        }
+        Ok(())
+    } else {
+        use zenoh::Wait;
+        let cfg =
+            weldcell_proto::zen::config(&[where_.to_string()], &[]).map_err(anyhow::Error::msg)?;
+        let s = zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+        let sub = s.declare_subscriber("bench/up").wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+        let publ = s.declare_publisher("bench/down").wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+        println!("ready");
+        let mut last = Instant::now();
+        while last.elapsed() < idle {
+            if let Ok(Some(x)) = sub.recv_timeout(Duration::from_millis(100)) {
+                let p = PoseSample::decode(&x.payload().to_bytes())
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+                let l =
+                    LeaseSample { seq: p.seq, basis_t_ns: p.t_ns, ..Default::default() }.sealed();
+                publ.put(l.encode()).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+                last = Instant::now();
+            }
+        }
+        Ok(())
+    }
+}
+
+fn start_echo(exe: &Path, transport: &str, where_: &str) -> anyhow::Result<std::process::Child> {
+    let mut c = Command::new(exe)
+        .args(["bench-echo", transport, where_])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()?;
+    let mut line = String::new();
+    use std::io::BufRead;
+    std::io::BufReader::new(c.stdout.take().expect("piped")).read_line(&mut line)?;
+    anyhow::ensure!(line.trim() == "ready", "the echo process did not start");
+    Ok(c)
+}
+
+/// Round trips (ns) of `n` poses at `rate` Hz over iceoryx2 (publish + notify, listener wait).
+pub fn floor_ice(exe: &Path, n: usize, rate: f64) -> anyhow::Result<Vec<u64>> {
+    let prefix = format!("wcbench{}_", std::process::id());
+    let mut child = start_echo(exe, "ice", &prefix)?;
+    let nd = node(&prefix, "bench_ping")?;
+    let (up, down, up_ev, down_ev) = ice_services(&nd)?;
+    let ports: Ports = (
+        up.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?,
+        down.subscriber_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?,
+        up_ev.notifier_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?,
+        down_ev.listener_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?,
+    );
+    let (publ, sub, notifier, listener) = &ports;
+    let period = Duration::from_secs_f64(1.0 / rate);
+    let mut out = Vec::with_capacity(n);
+    let mut next = Instant::now();
+    for seq in 1..=(n + 200) as u64 {
+        let t0 = Instant::now();
+        let p = PoseSample { seq, t_ns: seq, ..Default::default() }.sealed();
+        publ.send_copy(p).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        notifier.notify().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let deadline = t0 + Duration::from_millis(200);
+        'wait: while Instant::now() < deadline {
+            listener
+                .timed_wait(|_| {}, deadline.saturating_duration_since(Instant::now()))
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            while let Some(s) = sub.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+                if s.seq == seq {
+                    if seq > 200 {
+                        out.push(t0.elapsed().as_nanos() as u64);
+                    }
+                    break 'wait;
+                }
+            }
+        }
+        next += period;
+        std::thread::sleep(next.saturating_duration_since(Instant::now()));
+    }
+    drop(ports);
+    let _ = child.wait();
+    let _ = weldcell_proto::ice::cleanup(&prefix);
+    Ok(out)
+}
+
+/// Round trips (ns) of `n` poses at `rate` Hz over Zenoh TCP on loopback.
+pub fn floor_zenoh(exe: &Path, n: usize, rate: f64) -> anyhow::Result<Vec<u64>> {
+    use zenoh::Wait;
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let mut child = start_echo(exe, "zenoh", &ep)?;
+    let cfg =
+        weldcell_proto::zen::config(&[], std::slice::from_ref(&ep)).map_err(anyhow::Error::msg)?;
+    let s = zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let sub = s.declare_subscriber("bench/down").wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let publ = s.declare_publisher("bench/up").wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let period = Duration::from_secs_f64(1.0 / rate);
+    let mut out = Vec::with_capacity(n);
+    let mut next = Instant::now();
+    for seq in 1..=(n + 200) as u64 {
+        let t0 = Instant::now();
+        let p = PoseSample { seq, t_ns: seq, ..Default::default() }.sealed();
+        publ.put(p.encode()).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+        let deadline = t0 + Duration::from_millis(200);
+        while Instant::now() < deadline {
+            if let Ok(Some(x)) =
+                sub.recv_timeout(deadline.saturating_duration_since(Instant::now()))
+                && LeaseSample::decode(&x.payload().to_bytes()).is_ok_and(|l| l.seq == seq)
+            {
+                if seq > 200 {
+                    out.push(t0.elapsed().as_nanos() as u64);
+                }
+                break;
+            }
+        }
+        next += period;
+        std::thread::sleep(next.saturating_duration_since(Instant::now()));
+    }
+    drop((sub, publ, s));
+    let _ = child.wait();
+    Ok(out)
+}
+
+fn read_ns(p: &Path) -> anyhow::Result<Vec<u64>> {
+    let t = std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+    Ok(t.lines().filter_map(|l| l.trim().parse().ok()).collect())
+}
+
+/// Runs the benchmark and returns its report (a Markdown table and notes).
+pub fn runtime(exe: &Path, seconds: f64, rate: f64) -> anyhow::Result<String> {
+    let n = (seconds * rate) as usize;
+    eprintln!("[bench] floor: iceoryx2 ping-pong, {n} round trips at {rate} Hz");
+    let mut fi = floor_ice(exe, n, rate)?;
+    eprintln!("[bench] floor: Zenoh TCP ping-pong, {n} round trips at {rate} Hz");
+    let mut fz = floor_zenoh(exe, n, rate)?;
+    eprintln!("[bench] the cell: weldcell run, r1 over iceoryx2, r2 over Zenoh, recorder attached");
+    let dir = tempfile_dir()?;
+    let st = Command::new(exe)
+        .args(["run", "--time-scale", "1", "--remote", "r2", "--prefix"])
+        .arg(format!("wcbr{}_", std::process::id()))
+        .arg("--dir")
+        .arg(dir.join("run"))
+        .arg("--record")
+        .arg(dir.join("run.mcap"))
+        .arg("--latency-dir")
+        .arg(&dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .output()?;
+    anyhow::ensure!(st.status.success(), "the benchmark cell failed ({})", st.status);
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("run/summary.json"))?)?;
+    let events = std::fs::read_to_string(dir.join("run/events.jsonl"))?;
+    let lost = events.lines().filter(|l| l.contains("\"agent_lost\"")).count();
+    let mut oi = read_ns(&dir.join("latency-r1.txt"))?;
+    let mut oz = read_ns(&dir.join("latency-r2.txt"))?;
+    let (ni, nz) = (oi.len(), oz.len());
+    let [fi50, fi99, fi999, fimax] = percentiles(&mut fi);
+    let [fz50, fz99, fz999, fzmax] = percentiles(&mut fz);
+    let [oi50, oi99, oi999, oimax] = percentiles(&mut oi);
+    let [oz50, oz99, oz999, ozmax] = percentiles(&mut oz);
+    let cell_s = summary["cell_time_s"].as_f64().unwrap_or(f64::NAN);
+    let cpu = summary["coordinator_cpu_s"].as_f64().unwrap_or(f64::NAN);
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(format!(
+        "| path (µs) | samples | p50 | p99 | p99.9 | max | p99 / floor p99 |\n|---|---:|---:|---:|---:|---:|---:|\n\
+         | floor: iceoryx2 ping-pong (event + listener) | {} | {fi50:.0} | {fi99:.0} | {fi999:.0} | {fimax:.0} | 1 |\n\
+         | **pose → lease, iceoryx2 (r1)** | {ni} | {oi50:.0} | {oi99:.0} | {oi999:.0} | {oimax:.0} | {:.2} |\n\
+         | floor: Zenoh TCP ping-pong | {} | {fz50:.0} | {fz99:.0} | {fz999:.0} | {fzmax:.0} | 1 |\n\
+         | **pose → lease, Zenoh TCP (r2)** | {nz} | {oz50:.0} | {oz99:.0} | {oz999:.0} | {ozmax:.0} | {:.2} |\n\n\
+         Safety core per pose decision: median {} ns, p99 {} ns. Coordinator CPU: {cpu:.2} s over \
+         {cell_s:.1} s of cell ({:.0} % of one core). Robots judged lost (spurious stops): {lost}. \
+         Violations: {}.\n",
+        fi.len(),
+        oi99 / fi99,
+        fz.len(),
+        oz99 / fz99,
+        summary["step_ns_p50"],
+        summary["step_ns_p99"],
+        100.0 * cpu / cell_s,
+        summary["violations"],
+    ))
+}
+
+fn tempfile_dir() -> anyhow::Result<std::path::PathBuf> {
+    let d = std::env::temp_dir().join(format!("weldcell-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&d)?;
+    Ok(d)
+}
