@@ -276,8 +276,16 @@ impl Outbox<'_> {
                 ..Default::default()
             }
             .sealed();
-            publish(&self.leases[k], self.zen.as_ref().map(|z| &z.leases[k]), s, s.encode())?;
+            // iceoryx2 first and its agent woken at once, then Zenoh.
+            publish(&self.leases[k], None, s, Vec::new())?;
             let _ = self.leased[k].notify();
+            if let Some(z) = &self.zen {
+                use zenoh::Wait;
+                z.leases[k]
+                    .put(s.encode())
+                    .wait()
+                    .map_err(|e| anyhow::anyhow!("zenoh put: {e}"))?;
+            }
             self.leases_sent += 1;
         }
         Ok(())
