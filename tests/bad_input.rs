@@ -354,3 +354,58 @@ fn an_agent_without_a_plan_or_a_coordinator_to_ask_is_refused() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("--plan FILE is needed"), "{stderr}");
 }
+
+/// `weldcell certs` never overwrites: an existing directory is refused and left as it was.
+#[test]
+fn certs_refuses_an_existing_directory_and_leaves_it_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("ca.pem"), "mine").unwrap();
+    let out = Command::new(BIN).arg("certs").arg(dir.path()).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("already exists"));
+    assert_eq!(std::fs::read_to_string(dir.path().join("ca.pem")).unwrap(), "mine");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+}
+
+/// A corrupted arm state: the agent refuses to start (naming the file), the robot does not
+/// move, and the file is left as it was.
+#[test]
+fn a_corrupted_arm_state_is_refused_and_left_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("plan.json");
+    let st = Command::new(BIN)
+        .args(["plan", "--out"])
+        .arg(&plan)
+        .env("WELDCELL_CACHE", dir.path().join("cache"))
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let state = dir.path().join("r1.state");
+    for bad in [
+        "weldcell-arm-state-v1 3 0.1 0.2 1 nan 0 0 0 0 0\n",
+        "weldcell-arm-state-v1 99999 0 0 0 0 0 0 0 0 0\n",
+        "weldcell-arm-state-v1 0 0 0 0 3 3 3 3 3 3\n",
+        "garbage\n",
+    ] {
+        std::fs::write(&state, bad).unwrap();
+        let out = Command::new(BIN)
+            .args(["agent", "--robot", "r1", "--prefix", &format!("wcbad{}_", std::process::id())])
+            .arg("--plan")
+            .arg(&plan)
+            .arg("--state")
+            .arg(&state)
+            .arg("--trace")
+            .arg(dir.path().join("trace.csv"))
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{bad}: the agent started");
+        assert!(stderr.contains("r1.state"), "{bad}: {stderr}");
+        assert_eq!(std::fs::read_to_string(&state).unwrap(), bad, "the state file was changed");
+        assert!(
+            !dir.path().join("trace.csv").exists()
+                || std::fs::read_to_string(dir.path().join("trace.csv")).unwrap().is_empty(),
+            "{bad}: the agent ticked"
+        );
+    }
+}
