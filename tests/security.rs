@@ -405,19 +405,37 @@ fn another_user_cannot_open_the_cells_iceoryx2_services() {
     assert!(files > 0, "no shared memory of the cell found under /dev/shm");
     // … and another user's monitor cannot open the cell.
     if is_root() {
-        let out = Command::new("setpriv")
-            .args(["--reuid=65534", "--regid=65534", "--clear-groups", "--"])
-            .arg(BIN)
-            .args(["monitor", "--once", "--timeout", "5", "--prefix", &prefix])
-            .output()
-            .unwrap();
+        // The other user runs its own copy of weldcell (wherever this checkout lives, the copy
+        // is executable by everyone), and can: the control that its failure below is the
+        // cell's permissions, not a binary it could not run.
+        use std::os::unix::fs::PermissionsExt;
+        let bin_dir = tmp.path().join("bin");
+        std::fs::create_dir(&bin_dir).unwrap();
+        for d in [tmp.path(), bin_dir.as_path()] {
+            std::fs::set_permissions(d, std::fs::Permissions::from_mode(0o755)).unwrap();
+        }
+        let bin = bin_dir.join("weldcell");
+        std::fs::copy(BIN, &bin).unwrap();
+        std::fs::set_permissions(&bin, std::fs::Permissions::from_mode(0o755)).unwrap();
+        let as_other = |args: &[&str]| {
+            Command::new("setpriv")
+                .args(["--reuid=65534", "--regid=65534", "--clear-groups", "--"])
+                .arg(&bin)
+                .args(args)
+                .output()
+                .unwrap()
+        };
+        let v = as_other(&["--version"]);
+        assert!(v.status.success(), "uid 65534 cannot run weldcell: {:?}", v);
+        let out = as_other(&["monitor", "--once", "--timeout", "5", "--prefix", &prefix]);
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(
             !out.status.success(),
             "uid 65534 attached to the cell:\n{}",
             String::from_utf8_lossy(&out.stdout)
         );
-        assert!(stderr.contains("error"), "{stderr}");
+        assert!(stderr.contains("error: "), "{stderr}");
+        eprintln!("[test] uid 65534: {}", stderr.lines().last().unwrap_or(""));
     } else {
         eprintln!("not root: the uid-drop half of this test needs root (CI runs as root)");
     }
