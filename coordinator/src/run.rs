@@ -276,23 +276,20 @@ impl Outbox<'_> {
                 ..Default::default()
             }
             .sealed();
-            // iceoryx2 first and its agent woken at once, then Zenoh.
-            publish(&self.leases[k], None, s, Vec::new())?;
-            let _ = self.leased[k].notify();
-            if let Some(z) = &self.zen {
-                use zenoh::Wait;
-                z.leases[k]
-                    .put(s.encode())
-                    .wait()
-                    .map_err(|e| anyhow::anyhow!("zenoh put: {e}"))?;
-            }
+            publish(
+                &self.leases[k],
+                Some(&self.leased[k]),
+                self.zen.as_ref().map(|z| &z.leases[k]),
+                s,
+                s.encode(),
+            )?;
             self.leases_sent += 1;
         }
         Ok(())
     }
 
     fn publish_event(&mut self, s: EventSample) -> anyhow::Result<()> {
-        publish(&self.events, self.zen.as_ref().map(|z| &z.events), s, s.encode())
+        publish(&self.events, None, self.zen.as_ref().map(|z| &z.events), s, s.encode())
     }
 
     /// Publishes the status at most every `period` (always when `force`).
@@ -386,13 +383,15 @@ impl Outbox<'_> {
             };
         }
         let s = s.sealed();
-        publish(&self.status, self.zen.as_ref().map(|z| &z.status), s, s.encode())
+        publish(&self.status, None, self.zen.as_ref().map(|z| &z.status), s, s.encode())
     }
 }
 
-/// One sample out on iceoryx2 and, when the cell serves Zenoh, in its encoding there.
+/// One sample out on iceoryx2 (its listeners woken through `notify`, before anything else
+/// goes out) and, when the cell serves Zenoh, in its encoding there.
 fn publish<T: std::fmt::Debug + ZeroCopySend + Copy>(
     ice: &IcePub<T>,
+    notify: Option<&iceoryx2::port::notifier::Notifier<ipc::Service>>,
     zen: Option<&zenoh::pubsub::Publisher<'static>>,
     s: T,
     encoded: Vec<u8>,
@@ -403,6 +402,9 @@ fn publish<T: std::fmt::Debug + ZeroCopySend + Copy>(
         .write_payload(s)
         .send()
         .map_err(|e| anyhow::anyhow!("send: {e:?}"))?;
+    if let Some(n) = notify {
+        let _ = n.notify();
+    }
     if let Some(z) = zen {
         z.put(encoded).wait().map_err(|e| anyhow::anyhow!("zenoh put: {e}"))?;
     }

@@ -690,7 +690,6 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
     }
     let state_file = args.state.as_deref().map(StateFile::open).transpose()?;
     let mut seq = 0u64;
-    let mut lease_seq = 0u64;
     let mut gate = gate::Gate::new(r as u32, args.session);
     let mut pending: Vec<Result<LeaseSample, ()>> = Vec::new();
     let mut latencies: Vec<u64> = Vec::new();
@@ -712,7 +711,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         let dt = now - last;
         // Work advances in true time (a skewed clock changes timestamps and lease counting,
         // not physics): the skewed interval divided by the skew.
-        let moved_dt = if args.fault == Some(Fault::IgnoreLeases) && lease_seq > 0 {
+        let moved_dt = if args.fault == Some(Fault::IgnoreLeases) && gate.last_seq() > 0 {
             dt.max(0.0) / skew
         } else {
             (now.min(go_until) - last).clamp(0.0, dt.max(0.0)) * go_speed / skew
@@ -729,7 +728,6 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
             if gate.admit(&l, now).is_err() {
                 continue;
             }
-            lease_seq = l.seq;
             go_until = match l.command {
                 0 => {
                     let d = l.duration_ns as f64 * 1e-9;
@@ -742,7 +740,8 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
             // Stop: stand (lost, deadlocked); End: the cell is over.
             end_seen |= l.command == 3;
         }
-        let moving = now < go_until || (args.fault == Some(Fault::IgnoreLeases) && lease_seq > 0);
+        let moving =
+            now < go_until || (args.fault == Some(Fault::IgnoreLeases) && gate.last_seq() > 0);
         if piece < line.len() {
             if moved_dt <= 0.0 {
                 stopped_time += dt;
@@ -817,7 +816,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
             session: args.session,
             seq,
             t_ns: (now * 1e9) as u64,
-            lease_seq,
+            lease_seq: gate.last_seq(),
             q: reported,
             tcp: [tcp.x, tcp.y, tcp.z],
             progress: done,
