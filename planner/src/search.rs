@@ -10,11 +10,28 @@
 //!   of every ant that arrived, with L its length in voxels. (Read as the evaporated share,
 //!   90 % of the memory would vanish every iteration and the colony would not learn.)
 //! - Dead ends: an ant with no free, unvisited neighbour steps back (the dead end stays in its
-//!   taboo list) and chooses again; an ant that backs out of the start, or walks more than
-//!   [`AcoParams::max_steps`], is not recorded.
+//!   taboo list) and chooses again; an ant that backs out of the start, or walks more than its
+//!   iteration's walk limit, is not recorded.
+//! - *Local* search, as the paper puts it: the colony starts from the straight move and
+//!   searches only between the last free cube before the obstacle's first blocked cube on the
+//!   straight line and the first free cube after its last one (each used only where the
+//!   straight move to it is exactly clear); the straight stretches are kept.
+//! - Walk limits (ours; the paper has none): the first iteration's ants walk at most
+//!   [`AcoParams::walk_factor`] × the Manhattan distance, doubled after an iteration in which
+//!   no ant arrived (up to [`AcoParams::max_steps`]); once an ant has arrived, at most twice
+//!   the best path — an ant that walks farther cannot shorten it. This is what makes the
+//!   colony fast: with η = 1/d and β = 11, η barely changes between neighbours 50–150 cubes
+//!   from the goal, so the early ants wander thousands of steps.
+//! - Answer: the colony's [`AcoParams::finalists`] shortest distinct paths (by cube count) are
+//!   each shortcut, and the shortest result is the answer — the path shortest in cubes can
+//!   lie on the far side of a rib, where shortcutting cannot cross back.
+//! - Evaporation is applied lazily (the table holds τ over a common scale; the roulette does
+//!   not see a common factor), so an iteration costs its ants' steps, not the box's size.
 //! - The search runs inside the bounding box of start and goal plus `margin` voxels (20),
 //!   doubled up to the whole grid while no ant arrives.
-//! - The ants are not seeded with the A* path. The RNG is seeded: a run is reproducible.
+//! - The ants are not seeded with the A* path. Every ant has its own RNG seeded from the seed,
+//!   the search round, the iteration and its number: a run is reproducible, and the same on
+//!   any number of threads ([`AcoParams::threads`]).
 //! - Shortcutting: greedy farthest-visible string pulling, then nodes are pulled toward the
 //!   midpoint of their neighbours while both segments stay clear; "clear" is exact
 //!   (capsule to mesh, [`SegmentCheck`]), never the grid.
@@ -51,6 +68,14 @@ pub struct AcoParams {
     pub margin: i32,
     /// An ant walking more steps than this is not recorded.
     pub max_steps: usize,
+    /// The first iteration's walk limit, in multiples of the Manhattan distance (8).
+    pub walk_factor: usize,
+    /// The colony's best paths (by voxel count, distinct) that are shortcut; the shortest
+    /// result is the answer (4).
+    pub finalists: usize,
+    /// Threads an iteration's ants walk on (2; the cost model, which runs moves in parallel,
+    /// uses 1). The result does not depend on it: every ant has its own seeded RNG.
+    pub threads: usize,
     /// RNG seed.
     pub seed: u64,
 }
@@ -67,6 +92,9 @@ impl Default for AcoParams {
             tau0: 0.5,
             margin: 20,
             max_steps: 4000,
+            walk_factor: 8,
+            finalists: 4,
+            threads: 2,
             seed: 1,
         }
     }
@@ -305,18 +333,68 @@ pub fn aco(
     p: &AcoParams,
 ) -> Result<GunPath, SearchError> {
     let (s, g) = endpoints(grid, check, start, goal)?;
-    let mut rng = Pcg64Mcg::seed_from_u64(p.seed);
+    let (ls, lg) = local_ends(grid, check, s, g);
     let mut margin = p.margin.max(1);
-    loop {
-        let bx = SearchBox::new(grid, s, g, margin);
-        if let Some((path, work)) = colony(grid, &bx, s, g, p, &mut rng) {
-            return Ok(finish(grid, check, start, goal, &path, work));
+    let manhattan: i32 = (0..3).map(|k| (ls[k] - lg[k]).abs()).sum();
+    let limit = (p.walk_factor * manhattan.max(1) as usize).clamp(1, p.max_steps);
+    for round in 0u64.. {
+        let bx = SearchBox::new(grid, ls, lg, margin);
+        if let Some((finalists, work)) = colony(grid, &bx, ls, lg, p, limit, round) {
+            // The straight stretches s → ls and lg → g were checked exactly by `local_ends`.
+            let mut answer: Option<GunPath> = None;
+            for local in finalists {
+                let mut path = Vec::with_capacity(local.len() + 2);
+                if ls != s {
+                    path.push(s);
+                }
+                path.extend_from_slice(&local);
+                if lg != g {
+                    path.push(g);
+                }
+                let gp = finish(grid, check, start, goal, &path, work);
+                if answer.as_ref().is_none_or(|a| gp.length < a.length) {
+                    answer = Some(gp);
+                }
+            }
+            if let Some(a) = answer {
+                return Ok(a);
+            }
         }
         if bx.is_whole(grid) {
-            return Err(SearchError::NoPath);
+            break;
         }
         margin *= 2;
     }
+    Err(SearchError::NoPath)
+}
+
+/// The paper's *local* search: the colony starts from the straight move and searches only
+/// around the stretch of it that the obstacle blocks. Walks the straight line from `s` to `g`
+/// (quarter-voxel samples) and returns the last free voxel before its first blocked cube and
+/// the first free voxel after its last blocked one, each only where the straight move to it
+/// from `s` (to `g` from it) is exactly clear; otherwise `s` (`g`) itself.
+fn local_ends(grid: &VoxelGrid, check: &SegmentCheck<'_>, s: Idx, g: Idx) -> (Idx, Idx) {
+    let (a, b) = (grid.centre(s), grid.centre(g));
+    let steps = (((b - a).norm() / grid.cell) * 4.0).ceil().max(1.0) as usize;
+    let mut line: Vec<Idx> = Vec::with_capacity(steps / 4 + 2);
+    for k in 0..=steps {
+        let p = a + (b - a) * (k as f64 / steps as f64);
+        if let Some(v) = grid.voxel_of(&p)
+            && line.last() != Some(&v)
+        {
+            line.push(v);
+        }
+    }
+    let first = line.iter().position(|&v| grid.is_blocked(v));
+    let last = line.iter().rposition(|&v| grid.is_blocked(v));
+    let (Some(first), Some(last)) = (first, last) else {
+        return (s, g);
+    };
+    let ls = if first > 0 { line[first - 1] } else { s };
+    let lg = line.get(last + 1).copied().unwrap_or(g);
+    let ls = if ls == s || check.clear(&a, &grid.centre(ls)) { ls } else { s };
+    let lg = if lg == g || check.clear(&grid.centre(lg), &b) { lg } else { g };
+    (ls, lg)
 }
 
 /// One ant's walk from `s` to `goal` on the padded table (see [`colony`]). Returns the path
@@ -328,6 +406,7 @@ fn walk(
     s: usize,
     goal: usize,
     p: &AcoParams,
+    limit: usize,
     rng: &mut Pcg64Mcg,
     visited: &mut [u32],
     stamp: u32,
@@ -343,7 +422,7 @@ fn walk(
             return (true, steps);
         }
         steps += 1;
-        if steps > p.max_steps {
+        if steps > limit {
             return (false, steps);
         }
         let mut cand = [0usize; 6];
@@ -400,8 +479,9 @@ fn colony(
     s: Idx,
     g: Idx,
     p: &AcoParams,
-    rng: &mut Pcg64Mcg,
-) -> Option<(Vec<Idx>, usize)> {
+    first_limit: usize,
+    round: u64,
+) -> Option<(Vec<Vec<Idx>>, usize)> {
     let pd = [bx.dims[0] + 2, bx.dims[1] + 2, bx.dims[2] + 2];
     let n = pd[0] * pd[1] * pd[2];
     let pl = |i: Idx| -> usize {
@@ -431,34 +511,92 @@ fn colony(
     let (sx, sy) = (pd[0] as isize, (pd[0] * pd[1]) as isize);
     let offsets = [1, -1, sx, -sx, sy, -sy];
     let (sl, gl) = (pl(s), pl(g));
-    let mut visited = vec![0u32; n];
-    let mut stamp = 0u32;
-    let mut best: Option<Vec<usize>> = None;
+    let threads = p.threads.clamp(1, p.ants.max(1));
+    // Per thread: its taboo stamps and its ants' paths.
+    let mut workers: Vec<(Vec<u32>, u32)> = (0..threads).map(|_| (vec![0u32; n], 0u32)).collect();
+    // The colony's best paths, shortest first, distinct.
+    let mut best: Vec<Vec<usize>> = Vec::new();
+    let keep = p.finalists.max(1);
     let mut work = 0usize;
-    let mut deposits: Vec<(Vec<usize>, f64)> = Vec::with_capacity(p.ants);
-    let mut path: Vec<usize> = Vec::with_capacity(1024);
-    for _ in 0..p.iterations {
-        deposits.clear();
-        for _ in 0..p.ants {
-            stamp += 1;
-            let (arrived, steps) =
-                walk(&cell, &offsets, sl, gl, p, rng, &mut visited, stamp, &mut path);
+    let mut limit = first_limit;
+    let mut scale = 1.0f64;
+    for it in 0..p.iterations {
+        // Ant a of iteration `it` walks with its own RNG, so the iteration's result is the
+        // same on any number of threads; the deposits are applied in ant order.
+        let per = p.ants.div_ceil(threads);
+        let (cell_r, offsets_r) = (&cell, &offsets);
+        let mut walked: Vec<Vec<(bool, usize, Vec<usize>)>> = Vec::with_capacity(threads);
+        std::thread::scope(|sc| {
+            let handles: Vec<_> = workers
+                .iter_mut()
+                .enumerate()
+                .map(|(t, (visited, stamp))| {
+                    let ants = (t * per)..((t + 1) * per).min(p.ants);
+                    let job = move || {
+                        let mut out = Vec::with_capacity(ants.len());
+                        for a in ants {
+                            *stamp += 1;
+                            let mut rng = Pcg64Mcg::seed_from_u64(ant_seed(p.seed, round, it, a));
+                            let mut path = Vec::new();
+                            let (arrived, steps) = walk(
+                                cell_r, offsets_r, sl, gl, p, limit, &mut rng, visited, *stamp,
+                                &mut path,
+                            );
+                            out.push((arrived, steps, if arrived { path } else { Vec::new() }));
+                        }
+                        out
+                    };
+                    if t + 1 == threads { Err(job) } else { Ok(sc.spawn(job)) }
+                })
+                .collect();
+            // The last share runs on this thread, while the others walk theirs.
+            let mut spawned = Vec::with_capacity(threads);
+            let mut mine = Vec::new();
+            for h in handles {
+                match h {
+                    Ok(h) => spawned.push(h),
+                    Err(job) => mine = job(),
+                }
+            }
+            for h in spawned {
+                walked.push(h.join().expect("an ant's walk panicked"));
+            }
+            walked.push(mine);
+        });
+        let mut deposits: Vec<(Vec<usize>, f64)> = Vec::with_capacity(p.ants);
+        for (arrived, steps, path) in walked.into_iter().flatten() {
             work += steps;
             if arrived {
                 let len = (path.len() - 1) as f64;
-                if best.as_ref().is_none_or(|b| path.len() < b.len()) {
-                    best = Some(path.clone());
+                if !best.contains(&path)
+                    && (best.len() < keep || best.last().is_some_and(|b| path.len() < b.len()))
+                {
+                    let at = best.partition_point(|b| b.len() <= path.len());
+                    best.insert(at, path.clone());
+                    best.truncate(keep);
                 }
-                deposits.push((path.clone(), p.q / len.max(1.0)));
+                deposits.push((path, p.q / len.max(1.0)));
             }
         }
-        let rho = p.rho as f32;
-        for c in cell.iter_mut() {
-            c.0 *= rho;
+        limit = match best.first() {
+            // Nobody arrived yet: give the next iteration's ants twice the walk.
+            None => (limit * 2).min(p.max_steps),
+            // An ant walking twice the best path cannot shorten it.
+            Some(b) => (limit.max(first_limit)).min(2 * (b.len() - 1)).max(1),
+        };
+        // Evaporation, lazily: the table holds τ / scale. The roulette does not depend on a
+        // common factor of every τ, so the ants read the table as it is; a deposit is divided
+        // by the scale, and the table is renormalised before the scale leaves f32's range.
+        scale *= p.rho;
+        if scale < 1e-12 {
+            for c in cell.iter_mut() {
+                c.0 = (f64::from(c.0) * scale) as f32;
+            }
+            scale = 1.0;
         }
         for (path, dt) in &deposits {
             for &i in path {
-                cell[i].0 += *dt as f32;
+                cell[i].0 += (*dt / scale) as f32;
             }
         }
     }
@@ -468,7 +606,21 @@ fn colony(
         let z = (li / (pd[0] * pd[1])) as i32 - 1 + bx.lo[2];
         [x, y, z]
     };
-    best.map(|b| (b.into_iter().map(to_idx).collect(), work))
+    if best.is_empty() {
+        return None;
+    }
+    Some((best.into_iter().map(|b| b.into_iter().map(to_idx).collect()).collect(), work))
+}
+
+/// The seed of ant `a` in iteration `it` of search round `round` (a SplitMix64 mix).
+fn ant_seed(seed: u64, round: u64, it: usize, a: usize) -> u64 {
+    let mut z = seed
+        ^ round.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (it as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9)
+        ^ (a as u64).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
 }
 
 fn polyline_length(pts: &[P3]) -> f64 {

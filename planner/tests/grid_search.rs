@@ -168,9 +168,18 @@ fn the_colony_goes_over_the_wall_and_its_path_is_clear() {
         reference.length
     );
     assert!(path.raw_length >= path.length - 1e-12);
-    // Reproducible by seed.
+    // Reproducible by seed, and the same on one thread as on three.
     let again = aco(&s.grid, &check, &a, &b, &p).unwrap();
     assert_eq!(again.points, path.points);
+    for threads in [1, 3] {
+        let other = aco(&s.grid, &check, &a, &b, &AcoParams { threads, ..p }).unwrap();
+        assert_eq!(other.points, path.points, "{threads} threads");
+        assert_eq!(other.work, path.work, "{threads} threads");
+    }
+    // Another seed is another colony (its walks differ), still a clear path.
+    let seeded = aco(&s.grid, &check, &a, &b, &AcoParams { seed: 8, ..p }).unwrap();
+    assert_ne!(seeded.work, path.work);
+    assert!(dense_clear(&s.wp.mesh, &seeded.points, s.radius));
 }
 
 #[test]
