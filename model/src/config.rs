@@ -40,6 +40,10 @@ pub struct RawCell {
 pub struct Process {
     /// Gun travel speed v (m/s); the paper: 2.
     pub travel_speed: f64,
+    /// Acceleration and braking of the TCP along a planned move (m/s²); ours: 40 — full speed
+    /// in `travel_speed / acceleration` = 50 ms, the agents' stopping time on a Hold. Every
+    /// move starts and ends at rest ([`crate::motion`]).
+    pub acceleration: f64,
     /// Dwell per weld joint (s); the paper: 0.5.
     pub weld_time: f64,
     /// Gun reversal at a transition point, where the gun orientation changes (s); the paper: 2.
@@ -225,10 +229,16 @@ pub fn check_pose(path: &Path, field: &str, p: &RawPose) -> Result<(), CellError
 }
 
 impl Process {
+    /// Time to reach the travel speed from rest, and to brake from it (s): `v / a`.
+    pub fn ramp_time(&self) -> f64 {
+        self.travel_speed / self.acceleration
+    }
+
     /// Validates every parameter.
     pub fn validate(&self, path: &Path) -> Result<(), CellError> {
         let f = |n: &str| format!("process.{n}");
         positive(path, &f("travel_speed"), self.travel_speed)?;
+        positive(path, &f("acceleration"), self.acceleration)?;
         positive(path, &f("grid_cell"), self.grid_cell)?;
         positive(path, &f("obstacle_threshold"), self.obstacle_threshold)?;
         positive(path, &f("d_safe"), self.d_safe)?;

@@ -15,6 +15,7 @@ pub mod geometry;
 pub mod joints;
 pub mod kinematics;
 pub mod mesh_io;
+pub mod motion;
 pub mod parry;
 pub mod robot;
 pub mod summary;

@@ -14,8 +14,9 @@ pub fn summary(cell: &Cell) -> String {
     let _ = writeln!(s, "hash {}", cell.hash);
     let _ = writeln!(
         s,
-        "process: v = {} m/s, weld {} s, reversal {} s, grid {} mm, obstacle {} mm, d_safe {} m, d_ws {} m, Tc {} s, standoff {} mm",
+        "process: v = {} m/s, a = {} m/s², weld {} s, reversal {} s, grid {} mm, obstacle {} mm, d_safe {} m, d_ws {} m, Tc {} s, standoff {} mm",
         p.travel_speed,
+        p.acceleration,
         p.weld_time,
         p.reversal_time,
         p.grid_cell * 1e3,

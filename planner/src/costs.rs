@@ -3,7 +3,8 @@
 //!
 //! Time of a move from joint i to joint j: TCP path length / v, plus the reversal time when
 //! the gun pose group changes (a transition point), plus the approach and retract at j
-//! (2 × standoff / v) and the weld dwell at j. Moves are planned once per unordered pair and
+//! (2 × standoff / v) and the weld dwell at j; each of the three moves starts and ends at rest,
+//! one ramp time `v / a` longer ([`weldcell_model::motion`]). Moves are planned once per unordered pair and
 //! reversed for the other direction (the path is the same; the gun turns the other way), in
 //! parallel on the available cores, and cached on disk keyed by the cell hash and every
 //! planner parameter.
@@ -15,13 +16,14 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use weldcell_model::Cell;
 use weldcell_model::kinematics::Joints;
+use weldcell_model::motion::profiled_duration;
 
 use crate::grid::{DEFAULT_MAX_CELLS, GridError, GridParams, VoxelGrid};
 use crate::moves::{Avoidance, MovePlanner, gun_clearance_radius};
 use crate::search::AcoParams;
 
 /// Bumped whenever planning changes what a cached cost table would contain.
-pub const COST_MODEL_VERSION: u32 = 2;
+pub const COST_MODEL_VERSION: u32 = 3;
 
 /// A node of a robot's cost graph.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -180,13 +182,17 @@ fn move_time(cell: &Cell, r: usize, from: Node, to: Node, samples: &[Joints]) ->
     let p = &cell.process;
     let robot = &cell.robots[r];
     // The one time model of planner and agents: each sample step at the TCP speed and within
-    // every joint's speed limit (Robot::move_time).
-    let mut t: f64 =
-        samples.windows(2).map(|w| robot.move_time(&w[0], &w[1], p.travel_speed)).sum();
+    // every joint's speed limit (Robot::move_time), each move from rest to rest (motion).
+    let ramp = p.ramp_time();
+    let mut t = profiled_duration(
+        samples.windows(2).map(|w| robot.move_time(&w[0], &w[1], p.travel_speed)).sum(),
+        ramp,
+    );
     if let Node::Joint(j) = to {
-        let approach = cell.reach[j][r].as_ref().map_or(p.standoff / p.travel_speed, |x| {
+        let nominal = cell.reach[j][r].as_ref().map_or(p.standoff / p.travel_speed, |x| {
             robot.move_time(&x.approach, &x.weld.q, p.travel_speed).max(p.standoff / p.travel_speed)
         });
+        let approach = profiled_duration(nominal, ramp);
         t += p.weld_time + 2.0 * approach;
         if let Node::Joint(i) = from
             && cell.joints[i].group != cell.joints[j].group
@@ -200,7 +206,10 @@ fn move_time(cell: &Cell, r: usize, from: Node, to: Node, samples: &[Joints]) ->
 /// Computes the cost model (no cache).
 pub fn compute(cell: &Cell, grid: &VoxelGrid, p: &CostParams) -> CostModel {
     let t0 = Instant::now();
-    let mp = MovePlanner { cell, grid, aco: p.aco, avoidance: p.avoidance };
+    // Moves run in parallel here; a colony inside one runs its ants on one thread (the same
+    // result: every ant has its own seeded RNG).
+    let aco = AcoParams { threads: if p.threads > 1 { 1 } else { p.aco.threads }, ..p.aco };
+    let mp = MovePlanner { cell, grid, aco, avoidance: p.avoidance };
     let mut robots = Vec::new();
     for r in 0..cell.robots.len() {
         let joints: Vec<usize> =
@@ -319,4 +328,40 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     f.write_all(bytes)?;
     f.sync_all()?;
     std::fs::rename(&tmp, path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A cost model read back from the cache is the one that was computed, to the bit: a
+    /// warm plan must be the cold plan (serde_json's `float_roundtrip`).
+    #[test]
+    fn a_cached_edge_reads_back_bit_for_bit() {
+        let mut x = 0.1f64;
+        let mut samples = Vec::new();
+        for _ in 0..200 {
+            x = (x * 3.7 + 0.123_456_789).fract() * std::f64::consts::PI - 1.1;
+            samples.push([x, -x / 3.0, x * 1e-7, x.exp(), x.sin(), 1.0 / (x + 7.0)]);
+        }
+        let e = Edge {
+            from: Node::Home,
+            to: Node::Joint(3),
+            samples,
+            length: 0.1 + 0.2,
+            detour: 1.0 / 3.0,
+            avoided: true,
+            via_points: 1,
+            joint_space: false,
+            min_clearance: 0.012_345_678_901_234_567,
+            time: 2.0f64.sqrt(),
+        };
+        let back: Edge = serde_json::from_slice(&serde_json::to_vec(&e).unwrap()).unwrap();
+        let bits = |e: &Edge| {
+            let mut v: Vec<u64> = e.samples.iter().flatten().map(|x| x.to_bits()).collect();
+            v.extend([e.length, e.detour, e.min_clearance, e.time].map(f64::to_bits));
+            v
+        };
+        assert_eq!(bits(&back), bits(&e));
+    }
 }

@@ -11,8 +11,8 @@
 //! only for the part of the interval its lease covered (a descheduled agent does not jump ahead
 //! on an expired lease). On `Hold` it decelerates to a stop on its path, its speed falling
 //! linearly to zero over [`HOLD_STOP_TIME`] (the coordinator's margin budgets that stopping
-//! time); on `Stop` or expiry it stops where it is (the simulated arm has no acceleration
-//! limit). A weld once started burns to its end in place whatever the lease (the gun stands
+//! time); on `Stop` or expiry it stops where it is (an emergency stop: the simulated arm
+//! stands at once, short of where any braking would bring it). A weld once started burns to its end in place whatever the lease (the gun stands
 //! still while it welds); only the end of the cell, or a restart, cuts it: interrupted,
 //! reported, neither counted nor redone. Which commands it obeys is [`gate`]'s rule: a lease
 //! for another robot or agent session, of another or an earlier coordinator session, or out
@@ -24,8 +24,11 @@
 //! Transport: iceoryx2 by default; Zenoh with `--connect ENDPOINT` (a remote agent), with a
 //! liveliness token.
 //!
-//! Not built yet: acceleration limits along the path (moves start and end at full speed, as
-//! the planner's time model has them).
+//! Every planned move — air move, approach, retract — starts and ends at rest, accelerating and
+//! braking at the cell's `acceleration` on its path ([`weldcell_model::motion`], the planner's
+//! time model too). A Go after a stand (a Hold, an expired lease) accelerates the robot again
+//! at the same rate from the speed it has; the planner's simulation does not model that rise
+//! (at most half a ramp time, 25 ms by default, later per resume).
 
 pub mod gate;
 
@@ -33,6 +36,7 @@ use std::time::{Duration, Instant};
 
 use weldcell_model::Cell;
 use weldcell_model::kinematics::Joints;
+use weldcell_model::motion::{profiled_duration, profiled_progress};
 use weldcell_proto::plan::{Plan, RobotPlan};
 use weldcell_proto::wire::{LeaseSample, MotionState, PoseSample};
 use weldcell_proto::{ice, zen};
@@ -407,10 +411,20 @@ impl Link {
 
 /// How long a robot takes to decelerate to a stop on its path after a `Hold` (s of cell time;
 /// the speed falls linearly, so it covers half its speed times this). The coordinator's
-/// margin counts it as the stopping time ([`HOLD_STOP_TIME`] is its `stop_time`). A `Stop`,
-/// or a lease running out, stops the robot at once (the simulated arm has no acceleration
-/// limit to respect there).
+/// margin counts it as the stopping time ([`HOLD_STOP_TIME`] is its `stop_time`); the
+/// default cell's acceleration (40 m/s² at 2 m/s) brakes a planned move in the same time. A
+/// `Stop`, or a lease running out, stops the simulated robot at once (an emergency stop).
 pub const HOLD_STOP_TIME: f64 = 0.05;
+
+/// The work done in `[a, b]` (s at full speed) by a speed fraction rising linearly from 0 at
+/// `tr` to 1 at `tr + t` and staying there.
+fn rising(tr: f64, t: f64, a: f64, b: f64) -> f64 {
+    let f = |x: f64| {
+        let u = (x - tr).max(0.0);
+        if u < t { u * u / (2.0 * t) } else { u - t / 2.0 }
+    };
+    (f(b) - f(a)).max(0.0)
+}
 
 /// What the agent did.
 #[derive(Clone, Debug, PartialEq)]
@@ -432,25 +446,39 @@ pub struct AgentReport {
 
 #[derive(Clone, Debug)]
 enum Piece {
-    Dwell { q: Joints, secs: f64, state: MotionState, weld: bool },
-    Path { q: Vec<Joints>, s: Vec<f64>, v: f64, state: MotionState },
+    Dwell {
+        q: Joints,
+        secs: f64,
+        state: MotionState,
+        weld: bool,
+    },
+    /// `s`: cumulative time at full speed per sample; `ramp`: the time to full speed from rest
+    /// and back to rest ([`weldcell_model::motion`]).
+    Path {
+        q: Vec<Joints>,
+        s: Vec<f64>,
+        ramp: f64,
+        state: MotionState,
+    },
 }
 
 impl Piece {
     fn duration(&self) -> f64 {
         match self {
             Piece::Dwell { secs, .. } => *secs,
-            Piece::Path { s, v, .. } => s.last().copied().unwrap_or(0.0) / v,
+            Piece::Path { s, ramp, .. } => {
+                profiled_duration(s.last().copied().unwrap_or(0.0), *ramp)
+            }
         }
     }
     fn at(&self, t: f64) -> Joints {
         match self {
             Piece::Dwell { q, .. } => *q,
-            Piece::Path { q, s, v, .. } => {
+            Piece::Path { q, s, ramp, .. } => {
                 if q.len() < 2 {
                     return q[0];
                 }
-                let d = (t * v).clamp(0.0, *s.last().unwrap_or(&0.0));
+                let d = profiled_progress(t, *s.last().unwrap_or(&0.0), *ramp);
                 let k = s.partition_point(|x| *x < d).clamp(1, q.len() - 1);
                 let (s0, s1) = (s[k - 1], s[k]);
                 let f = if s1 > s0 { (d - s0) / (s1 - s0) } else { 1.0 };
@@ -466,7 +494,8 @@ impl Piece {
 }
 
 /// A path timed by the travel speed at the TCP and the joint speed limits
-/// ([`weldcell_model::robot::Robot::move_time`]); `s` holds the cumulative time (v = 1).
+/// ([`weldcell_model::robot::Robot::move_time`]), from rest to rest at the cell's acceleration;
+/// `s` holds the cumulative time at full speed.
 fn path(cell: &Cell, r: usize, q: Vec<Joints>, state: MotionState) -> Piece {
     let robot = &cell.robots[r];
     let mut s = vec![0.0];
@@ -474,7 +503,7 @@ fn path(cell: &Cell, r: usize, q: Vec<Joints>, state: MotionState) -> Piece {
         let dt = robot.move_time(&w[0], &w[1], cell.process.travel_speed);
         s.push(s.last().copied().unwrap_or(0.0) + dt);
     }
-    Piece::Path { q, s, v: 1.0, state }
+    Piece::Path { q, s, ramp: cell.process.ramp_time(), state }
 }
 
 /// Cuts the weld dwelling at `at.0` short — interrupted: neither counted done nor silently
@@ -509,7 +538,7 @@ fn timeline(cell: &Cell, r: usize, rp: &RobotPlan) -> Vec<Piece> {
         let two = |a: Joints, b: Joints| Piece::Path {
             q: vec![a, b],
             s: vec![0.0, robot.move_time(&a, &b, p.travel_speed).max(p.standoff / p.travel_speed)],
-            v: 1.0,
+            ramp: p.ramp_time(),
             state: MotionState::AtJoint,
         };
         out.push(two(t.approach_q, t.weld_q));
@@ -745,6 +774,10 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
     let mut go_until = f64::NEG_INFINITY;
     // A deceleration in progress: when the Hold came, and the speed fraction it came at.
     let mut ramp: Option<(f64, f64)> = None;
+    // An acceleration in progress after a stand: the (virtual) time the speed would have
+    // left zero, rising linearly to the lease's speed over the cell's ramp time.
+    let mut rise: Option<f64> = None;
+    let rise_time = cell.process.ramp_time();
     let mut go_speed = 0.0f64;
     let mut stopped_time = 0.0;
     let mut last = clock();
@@ -765,7 +798,8 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         let moved_dt = if args.fault == Some(Fault::IgnoreLeases) && gate.last_seq() > 0 {
             dt.max(0.0) / skew
         } else {
-            let go = (now.min(go_until) - last).clamp(0.0, dt.max(0.0)) * go_speed;
+            let b = last + (now.min(go_until) - last).clamp(0.0, dt.max(0.0));
+            let go = go_speed * rise.map_or(b - last, |tr| rising(tr, rise_time, last, b));
             // Decelerating on a Hold: the speed fraction falls linearly from f0 to 0 over
             // HOLD_STOP_TIME; the work done in [last, now] is the integral of that ramp.
             let ramp = ramp.map_or(0.0, |(t0, f0)| {
@@ -804,12 +838,29 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
                 }
                 _ => f64::NEG_INFINITY,
             };
+            // A Go that finds the robot standing, or braking, accelerates it from the speed
+            // it has (continuously); a Go renewing a Go keeps any rise in progress.
+            let going = now < go_until && go_speed > 0.0;
+            let speed_now = ramp.map_or(if going { go_speed } else { 0.0 }, |(t0, f0)| {
+                f0 * (1.0 - (now - t0) / HOLD_STOP_TIME).clamp(0.0, 1.0)
+            });
+            rise = match l.command {
+                0 if !going || ramp.is_some() => {
+                    let f = if l.speed > 0.0 { (speed_now / l.speed).min(1.0) } else { 1.0 };
+                    (f < 1.0 && rise_time > 0.0).then(|| now - f * rise_time)
+                }
+                0 => rise,
+                _ => None,
+            };
             go_speed = if l.command == 0 { l.speed } else { 0.0 };
             // Stop: stand (lost, deadlocked); End: the cell is over.
             end_seen |= l.command == 3;
         }
         if ramp.is_some_and(|(t0, _)| now - t0 >= HOLD_STOP_TIME) {
             ramp = None;
+        }
+        if rise.is_some_and(|tr| now - tr >= rise_time) {
+            rise = None;
         }
         let moving = now < go_until
             || ramp.is_some()
@@ -975,5 +1026,36 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
             next = Instant::now();
         }
         link.wait(wait)?;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_path_piece_starts_and_ends_at_rest() {
+        let (a, b) = ([0.0; 6], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let piece = Piece::Path {
+            q: vec![a, b],
+            s: vec![0.0, 1.0],
+            ramp: 0.05,
+            state: MotionState::Moving,
+        };
+        assert!((piece.duration() - 1.05).abs() < 1e-12);
+        let speed = |t: f64| (piece.at(t + 1e-4)[0] - piece.at(t)[0]) / 1e-4;
+        assert!(speed(0.0) < 0.01, "starts at rest: {}", speed(0.0));
+        assert!((speed(0.5) - 1.0).abs() < 1e-6, "full speed mid-move");
+        assert!(speed(1.05 - 1e-4) < 0.01, "ends at rest");
+        assert_eq!(piece.at(piece.duration()), b);
+    }
+
+    #[test]
+    fn a_resumed_go_rises_linearly_to_full_speed() {
+        // From 0 at t = 1 to full speed at 1.05: half the ramp's time is lost, then no more.
+        assert_eq!(rising(1.0, 0.05, 0.9, 1.0), 0.0);
+        assert!((rising(1.0, 0.05, 1.0, 1.05) - 0.025).abs() < 1e-12);
+        assert!((rising(1.0, 0.05, 1.05, 2.0) - 0.95).abs() < 1e-12);
+        assert!((rising(1.0, 0.05, 1.0, 1.025) - 0.025 * 0.025 / 0.1).abs() < 1e-12);
     }
 }
