@@ -103,14 +103,14 @@ fn unreadable_joint_file() {
 fn malformed_toml() {
     let c = CellCopy::new();
     c.edit("cell.toml", "d_safe = 0.15", "d_safe = = 0.15");
-    c.rejects(&["cell.toml", "line 12"]);
+    c.rejects(&["cell.toml", "line 13"]);
 }
 
 #[test]
 fn unknown_field() {
     let c = CellCopy::new();
     c.edit("cell.toml", "d_safe = 0.15", "d_safe = 0.15\nd_saef = 0.2");
-    c.rejects(&["cell.toml", "line 13", "unknown field `d_saef`"]);
+    c.rejects(&["cell.toml", "line 14", "unknown field `d_saef`"]);
 }
 
 #[test]
@@ -150,6 +150,13 @@ fn negative_speed() {
     let c = CellCopy::new();
     c.edit("cell.toml", "travel_speed = 2.0", "travel_speed = -2.0");
     c.rejects(&["cell.toml", "process.travel_speed", "must be > 0"]);
+    // A robot that cannot accelerate never moves: refused, as is a cell that does not say.
+    let c = CellCopy::new();
+    c.edit("cell.toml", "acceleration = 40.0", "acceleration = 0.0");
+    c.rejects(&["cell.toml", "process.acceleration", "must be > 0"]);
+    let c = CellCopy::new();
+    c.edit("cell.toml", "acceleration = 40.0", "");
+    c.rejects(&["cell.toml", "missing field `acceleration`"]);
 }
 
 #[test]

@@ -385,3 +385,45 @@ fn the_live_foxglove_server_accepts_a_client_and_advertises_the_cell_channels() 
     drop(s);
     finish(child, dir.path());
 }
+
+/// A run whose coordinator dies (SIGKILL, mid-cell) still leaves a complete recording: the
+/// launcher asks the recorder to close its MCAP once the coordinator has been gone
+/// `RECORDER_DRAIN_MS` (a coordinator that died sends no `end` event), so the file has its
+/// summary and footer and every message in it reads back — not a file cut off by a kill.
+#[test]
+fn a_run_whose_coordinator_dies_still_leaves_a_complete_recording() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("wcmonk{}_", std::process::id());
+    let mcap = dir.path().join("run.mcap");
+    let mut child = start(dir.path(), &prefix, &["--record", mcap.to_str().unwrap()]);
+    // Once a robot has welded, the coordinator (a child of `weldcell run`) is killed.
+    let deadline = Instant::now() + Duration::from_secs(180);
+    while !events(dir.path()).iter().any(|e| e["event"] == "weld_done") {
+        assert!(Instant::now() < deadline, "no weld within the deadline");
+        assert!(child.try_wait().unwrap().is_none(), "the run ended early");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let ps = Command::new("ps")
+        .args(["-o", "pid=,args=", "--ppid", &child.id().to_string()])
+        .output()
+        .unwrap();
+    let listing = String::from_utf8_lossy(&ps.stdout).to_string();
+    let pid = listing
+        .lines()
+        .find(|l| l.split_whitespace().nth(2) == Some("coordinator"))
+        .and_then(|l| l.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no coordinator among the run's children: {listing}"));
+    assert!(Command::new("kill").args(["-KILL", pid]).status().unwrap().success());
+    let st = child.wait().unwrap();
+    let err = std::fs::read_to_string(dir.path().join("run.err")).unwrap_or_default();
+    assert_eq!(st.code(), Some(1), "{err}");
+    assert!(err.contains("coordinator failed"), "{err}");
+    let bytes = std::fs::read(&mcap).unwrap();
+    mcap::read::footer(&bytes).unwrap_or_else(|e| panic!("the MCAP has no footer: {e}"));
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("the MCAP has a summary");
+    let msgs = mcap_messages(&mcap);
+    let count = summary.stats.as_ref().map(|s| s.message_count).unwrap_or(0);
+    assert_eq!(count, msgs.len() as u64, "the summary counts every message");
+    assert!(msgs.iter().any(|m| m.0.contains("pose")), "poses recorded");
+}

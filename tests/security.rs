@@ -155,6 +155,13 @@ fn zenoh_tls_admits_only_the_cells_identities_and_each_only_on_its_own_keys() {
         .unwrap();
 
     // The cell's monitor identity connects (retrying until the coordinator listens) and reads.
+    // The coordinator listens once the planner has answered (a cold cost model: tens of
+    // seconds on a slow machine), so the connect's own timeout starts only then.
+    let planned = Instant::now() + Duration::from_secs(300);
+    while !std::fs::read_to_string(&err_path).unwrap_or_default().contains("processes started") {
+        assert!(Instant::now() < planned, "the cell did not start its processes");
+        std::thread::sleep(Duration::from_millis(100));
+    }
     let t0 = Instant::now();
     let monitor = session(&ep, &pki, "monitor").expect("monitor connects");
     eprintln!("[test] monitor connected at {:?}", t0.elapsed());

@@ -65,6 +65,17 @@ impl Drop for Kids {
     }
 }
 
+/// After the coordinator is gone, how long the recorder may still drain before it is asked to
+/// close its file (ms; it drains 200 ms after an `end` event by itself).
+pub const RECORDER_DRAIN_MS: u64 = 500;
+
+/// SIGTERM to a child the caller has seen running (a reaped child's pid may be another's).
+fn terminate(c: &std::process::Child) {
+    let pid = iceoryx2_bb_posix::process::ProcessId::new(c.id() as _);
+    let _ = iceoryx2_bb_posix::process::Process::from_pid(pid)
+        .send_signal(iceoryx2_bb_posix::signal::Signal::Terminate);
+}
+
 fn cmd(exe: &Path, role: &str, cell: &Option<PathBuf>) -> Command {
     let mut c = Command::new(exe);
     c.arg(role);
@@ -215,6 +226,11 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     // A child failed: when to end the cell (after the coordinator has had time to judge the
     // silence and hold the other robots, and to log it).
     let mut end_at: Option<Instant> = None;
+    // The recorder ends on the coordinator's `end` event. A coordinator that died cannot send
+    // one: once it has been gone a while, the recorder is asked (SIGTERM) to close its file
+    // — killed later by the guard, its MCAP would have no summary and footer.
+    let mut coordinator_gone: Option<Instant> = None;
+    let mut recorder_asked = false;
     loop {
         // Ctrl-C reaches every process of the terminal's group: the coordinator sends Stop to
         // every robot and ends; the launcher waits for all of them (2 s at most), then cleans up.
@@ -243,6 +259,27 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         if running == 0 {
             break;
         }
+        if coordinator_gone.is_none()
+            && kids
+                .0
+                .iter_mut()
+                .any(|(n, c)| n == "coordinator" && !matches!(c.try_wait(), Ok(None)))
+        {
+            coordinator_gone = Some(Instant::now());
+        }
+        if !recorder_asked
+            && coordinator_gone
+                .is_some_and(|t| t.elapsed() > Duration::from_millis(RECORDER_DRAIN_MS))
+        {
+            recorder_asked = true;
+            for (name, c) in &mut kids.0 {
+                if name == "recorder" && matches!(c.try_wait(), Ok(None)) {
+                    terminate(c);
+                    // Its own time to close the file, whatever the deadline was.
+                    stop_deadline = Some(Instant::now() + Duration::from_secs(2));
+                }
+            }
+        }
         if !failed.is_empty() && !interrupted && end_at.is_none() {
             // An agent (or another role) died: the coordinator judges its silence within its
             // deadline, logs `agent_lost` and holds whoever could meet the lost robot; then the
@@ -256,9 +293,7 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
                 // Only children not yet reaped: a reaped child's pid may be another process's.
                 let alive = matches!(c.try_wait(), Ok(None));
                 if alive && (name == "coordinator" || name.starts_with("agent ")) {
-                    let pid = iceoryx2_bb_posix::process::ProcessId::new(c.id() as _);
-                    let _ = iceoryx2_bb_posix::process::Process::from_pid(pid)
-                        .send_signal(iceoryx2_bb_posix::signal::Signal::Terminate);
+                    terminate(c);
                 }
             }
             stop_deadline = Some(Instant::now() + Duration::from_secs(2));
