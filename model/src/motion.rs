@@ -80,7 +80,10 @@ mod tests {
             for i in 1..=k {
                 let u = profiled_progress(i as f64 * dt, n, r);
                 let v = (u - prev_u) / dt;
-                assert!(v >= -1e-9 && v <= 1.0 + 1e-6, "speed fraction {v} at step {i} of {n}/{r}");
+                assert!(
+                    (-1e-9..=1.0 + 1e-6).contains(&v),
+                    "speed fraction {v} at step {i} of {n}/{r}"
+                );
                 if r > 0.0 && i > 1 {
                     // Speed changes at most 1/ramp per second (finite differences, slack).
                     assert!((v - prev_v).abs() <= dt / r * 1.01 + 1e-9, "jerk at {i}");

@@ -847,7 +847,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
             rise = match l.command {
                 0 if !going || ramp.is_some() => {
                     let f = if l.speed > 0.0 { (speed_now / l.speed).min(1.0) } else { 1.0 };
-                    (f < 1.0 && rise_time > 0.0).then(|| now - f * rise_time)
+                    (f < 1.0 && rise_time > 0.0).then_some(now - f * rise_time)
                 }
                 0 => rise,
                 _ => None,
