@@ -94,7 +94,10 @@ pub fn run(cell: &Cell, args: &MonitorArgs) -> anyhow::Result<()> {
                 );
             }
             if !src.wait(Duration::from_millis(2)) {
-                anyhow::bail!("interrupted");
+                anyhow::bail!(
+                    "interrupted (SIGINT or SIGTERM) while waiting for cell '{}'",
+                    cell.name
+                );
             }
         }
         view.corrupt = corrupt;

@@ -394,10 +394,10 @@ impl Link {
             // (`termination_requested` consumes the signal: a `TerminationRequest` has seen it.)
             Link::Ice { node, .. } => match node.wait(d) {
                 Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) => {
-                    Err(anyhow::anyhow!("interrupted"))
+                    Err(anyhow::anyhow!("interrupted (SIGINT or SIGTERM)"))
                 }
                 Err(_) if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() => {
-                    Err(anyhow::anyhow!("interrupted"))
+                    Err(anyhow::anyhow!("interrupted (SIGINT or SIGTERM)"))
                 }
                 _ => Ok(()),
             },
@@ -788,7 +788,10 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
             // Ctrl-C or SIGTERM: the robot stands (no lease is honoured any more) and the
             // agent ends, reporting it.
-            anyhow::bail!("interrupted at {:.2} s of cell time, {welds} welds done", clock());
+            anyhow::bail!(
+                "interrupted (SIGINT or SIGTERM) at {:.2} s of cell time, {welds} welds done: the robot stands",
+                clock()
+            );
         }
         let now = clock();
         // Motion since the last tick, under the lease that was in force: only up to its expiry.
@@ -1025,7 +1028,12 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         if wait.is_zero() {
             next = Instant::now();
         }
-        link.wait(wait)?;
+        link.wait(wait).map_err(|e| {
+            anyhow::anyhow!(
+                "{e} at {:.2} s of cell time, {welds} welds done: the robot stands",
+                clock()
+            )
+        })?;
     }
 }
 
