@@ -512,8 +512,9 @@ fn colony(
     let offsets = [1, -1, sx, -sx, sy, -sy];
     let (sl, gl) = (pl(s), pl(g));
     let threads = p.threads.clamp(1, p.ants.max(1));
-    // Per thread: its taboo stamps and its ants' paths.
-    let mut workers: Vec<(Vec<u32>, u32)> = (0..threads).map(|_| (vec![0u32; n], 0u32)).collect();
+    // Per thread: its taboo stamps, and the path buffer its ants walk in.
+    let mut workers: Vec<(Vec<u32>, u32, Vec<usize>)> =
+        (0..threads).map(|_| (vec![0u32; n], 0u32, Vec::with_capacity(1024))).collect();
     // The colony's best paths, shortest first, distinct.
     let mut best: Vec<Vec<usize>> = Vec::new();
     let keep = p.finalists.max(1);
@@ -530,19 +531,22 @@ fn colony(
             let handles: Vec<_> = workers
                 .iter_mut()
                 .enumerate()
-                .map(|(t, (visited, stamp))| {
+                .map(|(t, (visited, stamp, path))| {
                     let ants = (t * per)..((t + 1) * per).min(p.ants);
                     let job = move || {
                         let mut out = Vec::with_capacity(ants.len());
                         for a in ants {
                             *stamp += 1;
                             let mut rng = Pcg64Mcg::seed_from_u64(ant_seed(p.seed, round, it, a));
-                            let mut path = Vec::new();
                             let (arrived, steps) = walk(
                                 cell_r, offsets_r, sl, gl, p, limit, &mut rng, visited, *stamp,
-                                &mut path,
+                                path,
                             );
-                            out.push((arrived, steps, if arrived { path } else { Vec::new() }));
+                            out.push((
+                                arrived,
+                                steps,
+                                if arrived { path.clone() } else { Vec::new() },
+                            ));
                         }
                         out
                     };

@@ -824,14 +824,31 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
             if gate.admit(&l, now).is_err() {
                 continue;
             }
-            // A Hold that finds the robot moving starts its deceleration ramp; any other
-            // command ends a ramp (Go: the lease governs again; Stop and End: stop at once).
-            ramp = if l.command == 1 && now < go_until && go_speed > 0.0 {
-                Some((now, go_speed))
-            } else if l.command == 1 {
-                ramp
-            } else {
-                None
+            // The speed fraction the robot has as this command comes: braking on a Hold,
+            // rising after a stand, or the Go's speed.
+            let speed_now = match ramp {
+                Some((t0, f0)) => f0 * (1.0 - (now - t0) / HOLD_STOP_TIME).clamp(0.0, 1.0),
+                None if now < go_until => {
+                    go_speed * rise.map_or(1.0, |tr| ((now - tr) / rise_time).min(1.0))
+                }
+                None => 0.0,
+            };
+            // A Hold that finds the robot moving starts its deceleration ramp from that speed
+            // (one in progress goes on); any other command ends a ramp (Go: the lease governs
+            // again; Stop and End: stop at once).
+            ramp = match (l.command, ramp) {
+                (1, Some(r)) => Some(r),
+                (1, None) if speed_now > 0.0 => Some((now, speed_now)),
+                _ => None,
+            };
+            // A Go faster than the robot is going accelerates it from the speed it has,
+            // continuously (a Go renewing a rising Go gives the same rise); other commands, and
+            // a Go that slows the robot down, end a rise.
+            rise = match l.command {
+                0 if speed_now < l.speed && rise_time > 0.0 => {
+                    Some(now - speed_now / l.speed * rise_time)
+                }
+                _ => None,
             };
             go_until = match l.command {
                 0 => {
@@ -840,20 +857,6 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
                     (now + d).min(basis + d)
                 }
                 _ => f64::NEG_INFINITY,
-            };
-            // A Go that finds the robot standing, or braking, accelerates it from the speed
-            // it has (continuously); a Go renewing a Go keeps any rise in progress.
-            let going = now < go_until && go_speed > 0.0;
-            let speed_now = ramp.map_or(if going { go_speed } else { 0.0 }, |(t0, f0)| {
-                f0 * (1.0 - (now - t0) / HOLD_STOP_TIME).clamp(0.0, 1.0)
-            });
-            rise = match l.command {
-                0 if !going || ramp.is_some() => {
-                    let f = if l.speed > 0.0 { (speed_now / l.speed).min(1.0) } else { 1.0 };
-                    (f < 1.0 && rise_time > 0.0).then_some(now - f * rise_time)
-                }
-                0 => rise,
-                _ => None,
             };
             go_speed = if l.command == 0 { l.speed } else { 0.0 };
             // Stop: stand (lost, deadlocked); End: the cell is over.
