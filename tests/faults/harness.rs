@@ -336,18 +336,25 @@ impl Oracle {
             .collect()
     }
 
-    /// Smallest robot–robot distance (m) with r1 at `qa`, r2 at `qb`.
+    /// Smallest robot–robot distance (m) with r1 at `qa`, r2 at `qb`; negative (the deepest
+    /// penetration) where capsules overlap.
     pub fn distance(&self, qa: &[f64; 6], qb: &[f64; 6]) -> f64 {
         use parry3d_f64::math::Pose;
         let (a, b) = (self.capsules(0, qa), self.capsules(1, qb));
         let mut d = f64::INFINITY;
         for x in &a {
             for y in &b {
-                d = d.min(
-                    parry3d_f64::query::distance(&Pose::IDENTITY, x, &Pose::IDENTITY, y)
+                let mut e = parry3d_f64::query::distance(&Pose::IDENTITY, x, &Pose::IDENTITY, y)
+                    .unwrap()
+                    .distance;
+                if e <= 0.0 {
+                    // Overlapping: the (negative) penetration depth, as the coordinator's
+                    // clearance is signed.
+                    e = parry3d_f64::query::contact(&Pose::IDENTITY, x, &Pose::IDENTITY, y, 0.0)
                         .unwrap()
-                        .distance,
-                );
+                        .map_or(0.0, |c| c.dist.min(0.0));
+                }
+                d = d.min(e);
             }
         }
         d
