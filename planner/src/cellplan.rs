@@ -11,21 +11,33 @@
 //! A joint only one robot reaches goes to it. The others start with the robot whose home is
 //! nearer in time, taken by pose group as the paper does (a group goes where most of its joints
 //! are nearer), so that pose changes stay few. Then a descent on the split: move one shared
-//! joint from the slower robot to the other when that lowers max(T1, T2) (tours re-sequenced by
-//! 2-opt + Or-opt during the descent), until no move helps. The final tours come from GC-PSO
-//! (with local search, population 100, 500 iterations, seeded).
+//! joint off the robot that finishes last when that lowers the cell time *with waits* (tours
+//! re-sequenced by 2-opt + Or-opt, then walked against each other through the conflict table,
+//! [`crate::conflicts`]), until no move helps. Two more split variants give every pair of
+//! joints whose approach points lie within d_safe + 0.1 m to one robot (r1, then r2).
 //!
-//! # Waits
-//! The final plan is simulated exactly under the coordinator's own safety core
-//! ([`crate::simulate`]): the waits the wait rule imposes where the robots come within the
-//! margin, and the cell time with them. The split search and GC-PSO's fitness do not see waits
-//! yet (no conflict table): waits are predicted for the chosen plan only.
+//! # Sequencing with waits
+//! Per split, [`coordinate`] sequences the robots in turn with GC-PSO (local search on,
+//! population 100, 500 iterations, seeded) whose fitness is the conflict walk's cell time
+//! against the other robot's current order — the waits come from the precomputed conflict
+//! table of the two robots' segments, O(segments) per evaluation — for
+//! [`COORDINATION_ROUNDS`] rounds. Its elites, and the travel-only sequencing for comparison,
+//! are the candidates.
+//!
+//! # Exact check
+//! Every candidate is simulated under the coordinator's own safety core without gates (the
+//! reactive rules alone; ~0.1 s each) and ranked; the best gets the coordination diagram's
+//! gates ([`crate::coordination`], ~1.5 s) and is simulated again, and keeps its gates only if
+//! they make it faster. A candidate that deadlocks or violates is never chosen; if no candidate
+//! of a split is safe, it is re-sequenced with another seed (up to [`SEQUENCE_TRIES`]). Of the
+//! splits' safe plans the fastest wins: its cell time is the simulated one, waits included.
 
 use std::fmt::Write;
 
 use weldcell_model::Cell;
 use weldcell_proto::plan::{Gate, PLAN_FORMAT, Plan, RobotPlan, Task, Waypoint};
 
+use crate::conflicts::{Conflicts, Segment, Walk};
 use crate::costs::{CostModel, Node, RobotCosts};
 use crate::tsp::{Algorithm, Matrix, Params, Problem, TourProblem};
 
@@ -97,6 +109,13 @@ pub struct CellPlan {
     pub gates: Vec<weldcell_coordinator::core::Gate>,
     /// The diagram's share of blocked states and its schedule's cell time (s), if one passed.
     pub coordination: Option<(f64, f64)>,
+    /// The conflict walk's estimate for this plan ([`crate::conflicts`]): cell time with
+    /// waits (s) and waits; `None` where a move is missing.
+    pub estimate: Option<(f64, u32)>,
+    /// Conflicting item pairs in the conflict table, and item pairs tested.
+    pub conflicts: (usize, usize),
+    /// Candidate plans simulated exactly to choose this one.
+    pub simulated: usize,
 }
 
 /// The planner's settings.
@@ -133,7 +152,13 @@ fn sequence(rc: &RobotCosts, joints: &[usize], params: &Params) -> (Vec<usize>, 
         let mut t: Vec<u32> = (0..=joints.len() as u32).collect();
         let mut s = problem.scratch();
         let f = problem.improve(&mut s, &mut t);
-        crate::tsp::Outcome { tour: t, fitness: f, curve: vec![], evaluations: 1 }
+        crate::tsp::Outcome {
+            tour: t.clone(),
+            fitness: f,
+            curve: vec![],
+            evaluations: 1,
+            elites: vec![(t, f)],
+        }
     } else {
         Algorithm::GcPso.run(&problem, params)
     };
@@ -142,16 +167,144 @@ fn sequence(rc: &RobotCosts, joints: &[usize], params: &Params) -> (Vec<usize>, 
     (order, out.fitness)
 }
 
-/// Local-search-only sequencing for the split descent.
-fn quick(rc: &RobotCosts, joints: &[usize]) -> f64 {
+/// Local-search-only sequencing for the split descent: the order and its time.
+fn quick(rc: &RobotCosts, joints: &[usize]) -> (Vec<usize>, f64) {
     if joints.is_empty() {
-        return 0.0;
+        return (Vec::new(), 0.0);
     }
     let problem = TourProblem::new(matrix(rc, joints));
     let mut t: Vec<u32> = (0..=joints.len() as u32).collect();
     let mut s = problem.scratch();
-    problem.improve(&mut s, &mut t)
+    let f = problem.improve(&mut s, &mut t);
+    (t[1..].iter().map(|&k| joints[k as usize - 1]).collect(), f)
 }
+
+/// A walk's score: the cell time with the walk's waits, ties broken by the robots' summed
+/// finish (so the robot that does not decide the cell time still takes its shortest order);
+/// a deadlock or a missing move scores [`DEADLOCK`] plus the tours' work.
+fn score(w: Option<Walk>, work: f64) -> f64 {
+    match w {
+        Some(w) if !w.deadlock => w.cell_time() + 1e-3 * (w.finish[0] + w.finish[1]),
+        _ => DEADLOCK + work,
+    }
+}
+
+/// Score of a sequencing that deadlocks in the conflict walk (s): far above any cell time.
+const DEADLOCK: f64 = 1e5;
+
+/// Robot `k`'s tour over `joints` against the other robot's fixed segments, scored by the
+/// conflict walk ([`crate::conflicts`]): GC-PSO's fitness with waits. The local search
+/// (2-opt + Or-opt) works on the travel times; the walk scores what it leaves.
+struct Coordinated<'a> {
+    inner: TourProblem<Matrix>,
+    joints: &'a [usize],
+    k: usize,
+    conf: &'a Conflicts,
+    other: &'a [Segment],
+}
+
+impl Coordinated<'_> {
+    fn order(&self, tour: &[u32]) -> Vec<usize> {
+        tour[1..].iter().map(|&n| self.joints[n as usize - 1]).collect()
+    }
+}
+
+impl Problem for Coordinated<'_> {
+    type Scratch = <TourProblem<Matrix> as Problem>::Scratch;
+
+    fn nodes(&self) -> usize {
+        self.inner.nodes()
+    }
+
+    fn anchor(&self) -> u32 {
+        0
+    }
+
+    fn fitness(&self, tour: &[u32]) -> f64 {
+        let mut segs = Vec::with_capacity(2 * tour.len() + 1);
+        let w = self.conf.segments(self.k, &self.order(tour), &mut segs).map(|()| {
+            if self.k == 0 {
+                self.conf.walk([&segs, self.other])
+            } else {
+                self.conf.walk([self.other, &segs])
+            }
+        });
+        score(w, self.inner.fitness(tour))
+    }
+
+    fn scratch(&self) -> Self::Scratch {
+        self.inner.scratch()
+    }
+
+    fn improve(&self, scratch: &mut Self::Scratch, tour: &mut [u32]) -> f64 {
+        self.inner.improve(scratch, tour);
+        self.fitness(tour)
+    }
+
+    fn improve_after(&self, scratch: &mut Self::Scratch, tour: &mut [u32], before: &[u32]) -> f64 {
+        self.inner.improve_after(scratch, tour, before);
+        self.fitness(tour)
+    }
+}
+
+/// Sequences both robots of `side` for the shortest cell time with waits: each robot in turn
+/// by GC-PSO against the other's current order ([`Coordinated`]), [`COORDINATION_ROUNDS`]
+/// times, starting from the local-search orders. Returns the candidate order pairs for the
+/// exact simulation: the final pair first, then each robot's runner-up orders (GC-PSO's
+/// elites) with the other's final order.
+fn coordinate(
+    rcs: [&RobotCosts; 2],
+    conf: &Conflicts,
+    side: &[usize],
+    pso: &Params,
+) -> Vec<[Vec<usize>; 2]> {
+    let joints: [Vec<usize>; 2] =
+        std::array::from_fn(|r| (0..side.len()).filter(|&j| side[j] == r).collect());
+    let mut orders: [Vec<usize>; 2] = std::array::from_fn(|r| quick(rcs[r], &joints[r]).0);
+    let mut elites: [Vec<Vec<usize>>; 2] = [Vec::new(), Vec::new()];
+    let mut other = Vec::new();
+    for round in 0..COORDINATION_ROUNDS {
+        for k in 0..2 {
+            if joints[k].len() <= 2 || conf.segments(1 - k, &orders[1 - k], &mut other).is_none() {
+                // Too few joints for a swarm (the local search has the best order), or the
+                // other robot's order has no moves to walk: sequence on travel alone.
+                if round == 0 {
+                    orders[k] = sequence(rcs[k], &joints[k], pso).0;
+                }
+                continue;
+            }
+            let problem = Coordinated {
+                inner: TourProblem::new(matrix(rcs[k], &joints[k])),
+                joints: &joints[k],
+                k,
+                conf,
+                other: &other,
+            };
+            let seed = pso.seed.wrapping_add((round * 2 + k) as u64 * 104_729);
+            let out = Algorithm::GcPso.run(&problem, &Params { seed, ..*pso });
+            orders[k] = problem.order(&out.tour);
+            elites[k] = out.elites.iter().skip(1).map(|(t, _)| problem.order(t)).collect();
+        }
+    }
+    let mut out = vec![orders.clone()];
+    for k in 0..2 {
+        for e in &elites[k] {
+            let mut c = orders.clone();
+            c[k] = e.clone();
+            if !out.contains(&c) {
+                out.push(c);
+            }
+        }
+    }
+    out
+}
+
+/// Candidates of a split that get gates and the exact simulation, best by the reactive
+/// simulation first, until one is safe.
+pub const GATED_TRIES: usize = 3;
+
+/// Rounds of the robot-by-robot coordinated sequencing ([`coordinate`]).
+pub const COORDINATION_ROUNDS: usize = 2;
 
 fn tour_stats(cell: &Cell, rc: &RobotCosts, r: usize, order: &[usize]) -> RobotTour {
     let mut nodes = vec![Node::Home];
@@ -223,11 +376,25 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
     let assigned = |side: &[usize], r: usize| -> Vec<usize> {
         (0..side.len()).filter(|&j| side[j] == r).collect()
     };
-    let eval = |side: &[usize]| -> [f64; 2] {
-        [quick(rcs[0], &assigned(side, 0)), quick(rcs[1], &assigned(side, 1))]
+    // The conflict table of the two robots' segments: the waits inside every fitness below.
+    let conf = Conflicts::new(cell, costs, [0, 1]);
+    let walk = |orders: [&[usize]; 2]| -> Option<Walk> {
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        conf.segments(0, orders[0], &mut a)?;
+        conf.segments(1, orders[1], &mut b)?;
+        Some(conf.walk([&a, &b]))
     };
-    let mut t = eval(&side);
-    // Descent on the split: move a shared joint off the slower robot while max(T) drops.
+    // A split's score: both robots' local-search orders, walked against each other.
+    let eval = |side: &[usize]| -> (f64, [f64; 2]) {
+        let (o0, t0) = quick(rcs[0], &assigned(side, 0));
+        let (o1, t1) = quick(rcs[1], &assigned(side, 1));
+        let w = walk([&o0, &o1]);
+        let finish = w.filter(|w| !w.deadlock).map_or([t0, t1], |w| w.finish);
+        (score(w, t0 + t1), finish)
+    };
+    let (mut score_now, mut t) = eval(&side);
+    // Descent on the split: move a shared joint off the robot that finishes last while the
+    // score (cell time with the walk's waits) drops.
     loop {
         let slow = usize::from(t[1] > t[0]);
         let mut best: Option<(f64, usize, [f64; 2])> = None;
@@ -237,28 +404,27 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
             }
             let mut s2 = side.clone();
             s2[j] = 1 - slow;
-            let t2 = eval(&s2);
-            let m = t2[0].max(t2[1]);
-            if m < t[0].max(t[1]) - 1e-9 && best.as_ref().is_none_or(|b| m < b.0) {
+            let (m, t2) = eval(&s2);
+            if m < score_now - 1e-9 && best.as_ref().is_none_or(|b| m < b.0) {
                 best = Some((m, j, t2));
             }
         }
         match best {
-            Some((_, j, t2)) => {
+            Some((m, j, t2)) => {
                 side[j] = 1 - slow;
+                score_now = m;
                 t = t2;
             }
             None => break,
         }
     }
-    // Sequence with GC-PSO, order the robots through their conflicts by the coordination
-    // diagram (gates), and simulate exactly under the coordinator's core; a plan the core would
-    // stop as deadlocked (or that violates) is discarded and re-sequenced with the next seed, up
-    // to SEQUENCE_TRIES times; of every split variant's safe plan, the fastest wins.
+    // Sequence each split with waits in the fitness, check the candidates exactly (see the
+    // module doc), keep the fastest safe plan.
     let mut best: Option<CellPlan> = None;
     let mut last: Option<CellPlan> = None;
     let mut balanced_time: Option<f64> = None;
-    // Split variants: the balanced split first; then the same with every conflicting pair (a
+    let mut simulated = 0usize;
+    // Split variants: the descent's split first; then the same with every conflicting pair (a
     // joint of each robot whose approach points lie within d_safe + 0.1 m, so the guns cannot
     // be at both at once) given to one robot, first r1, then r2.
     let mut variants = vec![side.clone()];
@@ -278,40 +444,95 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
             variants.push(v);
         }
     }
-    'outer: for (vi, side) in variants.iter().enumerate() {
+    for (vi, side) in variants.iter().enumerate() {
+        let mut variant_best: Option<CellPlan> = None;
         for attempt in 0..SEQUENCE_TRIES {
             let pso = Params { seed: p.pso.seed.wrapping_add(attempt as u64 * 7919), ..p.pso };
-            let mut tours = Vec::new();
-            for (r, rc) in rcs.iter().enumerate() {
-                let joints = assigned(side, r);
-                let (order, _) = sequence(rc, &joints, &pso);
-                tours.push(tour_stats(cell, rc, r, &order));
+            let mut cands = coordinate(rcs, &conf, side, &pso);
+            // The travel-only sequencing (each robot by GC-PSO on its own time) competes too.
+            let plain: [Vec<usize>; 2] =
+                std::array::from_fn(|r| sequence(rcs[r], &assigned(side, r), &pso).0);
+            if !cands.contains(&plain) {
+                cands.push(plain);
             }
-            let cell_time = tours.iter().map(|t| t.time).fold(0.0, f64::max);
-            let balanced = (tours[0].time - tours[1].time).abs() < cell.process.balance_tolerance;
-            let mut cp = CellPlan {
-                tours,
-                cell_time,
-                balanced,
-                waits_modelled: false,
-                prediction: None,
-                note: None,
-                gates: Vec::new(),
-                coordination: None,
-            };
-            if let Some(c) = crate::coordination::plan_gates(cell, &plan_file(cell, costs, &cp)) {
-                cp.gates = c.gates;
-                cp.coordination = Some((c.blocked_share, c.cell_time));
+            // Rank the candidates by the core's reactive rules alone (no gates: cheap), then
+            // plan gates for the best and simulate it exactly; the next one only if that
+            // one is unsafe.
+            let mut ranked: Vec<(f64, CellPlan, Option<crate::simulate::Prediction>)> = cands
+                .iter()
+                .map(|orders| {
+                    let tours: Vec<RobotTour> =
+                        (0..2).map(|r| tour_stats(cell, rcs[r], r, &orders[r])).collect();
+                    let estimate = walk([&orders[0], &orders[1]]);
+                    let cell_time = tours.iter().map(|t| t.time).fold(0.0, f64::max);
+                    let balanced =
+                        (tours[0].time - tours[1].time).abs() < cell.process.balance_tolerance;
+                    let cp = CellPlan {
+                        tours,
+                        cell_time,
+                        balanced,
+                        waits_modelled: false,
+                        prediction: None,
+                        note: None,
+                        gates: Vec::new(),
+                        coordination: None,
+                        estimate: estimate.map(|w| (w.cell_time(), w.waits)),
+                        conflicts: (conf.conflicting, conf.live[0] * conf.live[1]),
+                        simulated: 0,
+                    };
+                    let pred = crate::simulate::simulate(cell, costs, &cp);
+                    simulated += 1;
+                    let ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
+                    let key = if ok {
+                        pred.cell_time
+                    } else {
+                        DEADLOCK + estimate.map_or(DEADLOCK, |w| w.cell_time().min(DEADLOCK))
+                    };
+                    (key, cp, ok.then_some(pred))
+                })
+                .collect();
+            ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for (_, mut cp, reactive) in ranked.into_iter().take(GATED_TRIES) {
+                let ungated = cp.clone();
+                if let Some(c) = crate::coordination::plan_gates(cell, &plan_file(cell, costs, &cp))
+                {
+                    cp.gates = c.gates;
+                    cp.coordination = Some((c.blocked_share, c.cell_time));
+                }
+                let mut pred = crate::simulate::simulate(cell, costs, &cp);
+                simulated += 1;
+                let mut ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
+                // Gates are an optimisation: where the reactive rules alone are safe and
+                // faster, the plan carries none.
+                if let Some(r) = reactive
+                    && (!ok || r.cell_time < pred.cell_time)
+                {
+                    cp = ungated;
+                    pred = r;
+                    ok = true;
+                }
+                cp.cell_time = pred.cell_time;
+                cp.balanced =
+                    (pred.finish[0] - pred.finish[1]).abs() < cell.process.balance_tolerance;
+                cp.waits_modelled = true;
+                cp.prediction = Some(pred);
+                if ok {
+                    if variant_best.as_ref().is_none_or(|b| cp.cell_time < b.cell_time) {
+                        variant_best = Some(cp);
+                    }
+                    break;
+                }
+                last = Some(cp);
             }
-            let pred = crate::simulate::simulate(cell, costs, &cp);
-            let ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
-            cp.cell_time = pred.cell_time;
-            cp.balanced = (pred.finish[0] - pred.finish[1]).abs() < cell.process.balance_tolerance;
-            cp.waits_modelled = true;
-            cp.prediction = Some(pred);
-            if vi == 0 {
-                balanced_time = Some(if ok { cp.cell_time } else { f64::INFINITY });
-            } else {
+            if variant_best.is_some() {
+                break;
+            }
+        }
+        if vi == 0 {
+            balanced_time = Some(variant_best.as_ref().map_or(f64::INFINITY, |c| c.cell_time));
+        }
+        if let Some(mut cp) = variant_best {
+            if vi > 0 {
                 cp.note = Some(match balanced_time {
                     Some(t) if t.is_finite() => format!(
                         "the balanced split takes {t:.2} s under the coordinator's safety rules; the conflicting joints on one robot are faster"
@@ -319,14 +540,13 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
                     _ => "the balanced split deadlocks or violates under the coordinator's safety rules; the conflicting joints went to one robot".into(),
                 });
             }
-            if ok {
-                if best.as_ref().is_none_or(|b| cp.cell_time < b.cell_time) {
-                    best = Some(cp);
-                }
-                continue 'outer;
+            if best.as_ref().is_none_or(|b| cp.cell_time < b.cell_time) {
+                best = Some(cp);
             }
-            last = Some(cp);
         }
+    }
+    if let Some(b) = best.as_mut() {
+        b.simulated = simulated;
     }
     match best {
         Some(cp) => Ok(cp),
@@ -433,6 +653,13 @@ pub fn summary(cell: &Cell, plan: &CellPlan) -> String {
             "coordination diagram: {:.1} % of states blocked, fastest order {t:.2} s, {} planned waits (gates)",
             100.0 * blocked,
             plan.gates.len()
+        );
+    }
+    if let Some((t, waits)) = plan.estimate {
+        let _ = writeln!(
+            s,
+            "conflict table: {} of {} segment pairs within the hold margin; the walk's estimate {t:.2} s with {waits} waits; {} candidates simulated",
+            plan.conflicts.0, plan.conflicts.1, plan.simulated
         );
     }
     if let Some(p) = &plan.prediction {

@@ -14,6 +14,7 @@
 
 pub mod cellplan;
 pub mod cli;
+pub mod conflicts;
 pub mod coordination;
 pub mod costs;
 pub mod export;

@@ -308,7 +308,13 @@ pub struct Outcome {
     /// Fitness evaluations spent (each one a candidate tour scored, local-searched first when
     /// the switch is on).
     pub evaluations: u64,
+    /// The [`ELITES`] best distinct tours seen, best first, with their fitness (the first is
+    /// `tour`): the candidates a caller may check further.
+    pub elites: Vec<(Vec<u32>, f64)>,
 }
+
+/// How many distinct best tours a run keeps ([`Outcome::elites`]).
+pub const ELITES: usize = 4;
 
 /// The five solvers, for callers that choose at run time.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -362,6 +368,7 @@ pub(crate) struct Tracker<'p, P: Problem> {
     pub(crate) best: Vec<u32>,
     pub(crate) best_fitness: f64,
     pub(crate) curve: Vec<f64>,
+    elites: Vec<(Vec<u32>, f64)>,
 }
 
 impl<'p, P: Problem> Tracker<'p, P> {
@@ -374,6 +381,7 @@ impl<'p, P: Problem> Tracker<'p, P> {
             best: Vec::new(),
             best_fitness: f64::INFINITY,
             curve: Vec::with_capacity(params.iters + 1),
+            elites: Vec::with_capacity(ELITES + 1),
         }
     }
 
@@ -413,6 +421,13 @@ impl<'p, P: Problem> Tracker<'p, P> {
             self.best.clear();
             self.best.extend_from_slice(tour);
         }
+        let worst =
+            if self.elites.len() < ELITES { f64::INFINITY } else { self.elites[ELITES - 1].1 };
+        if f < worst && !self.elites.iter().any(|(t, _)| t.as_slice() == tour) {
+            let at = self.elites.partition_point(|(_, g)| *g <= f);
+            self.elites.insert(at, (tour.to_vec(), f));
+            self.elites.truncate(ELITES);
+        }
     }
 
     /// Closes an iteration: records the best so far.
@@ -426,6 +441,7 @@ impl<'p, P: Problem> Tracker<'p, P> {
             fitness: self.best_fitness,
             curve: self.curve,
             evaluations: self.evaluations,
+            elites: self.elites,
         }
     }
 }

@@ -1,0 +1,618 @@
+//! The conflict table of two robots' path segments, and the timeline walk that turns it into
+//! waits: the cheap wait model inside the planner's fitness (GC-PSO and the split search).
+//!
+//! # Segments
+//! A robot's tour is a chain of **segments**: the air move from one node to the next (the
+//! reversal dwell before it included), then the work at the joint (approach, weld, retract).
+//! Between two segments the robot stands at a node (home or a joint's approach point), and
+//! that is where it waits. Every move the cost model knows, every joint's work and every
+//! node's stand is an *item*; its volume is the robot's capsules at its configurations, densely
+//! sampled (joint steps of at most [`DQ`] rad, as the agents interpolate in joint space).
+//!
+//! # Table
+//! Two items of the two robots *conflict* when some pose of one and some pose of the other
+//! come closer than the coordinator's hold margin at the items' speeds
+//! ([`Config::margin`] plus its hysteresis; a stand counts as still). The test is exact on the
+//! samples, pruned in three levels: per-capsule boxes of the whole item, per-chunk boxes, and
+//! capsule–capsule distances only where the boxes come within the margin.
+//!
+//! # Walk
+//! [`Conflicts::walk`] times two tours against each other: a robot enters its next segment
+//! only if it does not conflict with what the other occupies now (its segment in progress, or
+//! the node it stands at); otherwise it stands and waits until the other finishes that
+//! segment. Two segments in progress never conflict, so the walk is a coordination diagram at
+//! segment granularity — coarser than [`crate::coordination`]'s (a segment is held whole),
+//! hence an upper estimate of the waits, but O(segments) per evaluation. When both robots
+//! stand and each one's next segment conflicts with the other's stand, the walk is
+//! deadlocked. Ties go to the robot with more work left (the paper's rule: the one with less
+//! remaining work waits).
+//!
+//! The walk is a fitness, not a safety check: the chosen plans are still simulated exactly
+//! under the coordinator's core ([`crate::simulate`]).
+
+use weldcell_coordinator::core::Config;
+use weldcell_model::Cell;
+use weldcell_model::geometry::{Capsule, capsule_capsule};
+use weldcell_model::kinematics::Joints;
+use weldcell_model::motion::profiled_duration;
+use weldcell_model::robot::PosedRobot;
+
+use crate::costs::{CostModel, Node};
+
+/// Largest joint step between two samples of an item's volume (rad).
+pub const DQ: f64 = 0.05;
+
+/// Threads that build the table.
+const THREADS: usize = 2;
+
+/// Samples per chunk of an item's volume.
+const CHUNK: usize = 4;
+
+#[derive(Clone, Copy, Debug)]
+struct Aabb {
+    lo: [f64; 3],
+    hi: [f64; 3],
+}
+
+impl Aabb {
+    const EMPTY: Aabb = Aabb { lo: [f64::INFINITY; 3], hi: [f64::NEG_INFINITY; 3] };
+
+    fn add_capsule(&mut self, c: &Capsule) {
+        for p in [&c.a, &c.b] {
+            for i in 0..3 {
+                self.lo[i] = self.lo[i].min(p[i] - c.radius);
+                self.hi[i] = self.hi[i].max(p[i] + c.radius);
+            }
+        }
+    }
+
+    fn merge(&mut self, o: &Aabb) {
+        for i in 0..3 {
+            self.lo[i] = self.lo[i].min(o.lo[i]);
+            self.hi[i] = self.hi[i].max(o.hi[i]);
+        }
+    }
+
+    /// Distance between two boxes (0 when they overlap): a lower bound of the distance of
+    /// anything inside them.
+    fn distance(&self, o: &Aabb) -> f64 {
+        let mut s = 0.0;
+        for i in 0..3 {
+            let g = (self.lo[i] - o.hi[i]).max(o.lo[i] - self.hi[i]).max(0.0);
+            s += g * g;
+        }
+        s.sqrt()
+    }
+}
+
+/// One item's sampled volume.
+#[derive(Clone, Debug, Default)]
+struct Volume {
+    /// Capsules per sample.
+    caps: usize,
+    /// Every sample's capsules, `samples × caps`.
+    poses: Vec<Capsule>,
+    /// Per chunk: per capsule box (`caps` of them), then the chunk's box.
+    chunks: Vec<Aabb>,
+    /// Per capsule box of the whole item.
+    whole: Vec<Aabb>,
+    /// Planned speed for the margin (m/s).
+    speed: f64,
+}
+
+impl Volume {
+    fn new(cell: &Cell, r: usize, samples: &[Joints], speed: f64) -> Volume {
+        let robot = &cell.robots[r];
+        // Joint steps of about DQ: the cost model's samples thinned where they are denser
+        // (its collision checks sample finely), interpolated where they are sparser.
+        let step = |a: &Joints, b: &Joints| (0..6).map(|k| (b[k] - a[k]).abs()).fold(0.0, f64::max);
+        let mut dense: Vec<Joints> = Vec::new();
+        for (i, q) in samples.iter().enumerate() {
+            let Some(a) = dense.last().copied() else {
+                dense.push(*q);
+                continue;
+            };
+            let dq = step(&a, q);
+            if dq < DQ && i + 1 < samples.len() {
+                continue;
+            }
+            let n = (dq / DQ).ceil().max(1.0) as usize;
+            for s in 1..n {
+                let f = s as f64 / n as f64;
+                dense.push(std::array::from_fn(|k| a[k] + (q[k] - a[k]) * f));
+            }
+            dense.push(*q);
+        }
+        let caps = robot.capsules.len();
+        let mut links = Vec::new();
+        let mut pr = PosedRobot::default();
+        let mut poses = Vec::with_capacity(dense.len() * caps);
+        for q in &dense {
+            robot.pose_capsules(q, &mut links, &mut pr);
+            poses.extend_from_slice(&pr.caps);
+        }
+        let n = dense.len();
+        let mut chunks = Vec::new();
+        let mut whole = vec![Aabb::EMPTY; caps];
+        for c0 in (0..n).step_by(CHUNK) {
+            let mut per = vec![Aabb::EMPTY; caps];
+            for s in c0..(c0 + CHUNK).min(n) {
+                for (c, b) in per.iter_mut().enumerate() {
+                    b.add_capsule(&poses[s * caps + c]);
+                }
+            }
+            let mut all = Aabb::EMPTY;
+            for (c, b) in per.iter().enumerate() {
+                all.merge(b);
+                whole[c].merge(b);
+            }
+            chunks.extend(per);
+            chunks.push(all);
+        }
+        Volume { caps, poses, chunks, whole, speed }
+    }
+
+    fn samples(&self) -> usize {
+        self.poses.len() / self.caps.max(1)
+    }
+
+    /// Whether some sample of `self` and some sample of `o` come closer than `th`.
+    fn near(&self, o: &Volume, th: f64) -> bool {
+        if self.poses.is_empty() || o.poses.is_empty() {
+            return false;
+        }
+        let close = self.whole.iter().any(|a| o.whole.iter().any(|b| a.distance(b) < th));
+        if !close {
+            return false;
+        }
+        let (ca, cb) = (self.caps, o.caps);
+        let (na, nb) = (self.samples(), o.samples());
+        for (ia, ka) in self.chunks.chunks(ca + 1).enumerate() {
+            for (ib, kb) in o.chunks.chunks(cb + 1).enumerate() {
+                if ka[ca].distance(&kb[cb]) >= th {
+                    continue;
+                }
+                for (x, bx) in ka[..ca].iter().enumerate() {
+                    for (y, by) in kb[..cb].iter().enumerate() {
+                        if bx.distance(by) >= th {
+                            continue;
+                        }
+                        for sa in ia * CHUNK..((ia + 1) * CHUNK).min(na) {
+                            for sb in ib * CHUNK..((ib + 1) * CHUNK).min(nb) {
+                                let d = capsule_capsule(
+                                    &self.poses[sa * ca + x],
+                                    &o.poses[sb * cb + y],
+                                )
+                                .distance;
+                                if d < th {
+                                    return true;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        false
+    }
+}
+
+/// One segment of a tour, as the walk sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Segment {
+    /// The segment's item.
+    pub item: u32,
+    /// The item of the node the robot stands at before it.
+    pub stand: u32,
+    /// Duration (s).
+    pub secs: f64,
+}
+
+/// What a walk gives.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Walk {
+    /// Each robot's finish time, waits included (s).
+    pub finish: [f64; 2],
+    /// Each robot's time standing for the other (s).
+    pub wait: [f64; 2],
+    /// Waits started.
+    pub waits: u32,
+    /// Both robots stand, each blocked by the other.
+    pub deadlock: bool,
+}
+
+impl Walk {
+    /// The cell time: max of the finishes, or infinity for a deadlock.
+    pub fn cell_time(&self) -> f64 {
+        if self.deadlock { f64::INFINITY } else { self.finish[0].max(self.finish[1]) }
+    }
+}
+
+/// The conflict table of two robots and the items' durations.
+#[derive(Clone, Debug)]
+pub struct Conflicts {
+    /// Cell indices of the two robots.
+    pub robots: [usize; 2],
+    joints: usize,
+    items: usize,
+    /// Row-major bits: item of robot 0 × item of robot 1.
+    bits: Vec<u64>,
+    /// Per robot, per joint: the work's duration (approach, weld, retract) (s).
+    work: [Vec<f64>; 2],
+    /// Per robot, per (from, to) node pair: the move's duration without the work at its end,
+    /// reversal dwell included (s); `NaN` where the cost model has no move.
+    moves: [Vec<f64>; 2],
+    /// Items of each robot with a volume.
+    pub live: [usize; 2],
+    /// Conflicting pairs among them.
+    pub conflicting: usize,
+}
+
+impl Conflicts {
+    /// Node index: 0 is home, `1 + j` is joint `j`.
+    fn node(n: Node) -> usize {
+        match n {
+            Node::Home => 0,
+            Node::Joint(j) => 1 + j,
+        }
+    }
+
+    fn stand_item(&self, node: usize) -> u32 {
+        node as u32
+    }
+
+    fn work_item(&self, j: usize) -> u32 {
+        (self.joints + 1 + j) as u32
+    }
+
+    fn move_item(&self, a: usize, b: usize) -> u32 {
+        let (a, b) = if a < b { (a, b) } else { (b, a) };
+        // Upper triangle of (joints + 1)² without the diagonal, row-major.
+        let n = self.joints + 1;
+        let row = a * n - a * (a + 1) / 2;
+        (2 * self.joints + 1 + row + (b - a - 1)) as u32
+    }
+
+    /// Builds the table of robots `robots` from the cost model.
+    pub fn new(cell: &Cell, costs: &CostModel, robots: [usize; 2]) -> Conflicts {
+        let cfg = Config::for_cell(cell);
+        let joints = cell.joints.len();
+        let n = joints + 1;
+        let items = 2 * joints + 1 + n * (n - 1) / 2;
+        let mut me = Conflicts {
+            robots,
+            joints,
+            items,
+            bits: vec![0; (items * items).div_ceil(64)],
+            work: [vec![f64::NAN; joints], vec![f64::NAN; joints]],
+            moves: [vec![f64::NAN; n * n], vec![f64::NAN; n * n]],
+            live: [0, 0],
+            conflicting: 0,
+        };
+        let p = &cell.process;
+        let v = p.travel_speed;
+        let mut vols: [Vec<Volume>; 2] = [Vec::new(), Vec::new()];
+        for k in 0..2 {
+            let r = robots[k];
+            let robot = &cell.robots[r];
+            let rc = &costs.robots[r];
+            let mut vol = vec![Volume::default(); items];
+            let node_q = |u: usize| {
+                if u == 0 {
+                    Some(robot.home)
+                } else {
+                    cell.reach[u - 1][r].as_ref().ok().map(|x| x.approach)
+                }
+            };
+            for u in 0..n {
+                if let Some(q) = node_q(u) {
+                    vol[me.stand_item(u) as usize] = Volume::new(cell, r, &[q], 0.0);
+                }
+            }
+            for j in 0..joints {
+                if let Ok(x) = &cell.reach[j][r] {
+                    vol[me.work_item(j) as usize] =
+                        Volume::new(cell, r, &[x.approach, x.weld.q], v);
+                    let nominal = robot.move_time(&x.approach, &x.weld.q, v).max(p.standoff / v);
+                    me.work[k][j] = p.weld_time + 2.0 * profiled_duration(nominal, p.ramp_time());
+                }
+            }
+            for e in &rc.edges {
+                let (a, b) = (Self::node(e.from), Self::node(e.to));
+                let work = if b > 0 { me.work[k][b - 1] } else { 0.0 };
+                me.moves[k][a * n + b] = e.time - work;
+                let it = me.move_item(a, b) as usize;
+                if vol[it].poses.is_empty() {
+                    vol[it] = Volume::new(cell, r, &e.samples, v);
+                }
+            }
+            me.live[k] = vol.iter().filter(|x| !x.poses.is_empty()).count();
+            vols[k] = vol;
+        }
+        // Rows of robot 0's items split over two threads (the machine's cores).
+        let [v0, v1] = &vols;
+        let row = |a: usize| -> Vec<usize> {
+            let va = &v0[a];
+            if va.poses.is_empty() {
+                return Vec::new();
+            }
+            (0..items)
+                .filter(|&b| va.near(&v1[b], cfg.margin(va.speed, v1[b].speed) + cfg.hysteresis))
+                .collect()
+        };
+        let rows: Vec<Vec<usize>> = std::thread::scope(|s| {
+            let hs: Vec<_> = (0..THREADS)
+                .map(|t| {
+                    let row = &row;
+                    s.spawn(move || {
+                        (0..items)
+                            .filter(|a| a % THREADS == t)
+                            .map(|a| (a, row(a)))
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            let mut rows = vec![Vec::new(); items];
+            for h in hs {
+                for (a, r) in h.join().expect("conflict table thread panicked") {
+                    rows[a] = r;
+                }
+            }
+            rows
+        });
+        for (a, r) in rows.iter().enumerate() {
+            for &b in r {
+                let bit = a * items + b;
+                me.bits[bit / 64] |= 1 << (bit % 64);
+                me.conflicting += 1;
+            }
+        }
+        me
+    }
+
+    /// Whether item `a` of robot 0 and item `b` of robot 1 conflict.
+    pub fn conflict(&self, a: u32, b: u32) -> bool {
+        let bit = a as usize * self.items + b as usize;
+        self.bits[bit / 64] >> (bit % 64) & 1 == 1
+    }
+
+    /// The segments of robot `k` (0 or 1) welding `order` (cell joint indices) from home and
+    /// back, appended to `out` (cleared first). `None` if the cost model lacks a move.
+    pub fn segments(&self, k: usize, order: &[usize], out: &mut Vec<Segment>) -> Option<()> {
+        out.clear();
+        let n = self.joints + 1;
+        let mut prev = 0usize;
+        for &j in order.iter().chain(std::iter::once(&usize::MAX)) {
+            let to = if j == usize::MAX { 0 } else { 1 + j };
+            let secs = self.moves[k][prev * n + to];
+            if secs.is_nan() {
+                return None;
+            }
+            out.push(Segment {
+                item: self.move_item(prev, to),
+                stand: self.stand_item(prev),
+                secs,
+            });
+            if to > 0 {
+                out.push(Segment {
+                    item: self.work_item(j),
+                    stand: self.stand_item(to),
+                    secs: self.work[k][j],
+                });
+            }
+            prev = to;
+        }
+        Some(())
+    }
+
+    fn clash(&self, k: usize, mine: u32, theirs: u32) -> bool {
+        if k == 0 { self.conflict(mine, theirs) } else { self.conflict(theirs, mine) }
+    }
+
+    /// Times the two robots' segment chains against each other (see the module doc).
+    pub fn walk(&self, segs: [&[Segment]; 2]) -> Walk {
+        let len = [segs[0].len(), segs[1].len()];
+        let total: [f64; 2] = std::array::from_fn(|k| segs[k].iter().map(|s| s.secs).sum());
+        let mut done = [0.0f64; 2];
+        let mut i = [0usize; 2];
+        let mut free = [0.0f64; 2];
+        let mut wait = [0.0f64; 2];
+        let mut waiting = [false; 2];
+        let mut waits = 0u32;
+        let home = self.stand_item(0);
+        loop {
+            let fin = [i[0] >= len[0], i[1] >= len[1]];
+            if fin[0] && fin[1] {
+                return Walk { finish: free, wait, waits, deadlock: false };
+            }
+            // The robot to decide: the earlier one; on a tie, the one with more work left.
+            let k = if fin[0] || fin[1] {
+                usize::from(fin[0])
+            } else if free[0] != free[1] {
+                usize::from(free[1] < free[0])
+            } else {
+                usize::from(total[1] - done[1] > total[0] - done[0])
+            };
+            let o = 1 - k;
+            let now = free[k];
+            let occ = |o: usize, fin: bool| {
+                if free[o] > now {
+                    segs[o][i[o] - 1].item
+                } else if fin {
+                    home
+                } else {
+                    segs[o][i[o]].stand
+                }
+            };
+            let next = segs[k][i[k]];
+            if !self.clash(k, next.item, occ(o, fin[o])) {
+                free[k] = now + next.secs;
+                done[k] += next.secs;
+                i[k] += 1;
+                waiting[k] = false;
+                continue;
+            }
+            if free[o] > now {
+                // The other is in a conflicting segment: stand until it is through.
+                if !waiting[k] {
+                    waits += 1;
+                    waiting[k] = true;
+                }
+                wait[k] += free[o] - now;
+                free[k] = free[o];
+                continue;
+            }
+            // The other stands too (or is home): let it go first, if it can.
+            if !fin[o] && !self.clash(o, segs[o][i[o]].item, next.stand) {
+                let s = segs[o][i[o]];
+                free[o] = now + s.secs;
+                done[o] += s.secs;
+                i[o] += 1;
+                waiting[o] = false;
+                continue;
+            }
+            return Walk { finish: free, wait, waits, deadlock: true };
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn table(items: usize, pairs: &[(u32, u32)]) -> Conflicts {
+        let mut c = Conflicts {
+            robots: [0, 1],
+            joints: 0,
+            items,
+            bits: vec![0; (items * items).div_ceil(64)],
+            work: [vec![], vec![]],
+            moves: [vec![], vec![]],
+            live: [items, items],
+            conflicting: 0,
+        };
+        for &(a, b) in pairs {
+            let bit = a as usize * items + b as usize;
+            c.bits[bit / 64] |= 1 << (bit % 64);
+        }
+        c
+    }
+
+    fn seg(item: u32, stand: u32, secs: f64) -> Segment {
+        Segment { item, stand, secs }
+    }
+
+    #[test]
+    fn without_conflicts_each_robot_finishes_at_its_own_time() {
+        let c = table(10, &[]);
+        let a = [seg(1, 0, 2.0), seg(2, 3, 1.0)];
+        let b = [seg(4, 0, 5.0)];
+        let w = c.walk([&a, &b]);
+        assert_eq!(w.finish, [3.0, 5.0]);
+        assert_eq!(w.waits, 0);
+        assert!(!w.deadlock);
+    }
+
+    #[test]
+    fn a_conflicting_segment_waits_for_the_others_segment_to_end() {
+        // Robot 0's second segment (item 2) conflicts with robot 1's only segment (item 4),
+        // which runs 0..5 s: robot 0 stands from 2 s to 5 s, then takes 1 s.
+        let c = table(10, &[(2, 4)]);
+        let a = [seg(1, 0, 2.0), seg(2, 3, 1.0)];
+        let b = [seg(4, 0, 5.0)];
+        let w = c.walk([&a, &b]);
+        assert_eq!(w.finish, [6.0, 5.0]);
+        assert_eq!(w.wait, [3.0, 0.0]);
+        assert_eq!(w.waits, 1);
+        assert_eq!(w.cell_time(), 6.0);
+    }
+
+    #[test]
+    fn on_a_tie_the_robot_with_more_work_left_goes_first() {
+        // Both first segments conflict; robot 1 has more work, so robot 0 waits.
+        let c = table(10, &[(1, 4)]);
+        let a = [seg(1, 0, 1.0)];
+        let b = [seg(4, 0, 3.0)];
+        let w = c.walk([&a, &b]);
+        assert_eq!(w.finish, [4.0, 3.0]);
+        assert_eq!(w.wait, [3.0, 0.0]);
+    }
+
+    #[test]
+    fn two_robots_each_standing_in_the_others_way_deadlock() {
+        // Robot 0 stands at item 3 and needs item 2; robot 1 stands at item 6 and needs 5;
+        // each next segment conflicts with the other's stand.
+        let c = table(10, &[(2, 6), (3, 5), (1, 5), (2, 4)]);
+        let a = [seg(1, 0, 1.0), seg(2, 3, 1.0)];
+        let b = [seg(4, 0, 1.0), seg(5, 6, 1.0)];
+        let w = c.walk([&a, &b]);
+        assert!(w.deadlock);
+        assert_eq!(w.cell_time(), f64::INFINITY);
+    }
+
+    #[test]
+    fn the_pruned_volume_test_is_exact_on_the_samples() {
+        // Paths of both robots of the default cell from near home to somewhere else; `near`
+        // (boxes, then capsules) must agree with the brute-force whole-arm clearance over the
+        // same sampled poses just above and just below it.
+        let cell = Cell::load_default().expect("default cell");
+        let caps = [cell.robots[0].capsules.len(), cell.robots[1].capsules.len()];
+        let mut checked = 0;
+        for trial in 0..12 {
+            let t = trial as f64;
+            let q = |r: usize, k: f64| -> Joints {
+                let h = cell.robots[r].home;
+                std::array::from_fn(|i| h[i] + 0.6 * (1.7 * t + 0.9 * i as f64 + k).sin())
+            };
+            let va = Volume::new(&cell, 0, &[q(0, 0.0), q(0, 2.0)], 0.0);
+            let vb = Volume::new(&cell, 1, &[q(1, 1.0), q(1, 3.5)], 0.0);
+            let posed = |v: &Volume, s: usize, c: usize| PosedRobot {
+                caps: v.poses[s * c..(s + 1) * c].to_vec(),
+            };
+            let mut min = f64::INFINITY;
+            for sa in 0..va.samples() {
+                for sb in 0..vb.samples() {
+                    let d = weldcell_model::clearance::robot_robot(
+                        &cell.robots[0],
+                        &posed(&va, sa, caps[0]),
+                        &cell.robots[1],
+                        &posed(&vb, sb, caps[1]),
+                    )
+                    .robot
+                    .distance;
+                    min = min.min(d);
+                }
+            }
+            assert!(va.samples() > 2 && vb.samples() > 2, "paths are sampled");
+            if min > 0.0 {
+                assert!(!va.near(&vb, min - 1e-6), "trial {trial}: near below the minimum {min}");
+                assert!(
+                    va.near(&vb, min + 1e-6),
+                    "trial {trial}: not near above the minimum {min}"
+                );
+                checked += 1;
+            }
+        }
+        assert!(checked >= 6, "only {checked} trials had separate robots");
+    }
+
+    #[test]
+    fn move_items_are_distinct_and_symmetric() {
+        let c = Conflicts { joints: 4, ..table(1, &[]) };
+        let mut seen = std::collections::HashSet::new();
+        for a in 0..5 {
+            for b in 0..5 {
+                if a != b {
+                    assert_eq!(c.move_item(a, b), c.move_item(b, a));
+                    if a < b {
+                        let it = c.move_item(a, b);
+                        assert!(it >= 9, "{a}->{b} overlaps stands and works");
+                        assert!(seen.insert(it), "{a}->{b} repeats item {it}");
+                    }
+                }
+            }
+        }
+        assert_eq!(seen.len(), 10);
+        assert_eq!(*seen.iter().max().unwrap() as usize, 2 * 4 + 1 + 10 - 1);
+    }
+}
