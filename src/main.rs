@@ -60,6 +60,10 @@ enum Command {
         /// Where to write the plan file.
         #[arg(long, default_value = "plan.json")]
         out: PathBuf,
+        /// How moves are timed: `limits` (TCP speed, joint-speed limits, acceleration) or the
+        /// paper's plain `paper` (L / v); the agents then move as the plan says.
+        #[arg(long, default_value = "limits")]
+        time_model: TimeModelArg,
         /// Print the summary as JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -377,6 +381,24 @@ impl From<Avoidance> for weldcell_planner::moves::Avoidance {
     }
 }
 
+/// How the planner times moves.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum TimeModelArg {
+    /// TCP speed, joint-speed limits, acceleration ramps.
+    Limits,
+    /// The paper's plain L / v.
+    Paper,
+}
+
+impl From<TimeModelArg> for weldcell_proto::plan::TimeModel {
+    fn from(t: TimeModelArg) -> Self {
+        match t {
+            TimeModelArg::Limits => weldcell_proto::plan::TimeModel::Limits,
+            TimeModelArg::Paper => weldcell_proto::plan::TimeModel::Paper,
+        }
+    }
+}
+
 /// Exit code for bad input (a cell, plan or argument that does not validate).
 const EXIT_BAD_INPUT: u8 = 2;
 
@@ -396,9 +418,12 @@ fn session_id() -> u64 {
 }
 
 /// The cell and a plan made for it, or `None` after printing why (bad input).
+/// With `execute`, the plan must be one robots may follow
+/// ([`weldcell_proto::Plan::check_executable`]).
 fn load_with_plan(
     cell: Option<PathBuf>,
     plan: &std::path::Path,
+    execute: bool,
 ) -> Option<(weldcell_model::Cell, weldcell_proto::Plan)> {
     let c = match load(cell) {
         Ok(c) => c,
@@ -414,7 +439,9 @@ fn load_with_plan(
             return None;
         }
     };
-    match weldcell_proto::Plan::decode(&bytes, &c.hash) {
+    match weldcell_proto::Plan::decode(&bytes, &c.hash)
+        .and_then(|p| if execute { p.check_executable().map(|()| p) } else { Ok(p) })
+    {
         Ok(p) => Some((c, p)),
         Err(e) => {
             eprintln!("error: {}: {e}", plan.display());
@@ -643,7 +670,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             if realtime {
                 set_realtime("coordinator", weldcell_proto::ice::PRIORITY_COORDINATOR);
             }
-            let Some((c, p)) = load_with_plan(cell, &plan) else {
+            let Some((c, p)) = load_with_plan(cell, &plan, true) else {
                 return Ok(ExitCode::from(EXIT_BAD_INPUT));
             };
             let args = weldcell_coordinator::run::CoordArgs {
@@ -700,7 +727,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 }
             };
             let (c, p) = match &plan {
-                Some(plan) => match load_with_plan(cell, plan) {
+                Some(plan) => match load_with_plan(cell, plan, true) {
                     Some(x) => x,
                     None => return Ok(ExitCode::from(EXIT_BAD_INPUT)),
                 },
@@ -767,7 +794,18 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Plan { cell, paths_only, export, seed, avoidance, out, json, cache, fault } => {
+        Command::Plan {
+            cell,
+            paths_only,
+            export,
+            seed,
+            avoidance,
+            out,
+            time_model,
+            json,
+            cache,
+            fault,
+        } => {
             if fault.as_deref() == Some("crash") {
                 eprintln!("[plan] fault injected: crashing before answering");
                 std::process::abort();
@@ -782,6 +820,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let mut p = weldcell_planner::costs::CostParams::default();
             p.aco.seed = seed;
             p.avoidance = avoidance.into();
+            p.time_model = time_model.into();
             if !paths_only {
                 let dir = cache.unwrap_or_else(weldcell_planner::costs::default_cache_dir);
                 return weldcell_planner::cli::plan_cmd(&c, &p, seed, &dir, &out, json);
@@ -803,7 +842,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 Export::Rapid(a) => (a, Format::Rapid),
                 Export::Csv { args, rate } => (args, Format::Csv { rate_hz: rate }),
             };
-            let Some((c, p)) = load_with_plan(a.cell, &a.plan) else {
+            let Some((c, p)) = load_with_plan(a.cell, &a.plan, false) else {
                 return Ok(ExitCode::from(EXIT_BAD_INPUT));
             };
             match export(&c, &p, format, &a.out) {

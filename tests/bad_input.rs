@@ -353,6 +353,49 @@ fn plan_one_joint_cell_and_refuse_bad_ones() {
     assert!(!out.exists());
 }
 
+/// A plan timed by the paper's plain L / v (joint-speed limits ignored) is written by
+/// `plan --time-model paper` for study and export, but coordinator and agent refuse it:
+/// exit 2, the file and the reason named, no event log begun.
+#[test]
+fn a_paper_timed_plan_is_planned_but_no_robot_runs_it() {
+    let c = CellCopy::new();
+    let t = c.read("joints.csv");
+    let keep: Vec<&str> = t
+        .lines()
+        .filter(|l| l.starts_with('#') || l.starts_with("id,") || l.starts_with("1,"))
+        .collect();
+    c.write("joints.csv", &(keep.join("\n") + "\n"));
+    let plan = c.path("paper.json");
+    let o = Command::new(BIN)
+        .args(["plan", "--time-model", "paper", "--out"])
+        .arg(&plan)
+        .arg("--cache")
+        .arg(c.path("cache"))
+        .arg(c.dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&plan).unwrap();
+    assert!(text.contains("\"time_model\": \"paper\""), "{text}");
+    assert!(String::from_utf8_lossy(&o.stdout).contains("robots will not run it"));
+    let log = c.path("events.jsonl");
+    let prefix = format!("wcpaper{}_", std::process::id());
+    for role in [&["agent", "--robot", "r1"][..], &["coordinator", "--log"][..]] {
+        let mut cmd = Command::new(BIN);
+        cmd.args(role);
+        if role[0] == "coordinator" {
+            cmd.arg(&log);
+        }
+        let out =
+            cmd.arg("--plan").arg(&plan).args(["--prefix", &prefix]).arg(c.dir.path()).output();
+        let out = out.unwrap();
+        assert_eq!(out.status.code(), Some(2), "{role:?}");
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(e.contains("paper.json") && e.contains("not for running"), "{e}");
+    }
+    assert!(!log.exists(), "the refused coordinator began an event log");
+}
+
 /// An agent with neither a plan file nor a coordinator to get one from does not start.
 #[test]
 fn an_agent_without_a_plan_or_a_coordinator_to_ask_is_refused() {

@@ -138,7 +138,7 @@ fn a_plan_for_another_cell_is_refused_and_no_robot_moves() {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
     let plan = dir.path().join("plan.json");
-    std::fs::write(&plan, br#"{"format": 2, "cell_name": "default", "cell_hash": "0000", "robots": [], "predicted_cell_time": 1.0}"#).unwrap();
+    std::fs::write(&plan, br#"{"format": 3, "cell_name": "default", "cell_hash": "0000", "robots": [], "predicted_cell_time": 1.0, "time_model": "limits"}"#).unwrap();
     for role in [&["agent", "--robot", "r1"][..], &["coordinator", "--log", "/dev/null"][..]] {
         let out = Command::new(BIN)
             .args(role)

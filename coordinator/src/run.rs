@@ -725,7 +725,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
             .collect(),
     );
     for (rp, &r) in plan.robots.iter().zip(&robots) {
-        core.set_weld_dwells(r, Timeline::new(cell, r, rp).weld_dwells());
+        core.set_weld_dwells(r, Timeline::new(cell, r, rp, plan.time_model).weld_dwells());
     }
     // Each robot's planned speed ahead, looked up by the progress it reports.
     let bounds: Vec<SpeedBound> = plan
@@ -733,7 +733,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         .iter()
         .zip(&robots)
         .map(|(rp, &r)| {
-            let line = Timeline::new(cell, r, rp);
+            let line = Timeline::new(cell, r, rp, plan.time_model);
             SpeedBound::new(cell, r, &line, SPEED_STEP, SPEED_HORIZON)
         })
         .collect();

@@ -35,7 +35,7 @@
 use std::fmt::Write;
 
 use weldcell_model::Cell;
-use weldcell_proto::plan::{Gate, PLAN_FORMAT, Plan, RobotPlan, Task, Waypoint};
+use weldcell_proto::plan::{Gate, PLAN_FORMAT, Plan, RobotPlan, Task, TimeModel, Waypoint};
 
 use crate::conflicts::{Conflicts, Segment, Walk};
 use crate::costs::{CostModel, Node, RobotCosts};
@@ -455,6 +455,39 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
             if !cands.contains(&plain) {
                 cands.push(plain);
             }
+            if costs.time_model == TimeModel::Paper {
+                // The paper's L / v ignores the joint-speed limits, so the coordinator's core
+                // (which judges reported joint motion) has nothing true to simulate: the
+                // walk's waits are the model, and the plan is not executable.
+                for orders in &cands {
+                    let Some(w) = walk([&orders[0], &orders[1]]).filter(|w| !w.deadlock) else {
+                        continue;
+                    };
+                    let tours: Vec<RobotTour> =
+                        (0..2).map(|r| tour_stats(cell, rcs[r], r, &orders[r])).collect();
+                    let cp = CellPlan {
+                        tours,
+                        cell_time: w.cell_time(),
+                        balanced: (w.finish[0] - w.finish[1]).abs()
+                            < cell.process.balance_tolerance,
+                        waits_modelled: true,
+                        prediction: None,
+                        note: None,
+                        gates: Vec::new(),
+                        coordination: None,
+                        estimate: Some((w.cell_time(), w.waits)),
+                        conflicts: (conf.conflicting, conf.live[0] * conf.live[1]),
+                        simulated: 0,
+                    };
+                    if variant_best.as_ref().is_none_or(|b| cp.cell_time < b.cell_time) {
+                        variant_best = Some(cp);
+                    }
+                }
+                if variant_best.is_some() {
+                    break;
+                }
+                continue;
+            }
             // Rank the candidates by the core's reactive rules alone (no gates: cheap), then
             // plan gates for the best and simulate it exactly; the next one only if that
             // one is unsafe.
@@ -558,7 +591,10 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
                     format!("{} violations", p.violations)
                 }
             });
-            Err(PlanError::Unsafe { tries: SEQUENCE_TRIES, why: p.unwrap_or_default() })
+            Err(PlanError::Unsafe {
+                tries: SEQUENCE_TRIES,
+                why: p.unwrap_or_else(|| "deadlock (in the conflict walk)".into()),
+            })
         }
     }
 }
@@ -612,6 +648,7 @@ pub fn plan_file(cell: &Cell, costs: &CostModel, plan: &CellPlan) -> Plan {
         cell_hash: cell.hash.clone(),
         robots,
         predicted_cell_time: plan.cell_time,
+        time_model: costs.time_model,
     }
 }
 
@@ -678,7 +715,10 @@ pub fn summary(cell: &Cell, plan: &CellPlan) -> String {
             if p.deadlock { " — DEADLOCK: the core stopped both robots" } else { "" }
         );
     } else {
-        let _ = writeln!(s, "note: waits not predicted");
+        let _ = writeln!(
+            s,
+            "note: waits from the conflict walk only — the paper's time model (L / v) ignores the joints' speed limits, so the plan is not simulated under the coordinator's core, and robots will not run it"
+        );
     }
     s
 }

@@ -37,6 +37,8 @@ use weldcell_model::kinematics::Joints;
 use weldcell_model::motion::profiled_duration;
 use weldcell_model::robot::PosedRobot;
 
+use weldcell_robot_agents::{approach_time, planned_ramp};
+
 use crate::costs::{CostModel, Node};
 
 /// Largest joint step between two samples of an item's volume (rad).
@@ -313,8 +315,10 @@ impl Conflicts {
                 if let Ok(x) = &cell.reach[j][r] {
                     vol[me.work_item(j) as usize] =
                         Volume::new(cell, r, &[x.approach, x.weld.q], v);
-                    let nominal = robot.move_time(&x.approach, &x.weld.q, v).max(p.standoff / v);
-                    me.work[k][j] = p.weld_time + 2.0 * profiled_duration(nominal, p.ramp_time());
+                    let tm = costs.time_model;
+                    let nominal = approach_time(cell, r, &x.approach, &x.weld.q, tm);
+                    me.work[k][j] =
+                        p.weld_time + 2.0 * profiled_duration(nominal, planned_ramp(cell, tm));
                 }
             }
             for e in &rc.edges {
@@ -380,6 +384,10 @@ impl Conflicts {
     /// back, appended to `out` (cleared first). `None` if the cost model lacks a move.
     pub fn segments(&self, k: usize, order: &[usize], out: &mut Vec<Segment>) -> Option<()> {
         out.clear();
+        if order.is_empty() {
+            // No welds: the robot stays home.
+            return Some(());
+        }
         let n = self.joints + 1;
         let mut prev = 0usize;
         for &j in order.iter().chain(std::iter::once(&usize::MAX)) {
@@ -536,6 +544,21 @@ mod tests {
         let w = c.walk([&a, &b]);
         assert_eq!(w.finish, [4.0, 3.0]);
         assert_eq!(w.wait, [3.0, 0.0]);
+    }
+
+    #[test]
+    fn a_robot_without_welds_stays_home_and_the_other_runs_through() {
+        let c = table(10, &[]);
+        let mut none = vec![seg(1, 0, 1.0)];
+        assert_eq!(c.segments(0, &[], &mut none), Some(()));
+        assert!(none.is_empty());
+        let b = [seg(4, 0, 2.0), seg(5, 6, 1.5)];
+        let w = c.walk([&none, &b]);
+        assert_eq!(w.finish, [0.0, 3.5]);
+        // Robot 1's segment 5 conflicts with robot 0's home stand (item 0): nothing to wait
+        // for, so the walk is stuck — a deadlock, not an endless wait.
+        let c = table(10, &[(0, 5)]);
+        assert!(c.walk([&none, &b]).deadlock);
     }
 
     #[test]

@@ -319,8 +319,8 @@ pub fn plan_gates(cell: &Cell, plan: &weldcell_proto::Plan) -> Option<Coordinati
         .collect::<Option<Vec<usize>>>()?;
     let robots = [idx[0], idx[1]];
     let lines = [
-        Timeline::new(cell, robots[0], &plan.robots[0]),
-        Timeline::new(cell, robots[1], &plan.robots[1]),
+        Timeline::new(cell, robots[0], &plan.robots[0], plan.time_model),
+        Timeline::new(cell, robots[1], &plan.robots[1], plan.time_model),
     ];
     let d = Diagram::new(cell, robots, [&lines[0], &lines[1]]);
     let s = d.schedule()?;

@@ -17,13 +17,15 @@ use sha2::{Digest, Sha256};
 use weldcell_model::Cell;
 use weldcell_model::kinematics::Joints;
 use weldcell_model::motion::profiled_duration;
+use weldcell_proto::plan::TimeModel;
+use weldcell_robot_agents::{approach_time, planned_ramp, step_time};
 
 use crate::grid::{DEFAULT_MAX_CELLS, GridError, GridParams, VoxelGrid};
 use crate::moves::{Avoidance, MovePlanner, gun_clearance_radius};
 use crate::search::AcoParams;
 
 /// Bumped whenever planning changes what a cached cost table would contain.
-pub const COST_MODEL_VERSION: u32 = 3;
+pub const COST_MODEL_VERSION: u32 = 4;
 
 /// A node of a robot's cost graph.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -99,6 +101,8 @@ pub struct CostModel {
     pub robots: Vec<RobotCosts>,
     /// Wall time to compute (s), 0 when loaded from cache.
     pub seconds: f64,
+    /// How the moves are timed.
+    pub time_model: TimeModel,
 }
 
 /// Planner parameters that shape the cost model.
@@ -116,6 +120,8 @@ pub struct CostParams {
     /// paths` measures as long as the paper's ant colony + shortcutting (ratio ≈ 1.00) at a
     /// fraction of the time; the ant colony is one switch away.
     pub avoidance: Avoidance,
+    /// How moves are timed: the product's limits (default) or the paper's plain L / v.
+    pub time_model: TimeModel,
 }
 
 impl Default for CostParams {
@@ -126,6 +132,7 @@ impl Default for CostParams {
             max_cells: DEFAULT_MAX_CELLS,
             threads: 2,
             avoidance: Avoidance::AStar,
+            time_model: TimeModel::Limits,
         }
     }
 }
@@ -148,8 +155,8 @@ pub fn grid_params(cell: &Cell, p: &CostParams) -> GridParams {
 pub fn cache_key(cell: &Cell, p: &CostParams) -> String {
     let mut h = Sha256::new();
     h.update(format!(
-        "costs-v{COST_MODEL_VERSION}|{}|{:?}|{}|{}|{:?}",
-        cell.hash, p.aco, p.grid_margin, p.max_cells, p.avoidance
+        "costs-v{COST_MODEL_VERSION}|{}|{:?}|{}|{}|{:?}|{:?}",
+        cell.hash, p.aco, p.grid_margin, p.max_cells, p.avoidance, p.time_model
     ));
     h.finalize().iter().take(16).map(|b| format!("{b:02x}")).collect()
 }
@@ -178,19 +185,26 @@ fn node_q(cell: &Cell, r: usize, n: Node) -> Joints {
     }
 }
 
-fn move_time(cell: &Cell, r: usize, from: Node, to: Node, samples: &[Joints]) -> f64 {
+fn move_time(
+    cell: &Cell,
+    r: usize,
+    from: Node,
+    to: Node,
+    samples: &[Joints],
+    tm: TimeModel,
+) -> f64 {
     let p = &cell.process;
-    let robot = &cell.robots[r];
-    // The one time model of planner and agents: each sample step at the TCP speed and within
-    // every joint's speed limit (Robot::move_time), each move from rest to rest (motion).
-    let ramp = p.ramp_time();
+    // The one time model of planner and agents (weldcell_robot_agents::step_time,
+    // planned_ramp, approach_time): under `Limits` each sample step at the TCP speed and
+    // within every joint's speed limit, each move from rest to rest; under `Paper` L / v.
+    let ramp = planned_ramp(cell, tm);
     let mut t = profiled_duration(
-        samples.windows(2).map(|w| robot.move_time(&w[0], &w[1], p.travel_speed)).sum(),
+        samples.windows(2).map(|w| step_time(cell, r, &w[0], &w[1], tm)).sum(),
         ramp,
     );
     if let Node::Joint(j) = to {
         let nominal = cell.reach[j][r].as_ref().map_or(p.standoff / p.travel_speed, |x| {
-            robot.move_time(&x.approach, &x.weld.q, p.travel_speed).max(p.standoff / p.travel_speed)
+            approach_time(cell, r, &x.approach, &x.weld.q, tm)
         });
         let approach = profiled_duration(nominal, ramp);
         t += p.weld_time + 2.0 * approach;
@@ -253,7 +267,7 @@ pub fn compute(cell: &Cell, grid: &VoxelGrid, p: &CostParams) -> CostModel {
                     let mut rev = m.samples.clone();
                     rev.reverse();
                     for (from, to, samples) in [(a, b, m.samples.clone()), (b, a, rev)] {
-                        let time = move_time(cell, r, from, to, &samples);
+                        let time = move_time(cell, r, from, to, &samples, p.time_model);
                         edges.push(Edge {
                             from,
                             to,
@@ -277,7 +291,12 @@ pub fn compute(cell: &Cell, grid: &VoxelGrid, p: &CostParams) -> CostModel {
         edges.sort_by_key(|e| (format!("{:?}", e.from), format!("{:?}", e.to)));
         robots.push(RobotCosts { robot: cell.robots[r].id.clone(), joints, edges, infeasible });
     }
-    CostModel { key: cache_key(cell, p), robots, seconds: t0.elapsed().as_secs_f64() }
+    CostModel {
+        key: cache_key(cell, p),
+        robots,
+        seconds: t0.elapsed().as_secs_f64(),
+        time_model: p.time_model,
+    }
 }
 
 /// Why the cost model could not be built.

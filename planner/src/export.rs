@@ -172,8 +172,11 @@ pub fn csv(cell: &Cell, plan: &Plan, rate_hz: f64) -> Result<Vec<ExportFile>, Ex
         )));
     }
     let robots = check(cell, plan)?;
-    let lines: Vec<Timeline> =
-        robots.iter().zip(&plan.robots).map(|(&r, rp)| Timeline::new(cell, r, rp)).collect();
+    let lines: Vec<Timeline> = robots
+        .iter()
+        .zip(&plan.robots)
+        .map(|(&r, rp)| Timeline::new(cell, r, rp, plan.time_model))
+        .collect();
     for (line, rp) in lines.iter().zip(&plan.robots) {
         let rows = line.total() * rate_hz;
         if rows > MAX_ROWS {

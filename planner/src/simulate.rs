@@ -52,8 +52,11 @@ pub fn simulate(cell: &Cell, costs: &CostModel, plan: &CellPlan) -> Prediction {
     let n = plan.tours.len();
     let file = plan_file(cell, costs, plan);
     let robots: Vec<usize> = plan.tours.iter().map(|t| t.robot).collect();
-    let lines: Vec<Timeline> =
-        robots.iter().zip(&file.robots).map(|(&r, rp)| Timeline::new(cell, r, rp)).collect();
+    let lines: Vec<Timeline> = robots
+        .iter()
+        .zip(&file.robots)
+        .map(|(&r, rp)| Timeline::new(cell, r, rp, file.time_model))
+        .collect();
     let total: Vec<f64> = lines.iter().map(Timeline::total).collect();
     let dwells: Vec<Vec<(f64, f64)>> = lines.iter().map(Timeline::weld_dwells).collect();
     let bounds: Vec<weldcell_robot_agents::SpeedBound> = robots

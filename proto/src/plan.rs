@@ -23,8 +23,33 @@ use serde::{Deserialize, Serialize};
 
 /// Version of the plan schema written and read by this build.
 ///
-/// Format 2 added the gates ([`Gate`]): format-1 plans are refused (plan again).
-pub const PLAN_FORMAT: u32 = 2;
+/// Format 2 added the gates ([`Gate`]), format 3 the time model ([`TimeModel`]): plans of
+/// an older format are refused (plan again).
+pub const PLAN_FORMAT: u32 = 3;
+
+/// How the plan's moves are timed — by planner and agents alike.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TimeModel {
+    /// The product's model: the TCP at most at the travel speed *and* every joint within its
+    /// speed limit (2 m/s at the TCP can exceed the IRB 2400's 150 °/s on the first axes),
+    /// every move from rest to rest at the cell's acceleration.
+    #[default]
+    Limits,
+    /// The paper's: a move of TCP length L takes L / v — no joint-speed limits, no
+    /// acceleration ramps. For reproducing the paper's figures; the agents then move so too.
+    Paper,
+}
+
+impl TimeModel {
+    /// The name as written in plans and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            TimeModel::Limits => "limits",
+            TimeModel::Paper => "paper",
+        }
+    }
+}
 
 /// A point of an air move: the TCP position (world, m) and the configuration there (rad).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -97,11 +122,20 @@ pub struct Plan {
     pub robots: Vec<RobotPlan>,
     /// The planner's predicted cell time max(T1, T2) including waits (s).
     pub predicted_cell_time: f64,
+    /// How the moves are timed; the agents follow it.
+    pub time_model: TimeModel,
 }
 
 /// Why a plan was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum PlanError {
+    /// A plan that must not run: timed by the paper's plain L / v, which ignores the joints'
+    /// speed limits (2 m/s at the TCP exceeds the IRB 2400's first axes), so no robot may
+    /// follow it.
+    #[error(
+        "plan: timed by the paper's plain L / v (time_model \"paper\"), which ignores the joints' speed limits: it is for reproducing the paper and for export, not for running; plan with --time-model limits"
+    )]
+    NotExecutable,
     /// The file could not be read or written.
     #[error("{path}: {source}")]
     Io {
@@ -152,6 +186,15 @@ impl Plan {
         }
         plan.validate()?;
         Ok(plan)
+    }
+
+    /// Whether robots may follow this plan: not a [`TimeModel::Paper`] plan
+    /// ([`PlanError::NotExecutable`]).
+    pub fn check_executable(&self) -> Result<(), PlanError> {
+        match self.time_model {
+            TimeModel::Limits => Ok(()),
+            TimeModel::Paper => Err(PlanError::NotExecutable),
+        }
     }
 
     /// Checks that every number is finite and every robot appears once.
@@ -260,6 +303,7 @@ mod tests {
                 gates: vec![],
             }],
             predicted_cell_time: 3.5,
+            time_model: TimeModel::Limits,
         }
     }
 
@@ -267,6 +311,20 @@ mod tests {
     fn round_trip() {
         let p = sample();
         assert_eq!(Plan::decode(&p.encode(), "abc").unwrap(), p);
+    }
+
+    #[test]
+    fn a_paper_timed_plan_decodes_but_is_not_executable() {
+        let mut p = sample();
+        assert!(p.check_executable().is_ok());
+        p.time_model = TimeModel::Paper;
+        let text = String::from_utf8(p.encode()).unwrap();
+        assert!(text.contains("\"time_model\": \"paper\""), "{text}");
+        let back = Plan::decode(text.as_bytes(), "abc").unwrap();
+        assert!(matches!(back.check_executable(), Err(PlanError::NotExecutable)));
+        // An unknown model is a syntax error, not a default.
+        let odd = text.replace("\"paper\"", "\"fast\"");
+        assert!(matches!(Plan::decode(odd.as_bytes(), "abc"), Err(PlanError::Syntax(_))));
     }
 
     #[test]

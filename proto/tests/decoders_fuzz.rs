@@ -115,7 +115,7 @@ proptest! {
         pos in any::<usize>(),
     ) {
         // Splices random printable text into a plan-shaped document.
-        let base = r#"{"format": 2, "cell_name": "default", "cell_hash": "0", "robots": [], "predicted_cell_time": 1.0}"#;
+        let base = r#"{"format": 3, "cell_name": "default", "cell_hash": "0", "robots": [], "predicted_cell_time": 1.0, "time_model": "limits"}"#;
         let k = pos % (base.len() + 1);
         let doc = format!("{}{}{}", &base[..k], text, &base[k..]);
         let _ = Plan::decode(doc.as_bytes(), "0");

@@ -37,7 +37,7 @@ use std::time::{Duration, Instant};
 use weldcell_model::Cell;
 use weldcell_model::kinematics::Joints;
 use weldcell_model::motion::{profiled_duration, profiled_progress};
-use weldcell_proto::plan::{Plan, RobotPlan};
+use weldcell_proto::plan::{Plan, RobotPlan, TimeModel};
 use weldcell_proto::wire::{LeaseSample, MotionState, PoseSample};
 use weldcell_proto::{ice, zen};
 
@@ -493,17 +493,52 @@ impl Piece {
     }
 }
 
-/// A path timed by the travel speed at the TCP and the joint speed limits
-/// ([`weldcell_model::robot::Robot::move_time`]), from rest to rest at the cell's acceleration;
-/// `s` holds the cumulative time at full speed.
-fn path(cell: &Cell, r: usize, q: Vec<Joints>, state: MotionState) -> Piece {
+/// Time at full speed (s) of the straight joint-space step `a → b` of robot `r` under `tm`:
+/// the TCP at the travel speed and, for [`TimeModel::Limits`], every joint within its speed
+/// limit ([`weldcell_model::robot::Robot::move_time`]); for [`TimeModel::Paper`] the TCP
+/// distance over the travel speed alone. Planner and agents time steps with this only.
+pub fn step_time(cell: &Cell, r: usize, a: &Joints, b: &Joints, tm: TimeModel) -> f64 {
     let robot = &cell.robots[r];
+    let v = cell.process.travel_speed;
+    match tm {
+        TimeModel::Limits => robot.move_time(a, b, v),
+        TimeModel::Paper => {
+            (robot.tcp(b).translation.vector - robot.tcp(a).translation.vector).norm() / v
+        }
+    }
+}
+
+/// The ramp time of planned moves under `tm` (s): the cell's `v / a`
+/// ([`weldcell_model::motion`]), or 0 for the paper's plain L / v.
+pub fn planned_ramp(cell: &Cell, tm: TimeModel) -> f64 {
+    match tm {
+        TimeModel::Limits => cell.process.ramp_time(),
+        TimeModel::Paper => 0.0,
+    }
+}
+
+/// Time at full speed (s) of the approach from joint `approach` to `weld` (and of the retract):
+/// [`step_time`], and never faster than the standoff at the travel speed.
+pub fn approach_time(
+    cell: &Cell,
+    r: usize,
+    approach: &Joints,
+    weld: &Joints,
+    tm: TimeModel,
+) -> f64 {
+    let p = &cell.process;
+    step_time(cell, r, approach, weld, tm).max(p.standoff / p.travel_speed)
+}
+
+/// A path timed by [`step_time`], from rest to rest at [`planned_ramp`]; `s` holds the
+/// cumulative time at full speed.
+fn path(cell: &Cell, r: usize, q: Vec<Joints>, state: MotionState, tm: TimeModel) -> Piece {
     let mut s = vec![0.0];
     for w in q.windows(2) {
-        let dt = robot.move_time(&w[0], &w[1], cell.process.travel_speed);
+        let dt = step_time(cell, r, &w[0], &w[1], tm);
         s.push(s.last().copied().unwrap_or(0.0) + dt);
     }
-    Piece::Path { q, s, ramp: cell.process.ramp_time(), state }
+    Piece::Path { q, s, ramp: planned_ramp(cell, tm), state }
 }
 
 /// Cuts the weld dwelling at `at.0` short — interrupted: neither counted done nor silently
@@ -520,7 +555,7 @@ fn cut_weld(robot: &str, why: &str, welds: u32, secs: f64, at: (&mut usize, &mut
 }
 
 /// The agent's timeline from its part of the plan.
-fn timeline(cell: &Cell, r: usize, rp: &RobotPlan) -> Vec<Piece> {
+fn timeline(cell: &Cell, r: usize, rp: &RobotPlan, tm: TimeModel) -> Vec<Piece> {
     let p = &cell.process;
     let mut out = Vec::new();
     for t in &rp.tasks {
@@ -533,12 +568,11 @@ fn timeline(cell: &Cell, r: usize, rp: &RobotPlan) -> Vec<Piece> {
                 weld: false,
             });
         }
-        out.push(path(cell, r, t.path.iter().map(|w| w.q).collect(), MotionState::Moving));
-        let robot = &cell.robots[r];
+        out.push(path(cell, r, t.path.iter().map(|w| w.q).collect(), MotionState::Moving, tm));
         let two = |a: Joints, b: Joints| Piece::Path {
             q: vec![a, b],
-            s: vec![0.0, robot.move_time(&a, &b, p.travel_speed).max(p.standoff / p.travel_speed)],
-            ramp: p.ramp_time(),
+            s: vec![0.0, approach_time(cell, r, &a, &b, tm)],
+            ramp: planned_ramp(cell, tm),
             state: MotionState::AtJoint,
         };
         out.push(two(t.approach_q, t.weld_q));
@@ -551,7 +585,7 @@ fn timeline(cell: &Cell, r: usize, rp: &RobotPlan) -> Vec<Piece> {
         out.push(two(t.weld_q, t.approach_q));
     }
     if !rp.end.is_empty() {
-        out.push(path(cell, r, rp.end.iter().map(|w| w.q).collect(), MotionState::Moving));
+        out.push(path(cell, r, rp.end.iter().map(|w| w.q).collect(), MotionState::Moving, tm));
     }
     out
 }
@@ -566,9 +600,9 @@ pub struct Timeline {
 }
 
 impl Timeline {
-    /// The timeline of `rp` for robot `r` of `cell`.
-    pub fn new(cell: &Cell, r: usize, rp: &RobotPlan) -> Timeline {
-        let pieces = timeline(cell, r, rp);
+    /// The timeline of `rp` for robot `r` of `cell`, its moves timed by `tm` (the plan's).
+    pub fn new(cell: &Cell, r: usize, rp: &RobotPlan, tm: TimeModel) -> Timeline {
+        let pieces = timeline(cell, r, rp, tm);
         let total = pieces.iter().map(Piece::duration).sum();
         Timeline { pieces, total, home: rp.start }
     }
@@ -717,7 +751,9 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         .iter()
         .find(|x| x.robot == args.robot)
         .ok_or_else(|| anyhow::anyhow!("the plan has no part for robot '{}'", args.robot))?;
-    let line = timeline(cell, r, rp);
+    // However the plan arrived (a file, or from the coordinator over Zenoh).
+    plan.check_executable()?;
+    let line = timeline(cell, r, rp, plan.time_model);
     let total: f64 = line.iter().map(Piece::duration).sum();
     // A persisted arm state is checked before any transport resource is made: a refused state
     // file leaves nothing behind (not even the iceoryx2 prefix's node counter).
@@ -1043,6 +1079,26 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_paper_times_a_step_by_tcp_distance_alone_and_the_limits_never_faster() {
+        let cell = Cell::load_default().expect("default cell");
+        let robot = &cell.robots[0];
+        let v = cell.process.travel_speed;
+        let a = robot.home;
+        // A base turn: the TCP moves ~1 m per rad, the first axis is limited to 150 °/s.
+        let mut b = a;
+        b[0] += 1.0;
+        let d = (robot.tcp(&b).translation.vector - robot.tcp(&a).translation.vector).norm();
+        let paper = step_time(&cell, 0, &a, &b, TimeModel::Paper);
+        let limits = step_time(&cell, 0, &a, &b, TimeModel::Limits);
+        assert!((paper - d / v).abs() < 1e-12, "{paper} vs {}", d / v);
+        let joint = 1.0 / robot.chain.limits[0].velocity;
+        assert!((limits - (d / v).max(joint)).abs() < 1e-12);
+        assert!(limits > paper, "axis 1 at 150 °/s is slower than 2 m/s at the TCP here");
+        assert_eq!(planned_ramp(&cell, TimeModel::Paper), 0.0);
+        assert_eq!(planned_ramp(&cell, TimeModel::Limits), cell.process.ramp_time());
+    }
 
     #[test]
     fn a_path_piece_starts_and_ends_at_rest() {
