@@ -31,6 +31,12 @@ pub const SPEED_STEP: f64 = 0.002;
 /// default), so 100 ms of its plan ahead bound what it can do before it stands.
 pub const SPEED_HORIZON: f64 = 0.1;
 
+/// Most pose samples taken from one source (a robot's iceoryx2 service, or per robot from
+/// the Zenoh subscriber) in one pass of the loop (~1 ms): 64 000 per second, over 100 × what
+/// an agent at 500 Hz sends, so it binds only on a flood — which then cannot keep the loop
+/// from its 1 kHz deadline tick.
+pub const MAX_SAMPLES_PER_PASS: usize = 64;
+
 /// Coordinator settings.
 #[derive(Clone, Debug)]
 pub struct CoordArgs {
@@ -766,6 +772,8 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         outbox.log.flush()?;
         eprintln!("[coordinator] recovered from {}: {line}", args.log.display());
     }
+    // The key prefix of remote poses, formatted once.
+    let pose_prefix = format!("weldcell/{}/robot/", cell.name);
     loop {
         let woke = waitset.wait_and_process_once_with_timeout(
             |_| {
@@ -785,19 +793,27 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         let mut any = false;
         // Every pose of this pass, from both transports, in arrival order per transport.
         let mut batch: Vec<(usize, bool, Result<PoseSample, ()>)> = Vec::new();
+        // At most MAX_SAMPLES_PER_PASS per source and pass: a flooding peer cannot keep the
+        // loop from its deadline tick; the rest waits in the transport's queue.
         for (k, sub) in subs.iter().enumerate() {
-            while let Some(s) = sub.receive().map_err(|e| anyhow::anyhow!("receive: {e:?}"))? {
+            for _ in 0..MAX_SAMPLES_PER_PASS {
+                let Some(s) = sub.receive().map_err(|e| anyhow::anyhow!("receive: {e:?}"))? else {
+                    break;
+                };
                 let p: PoseSample = *s;
                 batch.push((k, false, p.verify().map(|_| p).map_err(|_| ())));
             }
         }
         if let Some((_, (_, zsub, _), _, _)) = &zen_in {
-            while let Ok(s) = zsub.try_recv() {
+            for _ in 0..MAX_SAMPLES_PER_PASS * robots.len() {
+                let Ok(s) = zsub.try_recv() else {
+                    break;
+                };
                 // The key names the robot; a sample claiming another robot's id is rejected.
                 let keyed = s
                     .key_expr()
                     .as_str()
-                    .strip_prefix(&format!("weldcell/{}/robot/", cell.name))
+                    .strip_prefix(pose_prefix.as_str())
                     .and_then(|k| k.strip_suffix("/pose"))
                     .and_then(|k| k.parse::<usize>().ok());
                 match (PoseSample::decode(&s.payload().to_bytes()), keyed) {

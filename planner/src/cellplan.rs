@@ -17,7 +17,7 @@
 //! joints whose approach points lie within d_safe + 0.1 m to one robot (r1, then r2).
 //!
 //! # Sequencing with waits
-//! Per split, [`coordinate`] sequences the robots in turn with GC-PSO (local search on,
+//! Per split, `coordinate` sequences the robots in turn with GC-PSO (local search on,
 //! population 100, 500 iterations, seeded) whose fitness is the conflict walk's cell time
 //! against the other robot's current order — the waits come from the precomputed conflict
 //! table of the two robots' segments, O(segments) per evaluation — for
@@ -303,7 +303,7 @@ fn coordinate(
 /// simulation first, until one is safe.
 pub const GATED_TRIES: usize = 3;
 
-/// Rounds of the robot-by-robot coordinated sequencing ([`coordinate`]).
+/// Rounds of the robot-by-robot coordinated sequencing (see the module doc).
 pub const COORDINATION_ROUNDS: usize = 2;
 
 fn tour_stats(cell: &Cell, rc: &RobotCosts, r: usize, order: &[usize]) -> RobotTour {
