@@ -219,12 +219,21 @@ fn a_forced_violation_shows_the_same_count_in_the_monitor_the_log_the_mcap_and_a
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("wcviol{}_", std::process::id());
     let mcap = dir.path().join("viol.mcap");
-    // r2's agent ignores its leases: it drives its plan through its planned waits for r1 (the
-    // plan is seeded, so this is the same run every time).
+    // Both agents ignore their leases: each drives its plan on its nominal timeline, through
+    // the waits the plan needs because those timelines come too close — whichever robot the
+    // plan makes wait (the plan is seeded, so this is the same run every time; session 7: one
+    // violation, closest 0.076 m).
     let child = start(
         dir.path(),
         &prefix,
-        &["--record", mcap.to_str().unwrap(), "--inject", "r2=ignore-leases"],
+        &[
+            "--record",
+            mcap.to_str().unwrap(),
+            "--inject",
+            "r1=ignore-leases",
+            "--inject",
+            "r2=ignore-leases",
+        ],
     );
     // The live monitor sees it while the cell runs.
     let deadline = Instant::now() + Duration::from_secs(180);
