@@ -2,12 +2,14 @@
 //! waits: the cheap wait model inside the planner's fitness (GC-PSO and the split search).
 //!
 //! # Segments
-//! A robot's tour is a chain of **segments**: the air move from one node to the next (the
-//! reversal dwell before it included), then the work at the joint (approach, weld, retract).
-//! Between two segments the robot stands at a node (home or a joint's approach point), and
-//! that is where it waits. Every move the cost model knows, every joint's work and every
-//! node's stand is an *item*; its volume is the robot's capsules at its configurations, densely
-//! sampled (joint steps of at most [`DQ`] rad, as the agents interpolate in joint space).
+//! A robot's tour is a chain of **segments**: the pieces of the air move from one node to the
+//! next (each about [`PIECE_SECS`] of travel; the reversal dwell before the move with the
+//! first), then the work at the joint (approach, weld, retract). Between two segments the
+//! robot stands — at a node (home or a joint's approach point), or between two pieces — and
+//! that is where it waits. Every piece of every move the cost model knows, every joint's work
+//! and every node's stand is an *item*; its volume is the robot's capsules at its
+//! configurations, sampled at joint steps of about [`DQ`] rad (as the agents interpolate in
+//! joint space). A robot standing between two pieces is counted in the piece it finished.
 //!
 //! # Table
 //! Two items of the two robots *conflict* when some pose of one and some pose of the other
@@ -37,7 +39,7 @@ use weldcell_model::kinematics::Joints;
 use weldcell_model::motion::profiled_duration;
 use weldcell_model::robot::PosedRobot;
 
-use weldcell_robot_agents::{approach_time, planned_ramp};
+use weldcell_robot_agents::{approach_time, planned_ramp, step_time};
 
 use crate::costs::{CostModel, Node};
 
@@ -103,33 +105,14 @@ struct Volume {
 }
 
 impl Volume {
-    fn new(cell: &Cell, r: usize, samples: &[Joints], speed: f64) -> Volume {
+    /// The volume of `dense` (already at [`DQ`] steps: see [`thin`]).
+    fn new(cell: &Cell, r: usize, dense: &[Joints], speed: f64) -> Volume {
         let robot = &cell.robots[r];
-        // Joint steps of about DQ: the cost model's samples thinned where they are denser
-        // (its collision checks sample finely), interpolated where they are sparser.
-        let step = |a: &Joints, b: &Joints| (0..6).map(|k| (b[k] - a[k]).abs()).fold(0.0, f64::max);
-        let mut dense: Vec<Joints> = Vec::new();
-        for (i, q) in samples.iter().enumerate() {
-            let Some(a) = dense.last().copied() else {
-                dense.push(*q);
-                continue;
-            };
-            let dq = step(&a, q);
-            if dq < DQ && i + 1 < samples.len() {
-                continue;
-            }
-            let n = (dq / DQ).ceil().max(1.0) as usize;
-            for s in 1..n {
-                let f = s as f64 / n as f64;
-                dense.push(std::array::from_fn(|k| a[k] + (q[k] - a[k]) * f));
-            }
-            dense.push(*q);
-        }
         let caps = robot.capsules.len();
         let mut links = Vec::new();
         let mut pr = PosedRobot::default();
         let mut poses = Vec::with_capacity(dense.len() * caps);
-        for q in &dense {
+        for q in dense {
             robot.pose_capsules(q, &mut links, &mut pr);
             poses.extend_from_slice(&pr.caps);
         }
@@ -199,6 +182,30 @@ impl Volume {
     }
 }
 
+/// Joint steps of about [`DQ`]: the cost model's samples thinned where they are denser (its
+/// collision checks sample finely), interpolated where they are sparser.
+fn thin(samples: &[Joints]) -> Vec<Joints> {
+    let step = |a: &Joints, b: &Joints| (0..6).map(|k| (b[k] - a[k]).abs()).fold(0.0, f64::max);
+    let mut dense: Vec<Joints> = Vec::new();
+    for (i, q) in samples.iter().enumerate() {
+        let Some(a) = dense.last().copied() else {
+            dense.push(*q);
+            continue;
+        };
+        let dq = step(&a, q);
+        if dq < DQ && i + 1 < samples.len() {
+            continue;
+        }
+        let n = (dq / DQ).ceil().max(1.0) as usize;
+        for s in 1..n {
+            let f = s as f64 / n as f64;
+            dense.push(std::array::from_fn(|k| a[k] + (q[k] - a[k]) * f));
+        }
+        dense.push(*q);
+    }
+    dense
+}
+
 /// One segment of a tour, as the walk sees it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Segment {
@@ -236,19 +243,31 @@ pub struct Conflicts {
     /// Cell indices of the two robots.
     pub robots: [usize; 2],
     joints: usize,
-    items: usize,
+    /// Items per robot: stands (`joints + 1`), works (`joints`), then the moves' pieces.
+    items: [usize; 2],
     /// Row-major bits: item of robot 0 × item of robot 1.
     bits: Vec<u64>,
     /// Per robot, per joint: the work's duration (approach, weld, retract) (s).
     work: [Vec<f64>; 2],
-    /// Per robot, per (from, to) node pair: the move's duration without the work at its end,
-    /// reversal dwell included (s); `NaN` where the cost model has no move.
+    /// Per robot, per (from, to) node pair: the move's travel time, without the work at its
+    /// end and without a reversal dwell (s); `NaN` where the cost model has no move.
     moves: [Vec<f64>; 2],
+    /// Per (from, to) node pair: the reversal dwell before the move (s).
+    reversal: Vec<f64>,
+    /// Per robot, per unordered node pair: its pieces (first item, count), from the lower node
+    /// to the higher.
+    pieces: [Vec<(u32, u32)>; 2],
+    /// Per robot, per item: a piece's share of its move's travel time (0 for other items).
+    share: [Vec<f64>; 2],
     /// Items of each robot with a volume.
     pub live: [usize; 2],
     /// Conflicting pairs among them.
     pub conflicting: usize,
 }
+
+/// A move is cut into pieces of about this much travel time (s), each an item: a robot holds
+/// a piece, not a whole move, so the walk sees where along a move two robots meet.
+pub const PIECE_SECS: f64 = 0.25;
 
 impl Conflicts {
     /// Node index: 0 is home, `1 + j` is joint `j`.
@@ -267,12 +286,11 @@ impl Conflicts {
         (self.joints + 1 + j) as u32
     }
 
-    fn move_item(&self, a: usize, b: usize) -> u32 {
+    /// Index of the unordered node pair `{a, b}` (a ≠ b): the upper triangle, row-major.
+    fn pair(&self, a: usize, b: usize) -> usize {
         let (a, b) = if a < b { (a, b) } else { (b, a) };
-        // Upper triangle of (joints + 1)² without the diagonal, row-major.
         let n = self.joints + 1;
-        let row = a * n - a * (a + 1) / 2;
-        (2 * self.joints + 1 + row + (b - a - 1)) as u32
+        a * n - a * (a + 1) / 2 + (b - a - 1)
     }
 
     /// Builds the table of robots `robots` from the cost model.
@@ -280,25 +298,37 @@ impl Conflicts {
         let cfg = Config::for_cell(cell);
         let joints = cell.joints.len();
         let n = joints + 1;
-        let items = 2 * joints + 1 + n * (n - 1) / 2;
+        let pairs = n * (n - 1) / 2;
+        let p = &cell.process;
+        let mut reversal = vec![0.0; n * n];
+        for i in 0..joints {
+            for j in 0..joints {
+                if cell.joints[i].group != cell.joints[j].group {
+                    reversal[(1 + i) * n + 1 + j] = p.reversal_time;
+                }
+            }
+        }
         let mut me = Conflicts {
             robots,
             joints,
-            items,
-            bits: vec![0; (items * items).div_ceil(64)],
+            items: [0, 0],
+            bits: Vec::new(),
             work: [vec![f64::NAN; joints], vec![f64::NAN; joints]],
             moves: [vec![f64::NAN; n * n], vec![f64::NAN; n * n]],
+            reversal,
+            pieces: [vec![(0, 0); pairs], vec![(0, 0); pairs]],
+            share: [Vec::new(), Vec::new()],
             live: [0, 0],
             conflicting: 0,
         };
-        let p = &cell.process;
         let v = p.travel_speed;
+        let tm = costs.time_model;
         let mut vols: [Vec<Volume>; 2] = [Vec::new(), Vec::new()];
         for k in 0..2 {
             let r = robots[k];
             let robot = &cell.robots[r];
             let rc = &costs.robots[r];
-            let mut vol = vec![Volume::default(); items];
+            let mut vol = vec![Volume::default(); n + joints];
             let node_q = |u: usize| {
                 if u == 0 {
                     Some(robot.home)
@@ -314,25 +344,57 @@ impl Conflicts {
             for j in 0..joints {
                 if let Ok(x) = &cell.reach[j][r] {
                     vol[me.work_item(j) as usize] =
-                        Volume::new(cell, r, &[x.approach, x.weld.q], v);
-                    let tm = costs.time_model;
+                        Volume::new(cell, r, &thin(&[x.approach, x.weld.q]), v);
                     let nominal = approach_time(cell, r, &x.approach, &x.weld.q, tm);
                     me.work[k][j] =
                         p.weld_time + 2.0 * profiled_duration(nominal, planned_ramp(cell, tm));
                 }
             }
+            let mut share = vec![0.0; vol.len()];
             for e in &rc.edges {
                 let (a, b) = (Self::node(e.from), Self::node(e.to));
                 let work = if b > 0 { me.work[k][b - 1] } else { 0.0 };
-                me.moves[k][a * n + b] = e.time - work;
-                let it = me.move_item(a, b) as usize;
-                if vol[it].poses.is_empty() {
-                    vol[it] = Volume::new(cell, r, &e.samples, v);
+                me.moves[k][a * n + b] = e.time - work - me.reversal[a * n + b];
+                let pi = me.pair(a, b);
+                if me.pieces[k][pi].1 > 0 {
+                    continue;
                 }
+                // The move from the lower node to the higher, cut by travel time.
+                let mut samples = e.samples.clone();
+                if a > b {
+                    samples.reverse();
+                }
+                let dense = thin(&samples);
+                let steps: Vec<f64> =
+                    dense.windows(2).map(|w| step_time(cell, r, &w[0], &w[1], tm)).collect();
+                let total: f64 = steps.iter().sum();
+                let first = vol.len() as u32;
+                let mut start = 0;
+                let mut acc = 0.0;
+                for (i, dt) in steps.iter().enumerate() {
+                    acc += dt;
+                    let last = i + 2 == dense.len();
+                    if acc >= PIECE_SECS || last {
+                        vol.push(Volume::new(cell, r, &dense[start..=i + 1], v));
+                        share.push(if total > 0.0 { acc / total } else { 1.0 });
+                        start = i + 1;
+                        acc = 0.0;
+                    }
+                }
+                if vol.len() as u32 == first {
+                    // A move of one sample: one piece that does not move.
+                    vol.push(Volume::new(cell, r, &dense, v));
+                    share.push(1.0);
+                }
+                me.pieces[k][pi] = (first, vol.len() as u32 - first);
             }
             me.live[k] = vol.iter().filter(|x| !x.poses.is_empty()).count();
+            me.items[k] = vol.len();
+            me.share[k] = share;
             vols[k] = vol;
         }
+        let [n0, n1] = me.items;
+        me.bits = vec![0; (n0 * n1).div_ceil(64)];
         // Rows of robot 0's items split over two threads (the machine's cores).
         let [v0, v1] = &vols;
         let row = |a: usize| -> Vec<usize> {
@@ -340,7 +402,7 @@ impl Conflicts {
             if va.poses.is_empty() {
                 return Vec::new();
             }
-            (0..items)
+            (0..n1)
                 .filter(|&b| va.near(&v1[b], cfg.margin(va.speed, v1[b].speed) + cfg.hysteresis))
                 .collect()
         };
@@ -349,14 +411,14 @@ impl Conflicts {
                 .map(|t| {
                     let row = &row;
                     s.spawn(move || {
-                        (0..items)
+                        (0..n0)
                             .filter(|a| a % THREADS == t)
                             .map(|a| (a, row(a)))
                             .collect::<Vec<_>>()
                     })
                 })
                 .collect();
-            let mut rows = vec![Vec::new(); items];
+            let mut rows = vec![Vec::new(); n0];
             for h in hs {
                 for (a, r) in h.join().expect("conflict table thread panicked") {
                     rows[a] = r;
@@ -366,7 +428,7 @@ impl Conflicts {
         });
         for (a, r) in rows.iter().enumerate() {
             for &b in r {
-                let bit = a * items + b;
+                let bit = a * n1 + b;
                 me.bits[bit / 64] |= 1 << (bit % 64);
                 me.conflicting += 1;
             }
@@ -376,12 +438,14 @@ impl Conflicts {
 
     /// Whether item `a` of robot 0 and item `b` of robot 1 conflict.
     pub fn conflict(&self, a: u32, b: u32) -> bool {
-        let bit = a as usize * self.items + b as usize;
+        let bit = a as usize * self.items[1] + b as usize;
         self.bits[bit / 64] >> (bit % 64) & 1 == 1
     }
 
     /// The segments of robot `k` (0 or 1) welding `order` (cell joint indices) from home and
-    /// back, appended to `out` (cleared first). `None` if the cost model lacks a move.
+    /// back, appended to `out` (cleared first): each move's pieces in the direction it runs
+    /// (the reversal dwell with the first, where the robot stands), then the work at the
+    /// joint. `None` if the cost model lacks a move.
     pub fn segments(&self, k: usize, order: &[usize], out: &mut Vec<Segment>) -> Option<()> {
         out.clear();
         if order.is_empty() {
@@ -396,11 +460,17 @@ impl Conflicts {
             if secs.is_nan() {
                 return None;
             }
-            out.push(Segment {
-                item: self.move_item(prev, to),
-                stand: self.stand_item(prev),
-                secs,
-            });
+            let (first, count) = self.pieces[k][self.pair(prev, to)];
+            let mut stand = self.stand_item(prev);
+            for c in 0..count {
+                let item = if prev < to { first + c } else { first + count - 1 - c };
+                let mut t = secs * self.share[k][item as usize];
+                if c == 0 {
+                    t += self.reversal[prev * n + to];
+                }
+                out.push(Segment { item, stand, secs: t });
+                stand = item;
+            }
             if to > 0 {
                 out.push(Segment {
                     item: self.work_item(j),
@@ -492,10 +562,13 @@ mod tests {
         let mut c = Conflicts {
             robots: [0, 1],
             joints: 0,
-            items,
+            items: [items, items],
             bits: vec![0; (items * items).div_ceil(64)],
             work: [vec![], vec![]],
             moves: [vec![], vec![]],
+            reversal: vec![],
+            pieces: [vec![], vec![]],
+            share: [vec![], vec![]],
             live: [items, items],
             conflicting: 0,
         };
@@ -587,8 +660,8 @@ mod tests {
                 let h = cell.robots[r].home;
                 std::array::from_fn(|i| h[i] + 0.6 * (1.7 * t + 0.9 * i as f64 + k).sin())
             };
-            let va = Volume::new(&cell, 0, &[q(0, 0.0), q(0, 2.0)], 0.0);
-            let vb = Volume::new(&cell, 1, &[q(1, 1.0), q(1, 3.5)], 0.0);
+            let va = Volume::new(&cell, 0, &thin(&[q(0, 0.0), q(0, 2.0)]), 0.0);
+            let vb = Volume::new(&cell, 1, &thin(&[q(1, 1.0), q(1, 3.5)]), 0.0);
             let posed = |v: &Volume, s: usize, c: usize| PosedRobot {
                 caps: v.poses[s * c..(s + 1) * c].to_vec(),
             };
@@ -620,22 +693,67 @@ mod tests {
     }
 
     #[test]
-    fn move_items_are_distinct_and_symmetric() {
-        let c = Conflicts { joints: 4, ..table(1, &[]) };
-        let mut seen = std::collections::HashSet::new();
-        for a in 0..5 {
-            for b in 0..5 {
-                if a != b {
-                    assert_eq!(c.move_item(a, b), c.move_item(b, a));
-                    if a < b {
-                        let it = c.move_item(a, b);
-                        assert!(it >= 9, "{a}->{b} overlaps stands and works");
-                        assert!(seen.insert(it), "{a}->{b} repeats item {it}");
-                    }
+    fn a_move_is_cut_into_pieces_walked_backwards_on_the_way_back() {
+        // A cost model of one joint per robot, home → joint → home, joint-space lines.
+        let cell = Cell::load_default().expect("default cell");
+        let robots = (0..2)
+            .map(|r| {
+                let j = (0..cell.joints.len()).find(|&j| cell.reach[j][r].is_ok()).unwrap();
+                let (h, a) = (cell.robots[r].home, cell.reach[j][r].as_ref().unwrap().approach);
+                let line: Vec<Joints> = (0..=20)
+                    .map(|i| std::array::from_fn(|k| h[k] + (a[k] - h[k]) * i as f64 / 20.0))
+                    .collect();
+                let edge = |from, to, samples: Vec<Joints>, time| crate::costs::Edge {
+                    from,
+                    to,
+                    samples,
+                    length: 1.0,
+                    detour: 0.0,
+                    avoided: false,
+                    via_points: 0,
+                    joint_space: true,
+                    min_clearance: 1.0,
+                    time,
+                };
+                let mut back = line.clone();
+                back.reverse();
+                crate::costs::RobotCosts {
+                    robot: cell.robots[r].id.clone(),
+                    joints: vec![j],
+                    edges: vec![
+                        edge(Node::Home, Node::Joint(j), line, 3.0),
+                        edge(Node::Joint(j), Node::Home, back, 1.5),
+                    ],
+                    infeasible: vec![],
                 }
-            }
+            })
+            .collect();
+        let costs = CostModel {
+            key: "test".into(),
+            robots,
+            seconds: 0.0,
+            time_model: weldcell_proto::plan::TimeModel::Limits,
+        };
+        let c = Conflicts::new(&cell, &costs, [0, 1]);
+        for k in 0..2 {
+            let j = costs.robots[k].joints[0];
+            let mut segs = Vec::new();
+            c.segments(k, &[j], &mut segs).unwrap();
+            let work = segs.iter().position(|s| s.item == c.work_item(j)).unwrap();
+            let (out, back) = (&segs[..work], &segs[work + 1..]);
+            assert!(out.len() > 1, "robot {k}: the move is one piece");
+            // The same pieces back, in reverse order; the first stands at home, each next one
+            // at the piece before.
+            let ids = |v: &[Segment]| v.iter().map(|s| s.item).collect::<Vec<_>>();
+            let mut rev = ids(back);
+            rev.reverse();
+            assert_eq!(ids(out), rev);
+            assert_eq!(out[0].stand, c.stand_item(0));
+            assert!(out.windows(2).all(|w| w[1].stand == w[0].item));
+            // Durations add up to the cost model's: move + work out, move back.
+            let t = |v: &[Segment]| v.iter().map(|s| s.secs).sum::<f64>();
+            assert!((t(out) + segs[work].secs - 3.0).abs() < 1e-9, "{}", t(out));
+            assert!((t(back) - 1.5).abs() < 1e-9, "{}", t(back));
         }
-        assert_eq!(seen.len(), 10);
-        assert_eq!(*seen.iter().max().unwrap() as usize, 2 * 4 + 1 + 10 - 1);
     }
 }
