@@ -61,7 +61,7 @@ enum Command {
         #[arg(long, default_value = "plan.json")]
         out: PathBuf,
         /// How moves are timed: `limits` (TCP speed, joint-speed limits, acceleration) or the
-        /// paper's plain `paper` (L / v); the agents then move as the plan says.
+        /// paper's plain `paper` (L / v: for study and export; coordinator and agents refuse it).
         #[arg(long, default_value = "limits")]
         time_model: TimeModelArg,
         /// Print the summary as JSON instead of text.

@@ -516,6 +516,8 @@ pub const STATUS_PERIOD: Duration = Duration::from_millis(10);
 
 /// Runs the coordinator until every robot of the plan reports done.
 pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSummary> {
+    // Before anything is opened or logged: robots never follow a plan they cannot follow.
+    plan.check_executable()?;
     let robots: Vec<usize> = plan
         .robots
         .iter()

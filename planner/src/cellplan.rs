@@ -390,7 +390,8 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
         let (o1, t1) = quick(rcs[1], &assigned(side, 1));
         let w = walk([&o0, &o1]);
         let finish = w.filter(|w| !w.deadlock).map_or([t0, t1], |w| w.finish);
-        (score(w, t0 + t1), finish)
+        // Deadlocked splits are compared by the slower robot's travel, as without waits.
+        (score(w, t0.max(t1)), finish)
     };
     let (mut score_now, mut t) = eval(&side);
     // Descent on the split: move a shared joint off the robot that finishes last while the
@@ -482,6 +483,31 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
                     if variant_best.as_ref().is_none_or(|b| cp.cell_time < b.cell_time) {
                         variant_best = Some(cp);
                     }
+                }
+                if variant_best.is_none() && attempt + 1 == SEQUENCE_TRIES {
+                    // The walk is coarse (a robot between two pieces holds the one it
+                    // finished): where it deadlocks every candidate, keep the travel-only
+                    // orders and say that waits are not modelled.
+                    let orders = cands.last().expect("the travel-only candidate");
+                    let tours: Vec<RobotTour> =
+                        (0..2).map(|r| tour_stats(cell, rcs[r], r, &orders[r])).collect();
+                    let cell_time = tours.iter().map(|t| t.time).fold(0.0, f64::max);
+                    variant_best = Some(CellPlan {
+                        balanced: (tours[0].time - tours[1].time).abs()
+                            < cell.process.balance_tolerance,
+                        tours,
+                        cell_time,
+                        waits_modelled: false,
+                        prediction: None,
+                        note: Some(
+                            "every candidate deadlocks in the conflict walk: the cell time is without waits".into(),
+                        ),
+                        gates: Vec::new(),
+                        coordination: None,
+                        estimate: None,
+                        conflicts: (conf.conflicting, conf.live[0] * conf.live[1]),
+                        simulated: 0,
+                    });
                 }
                 if variant_best.is_some() {
                     break;
@@ -717,7 +743,12 @@ pub fn summary(cell: &Cell, plan: &CellPlan) -> String {
     } else {
         let _ = writeln!(
             s,
-            "note: waits from the conflict walk only — the paper's time model (L / v) ignores the joints' speed limits, so the plan is not simulated under the coordinator's core, and robots will not run it"
+            "note: {} — the paper's time model (L / v) ignores the joints' speed limits, so the plan is not simulated under the coordinator's core, and robots will not run it",
+            if plan.waits_modelled {
+                "waits from the conflict walk only"
+            } else {
+                "waits not modelled"
+            }
         );
     }
     s

@@ -37,7 +37,8 @@ pub enum TimeModel {
     #[default]
     Limits,
     /// The paper's: a move of TCP length L takes L / v — no joint-speed limits, no
-    /// acceleration ramps. For reproducing the paper's figures; the agents then move so too.
+    /// acceleration ramps. For reproducing the paper's figures and for export: robots do not
+    /// run such a plan ([`Plan::check_executable`]), since it exceeds the joints' speeds.
     Paper,
 }
 
