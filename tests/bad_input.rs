@@ -317,17 +317,25 @@ fn toml_joint_list_loads() {
     assert!(stdout.contains("reach (2 weld joints"), "{stdout}");
 }
 
+/// A copy of the default cell with only joint 1, and the joint list's kept lines (comments,
+/// header, joint 1) — quick to plan.
+fn one_joint_cell() -> (CellCopy, Vec<String>) {
+    let c = CellCopy::new();
+    let keep: Vec<String> = c
+        .read("joints.csv")
+        .lines()
+        .filter(|l| l.starts_with('#') || l.starts_with("id,") || l.starts_with("1,"))
+        .map(str::to_string)
+        .collect();
+    c.write("joints.csv", &(keep.join("\n") + "\n"));
+    (c, keep)
+}
+
 /// `weldcell plan` on a one-joint cell plans it (one robot idle); the plan file is written
 /// whole, and bad cells leave no plan file behind.
 #[test]
 fn plan_one_joint_cell_and_refuse_bad_ones() {
-    let c = CellCopy::new();
-    let t = c.read("joints.csv");
-    let keep: Vec<&str> = t
-        .lines()
-        .filter(|l| l.starts_with('#') || l.starts_with("id,") || l.starts_with("1,"))
-        .collect();
-    c.write("joints.csv", &(keep.join("\n") + "\n"));
+    let (c, keep) = one_joint_cell();
     let out = c.path("plan.json");
     let cache = c.path("cache");
     let run = |dir: &Path| {
@@ -358,13 +366,7 @@ fn plan_one_joint_cell_and_refuse_bad_ones() {
 /// exit 2, the file and the reason named, no event log begun.
 #[test]
 fn a_paper_timed_plan_is_planned_but_no_robot_runs_it() {
-    let c = CellCopy::new();
-    let t = c.read("joints.csv");
-    let keep: Vec<&str> = t
-        .lines()
-        .filter(|l| l.starts_with('#') || l.starts_with("id,") || l.starts_with("1,"))
-        .collect();
-    c.write("joints.csv", &(keep.join("\n") + "\n"));
+    let (c, _) = one_joint_cell();
     let plan = c.path("paper.json");
     let o = Command::new(BIN)
         .args(["plan", "--time-model", "paper", "--out"])

@@ -445,6 +445,27 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
             variants.push(v);
         }
     }
+    // A candidate's plan before any simulation: the tours, the cell time without waits, and
+    // the walk's estimate.
+    let unsimulated = |orders: &[Vec<usize>; 2]| -> (CellPlan, Option<Walk>) {
+        let tours: Vec<RobotTour> =
+            (0..2).map(|r| tour_stats(cell, rcs[r], r, &orders[r])).collect();
+        let w = walk([&orders[0], &orders[1]]);
+        let cp = CellPlan {
+            cell_time: tours.iter().map(|t| t.time).fold(0.0, f64::max),
+            balanced: (tours[0].time - tours[1].time).abs() < cell.process.balance_tolerance,
+            tours,
+            waits_modelled: false,
+            prediction: None,
+            note: None,
+            gates: Vec::new(),
+            coordination: None,
+            estimate: w.map(|w| (w.cell_time(), w.waits)),
+            conflicts: (conf.conflicting, conf.live[0] * conf.live[1]),
+            simulated: 0,
+        };
+        (cp, w)
+    };
     for (vi, side) in variants.iter().enumerate() {
         let mut variant_best: Option<CellPlan> = None;
         for attempt in 0..SEQUENCE_TRIES {
@@ -461,25 +482,14 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
                 // (which judges reported joint motion) has nothing true to simulate: the
                 // walk's waits are the model, and the plan is not executable.
                 for orders in &cands {
-                    let Some(w) = walk([&orders[0], &orders[1]]).filter(|w| !w.deadlock) else {
+                    let (mut cp, w) = unsimulated(orders);
+                    let Some(w) = w.filter(|w| !w.deadlock) else {
                         continue;
                     };
-                    let tours: Vec<RobotTour> =
-                        (0..2).map(|r| tour_stats(cell, rcs[r], r, &orders[r])).collect();
-                    let cp = CellPlan {
-                        tours,
-                        cell_time: w.cell_time(),
-                        balanced: (w.finish[0] - w.finish[1]).abs()
-                            < cell.process.balance_tolerance,
-                        waits_modelled: true,
-                        prediction: None,
-                        note: None,
-                        gates: Vec::new(),
-                        coordination: None,
-                        estimate: Some((w.cell_time(), w.waits)),
-                        conflicts: (conf.conflicting, conf.live[0] * conf.live[1]),
-                        simulated: 0,
-                    };
+                    cp.cell_time = w.cell_time();
+                    cp.balanced =
+                        (w.finish[0] - w.finish[1]).abs() < cell.process.balance_tolerance;
+                    cp.waits_modelled = true;
                     if variant_best.as_ref().is_none_or(|b| cp.cell_time < b.cell_time) {
                         variant_best = Some(cp);
                     }
@@ -488,26 +498,12 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
                     // The walk is coarse (a robot between two pieces holds the one it
                     // finished): where it deadlocks every candidate, keep the travel-only
                     // orders and say that waits are not modelled.
-                    let orders = cands.last().expect("the travel-only candidate");
-                    let tours: Vec<RobotTour> =
-                        (0..2).map(|r| tour_stats(cell, rcs[r], r, &orders[r])).collect();
-                    let cell_time = tours.iter().map(|t| t.time).fold(0.0, f64::max);
-                    variant_best = Some(CellPlan {
-                        balanced: (tours[0].time - tours[1].time).abs()
-                            < cell.process.balance_tolerance,
-                        tours,
-                        cell_time,
-                        waits_modelled: false,
-                        prediction: None,
-                        note: Some(
-                            "every candidate deadlocks in the conflict walk: the cell time is without waits".into(),
-                        ),
-                        gates: Vec::new(),
-                        coordination: None,
-                        estimate: None,
-                        conflicts: (conf.conflicting, conf.live[0] * conf.live[1]),
-                        simulated: 0,
-                    });
+                    let (mut cp, _) = unsimulated(cands.last().expect("the travel-only candidate"));
+                    cp.estimate = None;
+                    cp.note = Some(
+                        "every candidate deadlocks in the conflict walk: the cell time is without waits".into(),
+                    );
+                    variant_best = Some(cp);
                 }
                 if variant_best.is_some() {
                     break;
@@ -520,25 +516,7 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
             let mut ranked: Vec<(f64, CellPlan, Option<crate::simulate::Prediction>)> = cands
                 .iter()
                 .map(|orders| {
-                    let tours: Vec<RobotTour> =
-                        (0..2).map(|r| tour_stats(cell, rcs[r], r, &orders[r])).collect();
-                    let estimate = walk([&orders[0], &orders[1]]);
-                    let cell_time = tours.iter().map(|t| t.time).fold(0.0, f64::max);
-                    let balanced =
-                        (tours[0].time - tours[1].time).abs() < cell.process.balance_tolerance;
-                    let cp = CellPlan {
-                        tours,
-                        cell_time,
-                        balanced,
-                        waits_modelled: false,
-                        prediction: None,
-                        note: None,
-                        gates: Vec::new(),
-                        coordination: None,
-                        estimate: estimate.map(|w| (w.cell_time(), w.waits)),
-                        conflicts: (conf.conflicting, conf.live[0] * conf.live[1]),
-                        simulated: 0,
-                    };
+                    let (cp, estimate) = unsimulated(orders);
                     let pred = crate::simulate::simulate(cell, costs, &cp);
                     simulated += 1;
                     let ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();

@@ -240,8 +240,6 @@ impl Walk {
 /// The conflict table of two robots and the items' durations.
 #[derive(Clone, Debug)]
 pub struct Conflicts {
-    /// Cell indices of the two robots.
-    pub robots: [usize; 2],
     joints: usize,
     /// Items per robot: stands (`joints + 1`), works (`joints`), then the moves' pieces.
     items: [usize; 2],
@@ -309,7 +307,6 @@ impl Conflicts {
             }
         }
         let mut me = Conflicts {
-            robots,
             joints,
             items: [0, 0],
             bits: Vec::new(),
@@ -560,7 +557,6 @@ mod tests {
 
     fn table(items: usize, pairs: &[(u32, u32)]) -> Conflicts {
         let mut c = Conflicts {
-            robots: [0, 1],
             joints: 0,
             items: [items, items],
             bits: vec![0; (items * items).div_ceil(64)],

@@ -42,16 +42,6 @@ pub enum TimeModel {
     Paper,
 }
 
-impl TimeModel {
-    /// The name as written in plans and on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            TimeModel::Limits => "limits",
-            TimeModel::Paper => "paper",
-        }
-    }
-}
-
 /// A point of an air move: the TCP position (world, m) and the configuration there (rad).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
