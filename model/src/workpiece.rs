@@ -139,6 +139,57 @@ impl Bvh {
         Bvh { nodes, order, spheres }
     }
 
+    /// Whether some triangle is closer than `bound` to the segment `a`–`b` (the search of
+    /// [`Bvh::segment_distance`] with a fixed bound, stopping at the first such triangle).
+    pub fn any_within(&self, mesh: &Mesh, a: &P3, b: &P3, bound: f64) -> bool {
+        let mid = nalgebra::center(a, b);
+        let half = 0.5 * (b - a).norm();
+        let lower = |n: &Node| -> f64 {
+            let mut d2 = 0.0;
+            for k in 0..3 {
+                let v = if mid[k] < n.lo[k] {
+                    n.lo[k] - mid[k]
+                } else if mid[k] > n.hi[k] {
+                    mid[k] - n.hi[k]
+                } else {
+                    0.0
+                };
+                d2 += v * v;
+            }
+            d2.sqrt() - half
+        };
+        let mut stack: [u32; 64] = [0; 64];
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let node = self.nodes[stack[sp] as usize];
+            if lower(&node) >= bound {
+                continue;
+            }
+            if half > 0.0 && !segment_hits_box(a, b, &node.lo, &node.hi, bound) {
+                continue;
+            }
+            if node.count > 0 {
+                let s = node.start as usize;
+                for &t in &self.order[s..s + node.count as usize] {
+                    let (m, rad) = self.spheres[t as usize];
+                    if segment_point_distance(a, b, &m) - rad >= bound {
+                        continue;
+                    }
+                    if segment_triangle(a, b, &mesh.triangle(t as usize)).distance < bound {
+                        return true;
+                    }
+                }
+            } else {
+                assert!(sp + 2 <= stack.len(), "AABB tree deeper than 64 levels");
+                stack[sp] = node.start + 1;
+                stack[sp + 1] = node.start;
+                sp += 2;
+            }
+        }
+        false
+    }
+
     /// Exact closest points of segment `a`–`b` and the mesh, given an upper bound `bound`
     /// (pass `f64::INFINITY` for none) and, optionally, the triangle that achieves it.
     ///
@@ -495,6 +546,27 @@ impl Workpiece {
             return None;
         }
         Some(WorkpieceHit { distance, on_axis: s.p, on_mesh: s.q, triangle: t })
+    }
+
+    /// Whether the capsule `a`–`b` of `radius` keeps clear of the mesh (its axis at least
+    /// `radius` from every triangle): the answer of [`Workpiece::capsule_distance`] with a
+    /// zero cut-off (`None` or a distance ≥ 0), found without the nearest triangle — the
+    /// field's bound proves most far segments clear, a field triangle closer than `radius`
+    /// proves most blocked ones not, and the tree stops at the first triangle within
+    /// `radius`.
+    pub fn capsule_clear(&self, a: &P3, b: &P3, radius: f64) -> bool {
+        let scan = self.scan(a, b);
+        if scan.lower - radius > 0.0 {
+            return true;
+        }
+        for (_, t) in scan.best {
+            if t != u32::MAX
+                && segment_triangle(a, b, &self.mesh.triangle(t as usize)).distance < radius
+            {
+                return false;
+            }
+        }
+        !self.bvh.any_within(&self.mesh, a, b, radius)
     }
 
     /// Exact distance from a point to the workpiece.

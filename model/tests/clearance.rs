@@ -137,6 +137,8 @@ proptest! {
             let exact = s.distance - cap.radius;
             let h = c.workpiece.capsule_distance(&cap.a, &cap.b, cap.radius, f64::INFINITY).unwrap();
             prop_assert!((h.distance - exact).abs() < 1e-9, "capsule {} vs {}", h.distance, exact);
+            // The boolean query answers as the exact distance does.
+            prop_assert_eq!(c.workpiece.capsule_clear(&cap.a, &cap.b, cap.radius), exact >= 0.0, "exact {}", exact);
             let cut = 0.05;
             match c.workpiece.capsule_distance(&cap.a, &cap.b, cap.radius, cut) {
                 Some(h) => prop_assert!(h.distance <= cut && (h.distance - exact).abs() < 1e-9),

@@ -26,6 +26,8 @@ pub struct PairResult {
     pub astar: Result<(f64, f64), SearchError>,
     /// The two shortcut polylines (ACO, A*).
     pub polylines: (Vec<P3>, Vec<P3>),
+    /// The ants' steps in the colony (every ant, arrived or not; 0 if it failed).
+    pub aco_steps: usize,
 }
 
 /// Every blocked pair of every robot, searched by both methods.
@@ -58,7 +60,9 @@ pub fn blocked_pairs(cell: &Cell, grid: &VoxelGrid, aco_p: &AcoParams) -> Vec<Pa
                     ra.as_ref().map(|p| p.points.clone()).unwrap_or_default(),
                     rs.as_ref().map(|p| p.points.clone()).unwrap_or_default(),
                 );
+                let aco_steps = ra.as_ref().map_or(0, |p| p.work);
                 out.push(PairResult {
+                    aco_steps,
                     robot: r,
                     joints: (i, j),
                     aco: ra.map(|p| (p.length, ta)),
@@ -183,11 +187,14 @@ pub fn bench_paths(cell: &Cell, p: &CostParams, rounds: usize) -> Result<String,
     );
     let _ = writeln!(
         s,
-        "| robot | blocked pairs | of pairs | length ratio median | worst | ACO median ms | A* median ms | failed |"
+        "| robot | blocked pairs | of pairs | length ratio median | worst | ACO median ms | A* median ms | ACO / A* time | ant steps median | ns per step | failed |"
     );
-    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     let mut all_ratios = Vec::new();
     let mut all_times = Vec::new();
+    let mut all_atimes = Vec::new();
+    let mut all_steps = Vec::new();
+    let mut all_per_step = Vec::new();
     for r in 0..cell.robots.len() {
         let n = cell.reach.iter().filter(|x| x[r].is_ok()).count();
         let total = n * n.saturating_sub(1) / 2;
@@ -203,31 +210,51 @@ pub fn bench_paths(cell: &Cell, p: &CostParams, rounds: usize) -> Result<String,
             mine.iter().filter_map(|x| x.aco.as_ref().ok().map(|a| a.1 * 1e3)).collect();
         let mut atimes: Vec<f64> =
             mine.iter().filter_map(|x| x.astar.as_ref().ok().map(|a| a.1 * 1e3)).collect();
+        let mut steps: Vec<f64> = mine.iter().map(|x| x.aco_steps as f64).collect();
+        // Time per ant step, the colony's query time over its steps (shortcutting included).
+        let mut per_step: Vec<f64> = mine
+            .iter()
+            .filter_map(|x| match &x.aco {
+                Ok(a) if x.aco_steps > 0 => Some(a.1 * 1e9 / x.aco_steps as f64),
+                _ => None,
+            })
+            .collect();
         all_ratios.extend_from_slice(&ratios);
         all_times.extend_from_slice(&times);
+        all_atimes.extend_from_slice(&atimes);
+        all_steps.extend_from_slice(&steps);
+        all_per_step.extend_from_slice(&per_step);
+        let (tm, am) = (median(&mut times), median(&mut atimes));
         let failed = mine.iter().filter(|x| x.aco.is_err() || x.astar.is_err()).count();
         let worst = ratios.iter().copied().fold(f64::NAN, f64::max);
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {:.4} | {:.4} | {:.1} | {:.2} | {} |",
+            "| {} | {} | {} | {:.4} | {:.4} | {:.1} | {:.2} | {:.2} | {:.0} | {:.1} | {} |",
             cell.robots[r].id,
             mine.len(),
             total,
             median(&mut ratios),
             worst,
-            median(&mut times),
-            median(&mut atimes),
+            tm,
+            am,
+            tm / am,
+            median(&mut steps),
+            median(&mut per_step),
             failed
         );
     }
     let worst = all_ratios.iter().copied().fold(f64::NAN, f64::max);
     let _ = writeln!(
         s,
-        "| all | {} | | {:.4} | {:.4} | {:.1} | | |",
+        "| all | {} | | {:.4} | {:.4} | {:.1} | {:.2} | {:.2} | {:.0} | {:.1} | |",
         pairs.len(),
         median(&mut all_ratios),
         worst,
-        median(&mut all_times)
+        median(&mut all_times),
+        median(&mut all_atimes),
+        median(&mut all_times) / median(&mut all_atimes),
+        median(&mut all_steps),
+        median(&mut all_per_step),
     );
     Ok(s)
 }

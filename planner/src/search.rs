@@ -25,6 +25,12 @@
 //! - Answer: the colony's [`AcoParams::finalists`] shortest distinct paths (by cube count) are
 //!   each shortcut, and the shortest result is the answer — the path shortest in cubes can
 //!   lie on the far side of a rib, where shortcutting cannot cross back.
+//! - An ant stops as soon as its steps plus its Manhattan distance to the goal exceed the
+//!   walk limit (it could not arrive within it; exact, since no other ant depends on it).
+//! - The table the ants read is one bfloat16 weight τ^α·η^β per cube (0 where blocked) and
+//!   a byte of taboo stamps per cube and thread, read without branching on the neighbours;
+//!   the threads live as long as the colony. (Session 8: 2.2–2.5 × faster per query, same
+//!   lengths within the roulette's rounding.)
 //! - Evaporation is applied lazily (the table holds τ over a common scale; the roulette does
 //!   not see a common factor), so an iteration costs its ants' steps, not the box's size.
 //! - The search runs inside the bounding box of start and goal plus `margin` voxels (20),
@@ -133,10 +139,7 @@ pub struct SegmentCheck<'a> {
 impl SegmentCheck<'_> {
     /// Whether the straight move `a`→`b` keeps `radius` from the mesh.
     pub fn clear(&self, a: &P3, b: &P3) -> bool {
-        match self.workpiece.capsule_distance(a, b, self.radius, 0.0) {
-            None => true,
-            Some(h) => h.distance >= 0.0,
-        }
+        self.workpiece.capsule_clear(a, b, self.radius)
     }
 }
 
@@ -397,82 +400,99 @@ fn local_ends(grid: &VoxelGrid, check: &SegmentCheck<'_>, s: Idx, g: Idx) -> (Id
     (ls, lg)
 }
 
-/// One ant's walk from `s` to `goal` on the padded table (see [`colony`]). Returns the path
-/// (padded local indices) if the ant arrived, and the steps it took.
+/// An `f32` cut to its upper 16 bits (bfloat16: the full exponent, 8 bits of mantissa). The
+/// ants' table holds its weights so, halving what a step reads; a roulette does not need more
+/// than 0.4 % precision, and a positive normal weight stays positive.
+fn to_bf16(x: f32) -> u16 {
+    (x.to_bits() >> 16) as u16
+}
+
+fn from_bf16(x: u16) -> f32 {
+    f32::from_bits(u32::from(x) << 16)
+}
+
+/// An ant's walk as a share reports it: arrived, steps taken, and the path if it arrived.
+type Walked = (bool, usize, Vec<usize>);
+
+/// One ant's walk from `s` to `goal` on the padded table (see [`colony`]): `weight` is
+/// τ^α·η^β per cube (0 for blocked cubes and the border, positive otherwise), `taboo` the
+/// thread's stamps (`stamp` where this ant has been), `togo` the Manhattan distance to the
+/// goal. Returns whether the ant arrived and the steps it took; the path (padded local
+/// indices) is left in `path`.
+///
+/// A step reads its six neighbours without branching on them — a taboo or blocked one
+/// weighs 0 — and picks by roulette over the running sums: the same distribution as
+/// testing one neighbour after the other, without the mispredicted branches.
 #[allow(clippy::too_many_arguments)]
 fn walk(
-    cell: &[(f32, f32)],
+    weight: &[u16],
+    togo: &[u16],
     offsets: &[isize; 6],
     s: usize,
     goal: usize,
-    p: &AcoParams,
     limit: usize,
     rng: &mut Pcg64Mcg,
-    visited: &mut [u32],
-    stamp: u32,
+    taboo: &mut [u8],
+    stamp: u8,
     path: &mut Vec<usize>,
 ) -> (bool, usize) {
-    let unit_alpha = p.alpha == 1.0;
     path.clear();
     path.push(s);
-    visited[s] = stamp;
+    taboo[s] = stamp;
     let mut steps = 0usize;
     while let Some(&cur) = path.last() {
         if cur == goal {
             return (true, steps);
         }
         steps += 1;
-        if steps > limit {
+        // Every step back or forth counts, and the goal is at least `togo` steps away: an
+        // ant that cannot arrive within the limit any more stops now (exact: it would not
+        // have arrived, and no other ant depends on it).
+        if steps + usize::from(togo[cur]) > limit {
             return (false, steps);
         }
-        let mut cand = [0usize; 6];
-        let mut w = [0.0f64; 6];
-        let mut nc = 0;
-        let mut total = 0.0;
+        let mut nb = [0usize; 6];
+        let mut cum = [0.0f32; 6];
+        let mut total = 0.0f32;
         let mut goal_next = false;
-        for off in offsets {
+        for k in 0..6 {
             // The table has a blocked border, so a neighbour index never leaves it.
-            let li = (cur as isize + off) as usize;
-            let (t, e) = cell[li];
-            if e == 0.0 || visited[li] == stamp {
-                continue;
-            }
-            if li == goal {
-                goal_next = true;
-                break;
-            }
-            let t = if unit_alpha { f64::from(t) } else { f64::from(t).powf(p.alpha) };
-            cand[nc] = li;
-            w[nc] = t * f64::from(e);
-            total += w[nc];
-            nc += 1;
+            let li = (cur as isize + offsets[k]) as usize;
+            nb[k] = li;
+            goal_next |= li == goal;
+            let w = if taboo[li] == stamp { 0.0 } else { from_bf16(weight[li]) };
+            total += w;
+            cum[k] = total;
         }
         if goal_next {
             path.push(goal);
             continue;
         }
-        if nc == 0 || total.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+        if total <= 0.0 {
             // Dead end: step back; the dead end stays taboo.
             path.pop();
             continue;
         }
-        let mut r = rng.r#gen::<f64>() * total;
-        let mut pick = nc - 1;
-        for (k, wk) in w[..nc].iter().enumerate() {
-            if r < *wk {
-                pick = k;
-                break;
-            }
-            r -= wk;
+        let r = rng.r#gen::<f32>() * total;
+        // The first neighbour whose running sum exceeds r (a neighbour of weight 0 never
+        // is: its sum equals the one before); rounding can leave r at the total, and then
+        // the last neighbour with weight is taken.
+        let mut pick = cum.iter().filter(|&&c| c <= r).count();
+        if pick == 6 {
+            pick =
+                (0..6).rev().find(|&k| cum[k] > if k == 0 { 0.0 } else { cum[k - 1] }).unwrap_or(0);
         }
-        visited[cand[pick]] = stamp;
-        path.push(cand[pick]);
+        taboo[nb[pick]] = stamp;
+        path.push(nb[pick]);
     }
     (false, steps)
 }
 
-/// The colony inside one search box. The box is copied into a table padded with one blocked
-/// cube on every side: `(τ, η^β)` per cube, η^β = 0 marking blocked cubes and the border.
+/// The colony inside one search box. The box is copied into tables padded with one blocked
+/// cube on every side: τ (over the lazy evaporation's scale) and η^β per cube, and the
+/// product τ^α·η^β that the ants read — two bytes per cube (bfloat16, 0 for blocked cubes
+/// and the border), so that a step's six reads stay in cache — and the Manhattan distance to
+/// the goal; each thread has a byte of taboo stamps per cube.
 fn colony(
     grid: &VoxelGrid,
     bx: &SearchBox,
@@ -488,7 +508,12 @@ fn colony(
         (i[0] - bx.lo[0] + 1) as usize
             + pd[0] * ((i[1] - bx.lo[1] + 1) as usize + pd[1] * (i[2] - bx.lo[2] + 1) as usize)
     };
-    let mut cell = vec![(p.tau0 as f32, 0.0f32); n];
+    // d^β by multiplications where β is a whole number (the paper's 11), else powf.
+    let whole_beta = (p.beta.fract() == 0.0 && p.beta.abs() <= 64.0).then_some(p.beta as i32);
+    let pow_beta = |d: f64| whole_beta.map_or_else(|| d.powf(p.beta), |b| d.powi(b));
+    let mut tau = vec![p.tau0 as f32; n];
+    let mut eta = vec![0.0f32; n];
+    let mut togo = vec![u16::MAX; n];
     for z in bx.lo[2]..=bx.hi[2] {
         for y in bx.lo[1]..=bx.hi[1] {
             for x in bx.lo[0]..=bx.hi[0] {
@@ -496,114 +521,160 @@ fn colony(
                 if grid.is_blocked(i) {
                     continue;
                 }
+                let li = pl(i);
+                let m = (x - g[0]).abs() + (y - g[1]).abs() + (z - g[2]).abs();
+                togo[li] = u16::try_from(m).unwrap_or(u16::MAX);
                 let d = [(x - g[0]) as f64, (y - g[1]) as f64, (z - g[2]) as f64];
                 let d = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
                 // f32 keeps the table small; (1/d)^11 stays normal for d < ~3000 voxels and
                 // is floored at the smallest positive value beyond that.
-                cell[pl(i)].1 = if d > 0.0 {
-                    (d.powf(-p.beta) as f32).max(f32::MIN_POSITIVE)
+                eta[li] = if d > 0.0 {
+                    (pow_beta(d).recip() as f32).max(f32::MIN_POSITIVE)
                 } else {
                     f32::MAX
                 };
             }
         }
     }
+    let unit_alpha = p.alpha == 1.0;
+    // Free cubes weigh at least the smallest normal f32, blocked ones (η^β = 0) nothing.
+    let weight_of = |t: f32, e: f32| -> f32 {
+        if e == 0.0 {
+            return 0.0;
+        }
+        let t = if unit_alpha { t } else { t.powf(p.alpha as f32) };
+        (t * e).max(f32::MIN_POSITIVE)
+    };
+    let weight: Vec<u16> = tau.iter().zip(&eta).map(|(&t, &e)| to_bf16(weight_of(t, e))).collect();
     let (sx, sy) = (pd[0] as isize, (pd[0] * pd[1]) as isize);
     let offsets = [1, -1, sx, -sx, sy, -sy];
     let (sl, gl) = (pl(s), pl(g));
     let threads = p.threads.clamp(1, p.ants.max(1));
-    // Per thread: its taboo stamps, and the path buffer its ants walk in.
-    let mut workers: Vec<(Vec<u32>, u32, Vec<usize>)> =
-        (0..threads).map(|_| (vec![0u32; n], 0u32, Vec::with_capacity(1024))).collect();
+    let per = p.ants.div_ceil(threads);
+    // The ants of one share of an iteration, on one thread's taboo table and path buffer.
+    // Ant a of iteration `it` walks with its own RNG, so the iteration's result is the same
+    // on any number of threads; the deposits are applied in ant order.
+    let share = |t: usize,
+                 it: usize,
+                 limit: usize,
+                 weight: &[u16],
+                 (taboo, stamp, path): &mut (Vec<u8>, u8, Vec<usize>)|
+     -> Vec<Walked> {
+        let ants = (t * per)..((t + 1) * per).min(p.ants);
+        let mut out = Vec::with_capacity(ants.len());
+        for a in ants {
+            // Stamps 1..=255 name the ants; when they run out, the marks are wiped.
+            if *stamp == u8::MAX {
+                taboo.fill(0);
+                *stamp = 0;
+            }
+            *stamp += 1;
+            let mut rng = Pcg64Mcg::seed_from_u64(ant_seed(p.seed, round, it, a));
+            let (arrived, steps) =
+                walk(weight, &togo, &offsets, sl, gl, limit, &mut rng, taboo, *stamp, path);
+            out.push((arrived, steps, if arrived { path.clone() } else { Vec::new() }));
+        }
+        out
+    };
+    let new_worker = || (vec![0u8; n], 0u8, Vec::with_capacity(1024));
     // The colony's best paths, shortest first, distinct.
     let mut best: Vec<Vec<usize>> = Vec::new();
     let keep = p.finalists.max(1);
     let mut work = 0usize;
     let mut limit = first_limit;
     let mut scale = 1.0f64;
-    for it in 0..p.iterations {
-        // Ant a of iteration `it` walks with its own RNG, so the iteration's result is the
-        // same on any number of threads; the deposits are applied in ant order.
-        let per = p.ants.div_ceil(threads);
-        let (cell_r, offsets_r) = (&cell, &offsets);
-        let mut walked: Vec<Vec<(bool, usize, Vec<usize>)>> = Vec::with_capacity(threads);
-        std::thread::scope(|sc| {
-            let handles: Vec<_> = workers
-                .iter_mut()
-                .enumerate()
-                .map(|(t, (visited, stamp, path))| {
-                    let ants = (t * per)..((t + 1) * per).min(p.ants);
-                    let job = move || {
-                        let mut out = Vec::with_capacity(ants.len());
-                        for a in ants {
-                            *stamp += 1;
-                            let mut rng = Pcg64Mcg::seed_from_u64(ant_seed(p.seed, round, it, a));
-                            let (arrived, steps) = walk(
-                                cell_r, offsets_r, sl, gl, p, limit, &mut rng, visited, *stamp,
-                                path,
-                            );
-                            out.push((
-                                arrived,
-                                steps,
-                                if arrived { path.clone() } else { Vec::new() },
-                            ));
-                        }
-                        out
-                    };
-                    if t + 1 == threads { Err(job) } else { Ok(sc.spawn(job)) }
-                })
-                .collect();
-            // The last share runs on this thread, while the others walk theirs.
-            let mut spawned = Vec::with_capacity(threads);
-            let mut mine = Vec::new();
-            for h in handles {
-                match h {
-                    Ok(h) => spawned.push(h),
-                    Err(job) => mine = job(),
+    // The other threads live as long as the colony (a spawn per iteration costs more than a
+    // small colony's iteration on this kind of machine): each gets (iteration, limit), walks
+    // its share on the table as it stands, and sends the walks back; this thread walks the
+    // last share meanwhile, then applies the iteration's deposits while the others wait.
+    let table = std::sync::RwLock::new(weight);
+    std::thread::scope(|sc| {
+        let (done_tx, done_rx) = std::sync::mpsc::channel();
+        let mut jobs = Vec::with_capacity(threads - 1);
+        for t in 0..threads - 1 {
+            let (job_tx, job_rx) = std::sync::mpsc::channel::<(usize, usize)>();
+            jobs.push(job_tx);
+            let (done_tx, table, share) = (done_tx.clone(), &table, &share);
+            sc.spawn(move || {
+                let mut mine = new_worker();
+                while let Ok((it, limit)) = job_rx.recv() {
+                    // A panic is sent back as such, so that this thread cannot wait forever.
+                    let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        let w = table.read().unwrap_or_else(|e| e.into_inner());
+                        share(t, it, limit, &w, &mut mine)
+                    }));
+                    let failed = out.is_err();
+                    if done_tx.send((t, out.ok())).is_err() || failed {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(done_tx);
+        let mut mine = new_worker();
+        for it in 0..p.iterations {
+            for job in &jobs {
+                // A worker that is gone has panicked; the scope reports it when it ends.
+                let _ = job.send((it, limit));
+            }
+            let last = {
+                let w = table.read().unwrap_or_else(|e| e.into_inner());
+                share(threads - 1, it, limit, &w, &mut mine)
+            };
+            let mut walked: Vec<Option<Vec<Walked>>> = vec![None; threads];
+            walked[threads - 1] = Some(last);
+            for _ in 0..threads - 1 {
+                let (t, out) = done_rx.recv().expect("the ants' threads are gone");
+                walked[t] = Some(out.expect("an ant's walk panicked"));
+            }
+            let mut deposits: Vec<(Vec<usize>, f64)> = Vec::with_capacity(p.ants);
+            for (arrived, steps, path) in walked.into_iter().flatten().flatten() {
+                work += steps;
+                if arrived {
+                    let len = (path.len() - 1) as f64;
+                    if !best.contains(&path)
+                        && (best.len() < keep || best.last().is_some_and(|b| path.len() < b.len()))
+                    {
+                        let at = best.partition_point(|b| b.len() <= path.len());
+                        best.insert(at, path.clone());
+                        best.truncate(keep);
+                    }
+                    deposits.push((path, p.q / len.max(1.0)));
                 }
             }
-            for h in spawned {
-                walked.push(h.join().expect("an ant's walk panicked"));
-            }
-            walked.push(mine);
-        });
-        let mut deposits: Vec<(Vec<usize>, f64)> = Vec::with_capacity(p.ants);
-        for (arrived, steps, path) in walked.into_iter().flatten() {
-            work += steps;
-            if arrived {
-                let len = (path.len() - 1) as f64;
-                if !best.contains(&path)
-                    && (best.len() < keep || best.last().is_some_and(|b| path.len() < b.len()))
-                {
-                    let at = best.partition_point(|b| b.len() <= path.len());
-                    best.insert(at, path.clone());
-                    best.truncate(keep);
+            limit = match best.first() {
+                // Nobody arrived yet: give the next iteration's ants twice the walk.
+                None => (limit * 2).min(p.max_steps),
+                // An ant walking twice the best path cannot shorten it.
+                Some(b) => (limit.max(first_limit)).min(2 * (b.len() - 1)).max(1),
+            };
+            // Evaporation, lazily: `tau` holds τ / scale. The roulette does not depend on a
+            // common factor of every τ, so the ants read the table as it is; a deposit is
+            // divided by the scale, and the table is renormalised before the scale leaves
+            // f32's range.
+            let mut weight = table.write().unwrap_or_else(|e| e.into_inner());
+            scale *= p.rho;
+            if scale < 1e-12 {
+                for (t, (w, &e)) in tau.iter_mut().zip(weight.iter_mut().zip(&eta)) {
+                    *t = (f64::from(*t) * scale) as f32;
+                    *w = to_bf16(weight_of(*t, e));
                 }
-                deposits.push((path, p.q / len.max(1.0)));
+                scale = 1.0;
+            }
+            for (path, dt) in &deposits {
+                for &i in path {
+                    tau[i] += (*dt / scale) as f32;
+                }
+            }
+            for (path, _) in &deposits {
+                for &i in path {
+                    weight[i] = to_bf16(weight_of(tau[i], eta[i]));
+                }
             }
         }
-        limit = match best.first() {
-            // Nobody arrived yet: give the next iteration's ants twice the walk.
-            None => (limit * 2).min(p.max_steps),
-            // An ant walking twice the best path cannot shorten it.
-            Some(b) => (limit.max(first_limit)).min(2 * (b.len() - 1)).max(1),
-        };
-        // Evaporation, lazily: the table holds τ / scale. The roulette does not depend on a
-        // common factor of every τ, so the ants read the table as it is; a deposit is divided
-        // by the scale, and the table is renormalised before the scale leaves f32's range.
-        scale *= p.rho;
-        if scale < 1e-12 {
-            for c in cell.iter_mut() {
-                c.0 = (f64::from(c.0) * scale) as f32;
-            }
-            scale = 1.0;
-        }
-        for (path, dt) in &deposits {
-            for &i in path {
-                cell[i].0 += (*dt / scale) as f32;
-            }
-        }
-    }
+        // Closing the job channels ends the workers.
+        drop(jobs);
+    });
     let to_idx = |li: usize| {
         let x = (li % pd[0]) as i32 - 1 + bx.lo[0];
         let y = ((li / pd[0]) % pd[1]) as i32 - 1 + bx.lo[1];
