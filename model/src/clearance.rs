@@ -39,18 +39,43 @@ fn worst() -> Clearance {
 /// Clearance between two posed robots: the whole-arm minimum and the gun–gun minimum, in one
 /// pass over every capsule pair.
 ///
+/// A pair is computed only where a bound says it could matter: every point of a capsule lies
+/// within (half its axis + its radius) of the axis's midpoint, so |m₁ − m₂| − those two reaches
+/// is a lower bound on the pair's distance; a pair whose bound is not below the minimum so far
+/// (and, for two gun capsules, the gun minimum so far) cannot change the answer — the result
+/// is the one of testing every pair (up to rounding in the bound's last bits).
+///
 /// # Performance
-/// n₁ × n₂ segment–segment tests (≈ 20 ns each); 9 × 9 capsules ≈ 1.6 µs.
+/// At most n₁ × n₂ segment–segment tests (≈ 20 ns each; 9 × 9 capsules ≈ 1.6 µs); with the
+/// bound, mostly the few near pairs.
 pub fn robot_robot(r1: &Robot, p1: &PosedRobot, r2: &Robot, p2: &PosedRobot) -> RobotPair {
     let mut robot = worst();
     let mut gun = worst();
+    // Midpoint and reach of each capsule of the second robot, computed once.
+    let mut reach2 = [(P3::origin(), 0.0f64); 32];
+    let bounded = p2.caps.len() <= reach2.len();
+    if bounded {
+        for (r, c) in reach2.iter_mut().zip(&p2.caps) {
+            *r = (nalgebra::center(&c.a, &c.b), 0.5 * (c.b - c.a).norm() + c.radius);
+        }
+    }
     for (i, (c1, m1)) in p1.caps.iter().zip(&r1.capsules).enumerate() {
+        let (mid1, reach1) =
+            (nalgebra::center(&c1.a, &c1.b), 0.5 * (c1.b - c1.a).norm() + c1.radius);
         for (j, (c2, m2)) in p2.caps.iter().zip(&r2.capsules).enumerate() {
+            let both_guns = m1.gun && m2.gun;
+            if bounded {
+                let (mid2, reach2) = reach2[j];
+                let lower = (mid1 - mid2).norm() - reach1 - reach2;
+                if lower >= robot.distance && (!both_guns || lower >= gun.distance) {
+                    continue;
+                }
+            }
             let s = capsule_capsule(c1, c2);
             if s.distance < robot.distance {
                 robot = Clearance { distance: s.distance, p1: s.p, p2: s.q, part1: i, part2: j };
             }
-            if m1.gun && m2.gun && s.distance < gun.distance {
+            if both_guns && s.distance < gun.distance {
                 gun = Clearance { distance: s.distance, p1: s.p, p2: s.q, part1: i, part2: j };
             }
         }

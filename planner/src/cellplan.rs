@@ -31,6 +31,13 @@
 //! they make it faster. A candidate that deadlocks or violates is never chosen; if no candidate
 //! of a split is safe, it is re-sequenced with another seed (up to [`SEQUENCE_TRIES`]). Of the
 //! splits' safe plans the fastest wins: its cell time is the simulated one, waits included.
+//!
+//! # Seeds and threads
+//! Each split variant is sequenced with [`SEEDS_PER_SPLIT`] GC-PSO seeds (one run of the
+//! swarm on one split lands within about ±10 % of the others, depending on its seed), and
+//! its best safe plan stands for it. The (variant, seed) jobs are independent and run on
+//! threads of their own; they are reduced in a fixed order, so the plan is the same on any
+//! number of cores.
 
 use std::fmt::Write;
 
@@ -303,6 +310,10 @@ fn coordinate(
 /// simulation first, until one is safe.
 pub const GATED_TRIES: usize = 3;
 
+/// GC-PSO seeds per split variant (the plan's seed, then seed + k · 1 000 003); the best safe
+/// plan of them is the variant's.
+pub const SEEDS_PER_SPLIT: usize = 2;
+
 /// Rounds of the robot-by-robot coordinated sequencing (see the module doc).
 pub const COORDINATION_ROUNDS: usize = 2;
 
@@ -466,10 +477,18 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
         };
         (cp, w)
     };
-    for (vi, side) in variants.iter().enumerate() {
+    // One split variant, sequenced and checked: its best safe plan, the last unsafe one, and
+    // how many simulations it ran. The variants are independent, so they run on threads of
+    // their own (the machine's cores) and are reduced below in their order, exactly as one
+    // after the other would be.
+    let run_variant = |side: &Vec<usize>,
+                       seed: u64|
+     -> (Option<CellPlan>, Option<CellPlan>, usize) {
         let mut variant_best: Option<CellPlan> = None;
+        let mut last: Option<CellPlan> = None;
+        let mut simulated = 0usize;
         for attempt in 0..SEQUENCE_TRIES {
-            let pso = Params { seed: p.pso.seed.wrapping_add(attempt as u64 * 7919), ..p.pso };
+            let pso = Params { seed: seed.wrapping_add(attempt as u64 * 7919), ..p.pso };
             let mut cands = coordinate(rcs, &conf, side, &pso);
             // The travel-only sequencing (each robot by GC-PSO on its own time) competes too.
             let plain: [Vec<usize>; 2] =
@@ -565,6 +584,40 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
                 break;
             }
         }
+        (variant_best, last, simulated)
+    };
+    // Every variant with SEEDS_PER_SPLIT seeds: GC-PSO's result on one split varies with its
+    // seed by ±10 %, and the best of a few is robust.
+    let jobs: Vec<(usize, u64)> = (0..variants.len())
+        .flat_map(|vi| {
+            (0..SEEDS_PER_SPLIT as u64).map(move |k| (vi, p.pso.seed.wrapping_add(k * 1_000_003)))
+        })
+        .collect();
+    let results: Vec<(Option<CellPlan>, Option<CellPlan>, usize)> = std::thread::scope(|sc| {
+        let (run_variant, variants) = (&run_variant, &variants);
+        let others: Vec<_> = jobs[1..]
+            .iter()
+            .map(|&(vi, seed)| sc.spawn(move || run_variant(&variants[vi], seed)))
+            .collect();
+        let mut out = vec![run_variant(&variants[jobs[0].0], jobs[0].1)];
+        out.extend(
+            others.into_iter().map(|h| h.join().expect("a split variant's planning panicked")),
+        );
+        out
+    });
+    let mut per_variant: Vec<Option<CellPlan>> = vec![None; variants.len()];
+    for (&(vi, _), (plan, variant_last, sims)) in jobs.iter().zip(results) {
+        simulated += sims;
+        if variant_last.is_some() {
+            last = variant_last;
+        }
+        if let Some(cp) = plan
+            && per_variant[vi].as_ref().is_none_or(|b| cp.cell_time < b.cell_time)
+        {
+            per_variant[vi] = Some(cp);
+        }
+    }
+    for (vi, variant_best) in per_variant.into_iter().enumerate() {
         if vi == 0 {
             balanced_time = Some(variant_best.as_ref().map_or(f64::INFINITY, |c| c.cell_time));
         }

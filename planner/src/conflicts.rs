@@ -34,7 +34,7 @@
 
 use weldcell_coordinator::core::Config;
 use weldcell_model::Cell;
-use weldcell_model::geometry::{Capsule, capsule_capsule};
+use weldcell_model::geometry::{Capsule, P3, capsule_capsule};
 use weldcell_model::kinematics::Joints;
 use weldcell_model::motion::profiled_duration;
 use weldcell_model::robot::PosedRobot;
@@ -87,6 +87,16 @@ impl Aabb {
         }
         s.sqrt()
     }
+
+    /// The square of [`Aabb::distance`].
+    fn distance2(&self, o: &Aabb) -> f64 {
+        let mut s = 0.0;
+        for i in 0..3 {
+            let g = (self.lo[i] - o.hi[i]).max(o.lo[i] - self.hi[i]).max(0.0);
+            s += g * g;
+        }
+        s
+    }
 }
 
 /// One item's sampled volume.
@@ -96,6 +106,9 @@ struct Volume {
     caps: usize,
     /// Every sample's capsules, `samples × caps`.
     poses: Vec<Capsule>,
+    /// Per capsule of `poses`: its axis's midpoint and its reach from there (half the axis
+    /// plus the radius), for a cheap lower bound on a pair's distance.
+    reach: Vec<(P3, f64)>,
     /// Per chunk: per capsule box (`caps` of them), then the chunk's box.
     chunks: Vec<Aabb>,
     /// Per capsule box of the whole item.
@@ -134,7 +147,11 @@ impl Volume {
             chunks.extend(per);
             chunks.push(all);
         }
-        Volume { caps, poses, chunks, whole, speed }
+        let reach = poses
+            .iter()
+            .map(|c| (nalgebra::center(&c.a, &c.b), 0.5 * (c.b - c.a).norm() + c.radius))
+            .collect();
+        Volume { caps, poses, reach, chunks, whole, speed }
     }
 
     fn samples(&self) -> usize {
@@ -150,20 +167,39 @@ impl Volume {
         if !close {
             return false;
         }
+        if th <= 0.0 {
+            // No box is closer than 0, so nothing is closer than th.
+            return false;
+        }
+        let th2 = th * th;
         let (ca, cb) = (self.caps, o.caps);
         let (na, nb) = (self.samples(), o.samples());
+        // The capsules of a chunk of `o` near a whole chunk of `self`.
+        let mut ys: Vec<usize> = Vec::with_capacity(cb);
         for (ia, ka) in self.chunks.chunks(ca + 1).enumerate() {
             for (ib, kb) in o.chunks.chunks(cb + 1).enumerate() {
-                if ka[ca].distance(&kb[cb]) >= th {
+                if ka[ca].distance2(&kb[cb]) >= th2 {
                     continue;
                 }
+                // Boxes compared squared; a capsule box of one chunk is first compared with
+                // the other chunk's box, and only the survivors with each other.
+                ys.clear();
+                ys.extend((0..cb).filter(|&y| kb[y].distance2(&ka[ca]) < th2));
                 for (x, bx) in ka[..ca].iter().enumerate() {
-                    for (y, by) in kb[..cb].iter().enumerate() {
-                        if bx.distance(by) >= th {
+                    if bx.distance2(&kb[cb]) >= th2 {
+                        continue;
+                    }
+                    for &y in &ys {
+                        if bx.distance2(&kb[y]) >= th2 {
                             continue;
                         }
                         for sa in ia * CHUNK..((ia + 1) * CHUNK).min(na) {
+                            let (ma, ra) = self.reach[sa * ca + x];
                             for sb in ib * CHUNK..((ib + 1) * CHUNK).min(nb) {
+                                let (mb, rb) = o.reach[sb * cb + y];
+                                if (ma - mb).norm() - ra - rb >= th {
+                                    continue;
+                                }
                                 let d = capsule_capsule(
                                     &self.poses[sa * ca + x],
                                     &o.poses[sb * cb + y],

@@ -25,7 +25,7 @@ use crate::moves::{Avoidance, MovePlanner, gun_clearance_radius};
 use crate::search::AcoParams;
 
 /// Bumped whenever planning changes what a cached cost table would contain.
-pub const COST_MODEL_VERSION: u32 = 4;
+pub const COST_MODEL_VERSION: u32 = 5;
 
 /// A node of a robot's cost graph.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

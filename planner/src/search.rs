@@ -29,8 +29,9 @@
 //!   walk limit (it could not arrive within it; exact, since no other ant depends on it).
 //! - The table the ants read is one bfloat16 weight τ^α·η^β per cube (0 where blocked) and
 //!   a byte of taboo stamps per cube and thread, read without branching on the neighbours;
-//!   the threads live as long as the colony. (Session 8: 2.2–2.5 × faster per query, same
-//!   lengths within the roulette's rounding.)
+//!   the threads live as long as the colony (2.2–2.5 × faster per query than a table of
+//!   `f32` pairs and `u32` stamps with a spawn per iteration; the same lengths up to the
+//!   roulette's rounding).
 //! - Evaporation is applied lazily (the table holds τ over a common scale; the roulette does
 //!   not see a common factor), so an iteration costs its ants' steps, not the box's size.
 //! - The search runs inside the bounding box of start and goal plus `margin` voxels (20),
@@ -41,9 +42,6 @@
 //! - Shortcutting: greedy farthest-visible string pulling, then nodes are pulled toward the
 //!   midpoint of their neighbours while both segments stay clear; "clear" is exact
 //!   (capsule to mesh, [`SegmentCheck`]), never the grid.
-
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 
 use rand::Rng;
 use rand::SeedableRng;
@@ -278,38 +276,51 @@ pub fn astar(
     }
 }
 
+/// A* inside one box. Steps are unit and the Manhattan heuristic is consistent, so f grows
+/// by 0 or 2 per step and never falls: the open list is a bucket per f (an array of stacks),
+/// and among equal f the node pushed last — the deepest — is expanded first, which walks
+/// straight down a tie plateau instead of widening it (the same optimal length in steps).
 fn astar_box(grid: &VoxelGrid, bx: &SearchBox, s: Idx, g: Idx) -> Option<(Vec<Idx>, usize)> {
     let n = bx.len();
     let mut gscore = vec![u32::MAX; n];
     let mut parent = vec![u32::MAX; n];
     let h = |i: Idx| ((i[0] - g[0]).abs() + (i[1] - g[1]).abs() + (i[2] - g[2]).abs()) as u32;
-    let mut heap = BinaryHeap::new();
+    let f0 = h(s);
+    // buckets[k]: the open nodes with f = f0 + k, as (voxel, g) pairs.
+    let mut buckets: Vec<Vec<(Idx, u32)>> = vec![vec![(s, 0)]];
     gscore[bx.local(s)] = 0;
-    heap.push(Reverse((h(s), 0u32, s)));
     let mut expanded = 0usize;
     let mut found = false;
-    while let Some(Reverse((_, gc, cur))) = heap.pop() {
-        let ci = bx.local(cur);
-        if gc > gscore[ci] {
-            continue;
-        }
-        expanded += 1;
-        if cur == g {
-            found = true;
-            break;
-        }
-        for d in NEIGHBOURS {
-            let nb = add(cur, d);
-            if !bx.contains(nb) || grid.is_blocked(nb) {
+    let mut k = 0usize;
+    'search: while k < buckets.len() {
+        while let Some((cur, gc)) = buckets[k].pop() {
+            let ci = bx.local(cur);
+            if gc > gscore[ci] {
                 continue;
             }
-            let ni = bx.local(nb);
-            if gc + 1 < gscore[ni] {
-                gscore[ni] = gc + 1;
-                parent[ni] = ci as u32;
-                heap.push(Reverse((gc + 1 + h(nb), gc + 1, nb)));
+            expanded += 1;
+            if cur == g {
+                found = true;
+                break 'search;
+            }
+            for d in NEIGHBOURS {
+                let nb = add(cur, d);
+                if !bx.contains(nb) || grid.is_blocked(nb) {
+                    continue;
+                }
+                let ni = bx.local(nb);
+                if gc + 1 < gscore[ni] {
+                    gscore[ni] = gc + 1;
+                    parent[ni] = ci as u32;
+                    let f = (gc + 1 + h(nb) - f0) as usize;
+                    if f >= buckets.len() {
+                        buckets.resize_with(f + 1, Vec::new);
+                    }
+                    buckets[f].push((nb, gc + 1));
+                }
             }
         }
+        k += 1;
     }
     if !found {
         return None;
