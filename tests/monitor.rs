@@ -213,20 +213,41 @@ fn monitor_once_shows_both_robots_and_exact_counts_locally_and_over_zenoh_and_th
 #[path = "faults/harness.rs"]
 mod harness;
 
+/// The forced-violation run's d_safe (m).
+const RAISED_D_SAFE: f64 = 0.3;
+
+/// A copy of the default cell in `dir` with d_safe = [`RAISED_D_SAFE`].
+fn raised_d_safe_cell(dir: &Path) -> PathBuf {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("cells/default");
+    let dst = dir.join("raised");
+    std::fs::create_dir_all(&dst).unwrap();
+    for e in std::fs::read_dir(&src).unwrap().flatten() {
+        std::fs::copy(e.path(), dst.join(e.file_name())).unwrap();
+    }
+    let toml = std::fs::read_to_string(dst.join("cell.toml")).unwrap();
+    let line = toml.lines().find(|l| l.starts_with("d_safe =")).expect("d_safe in cell.toml");
+    let toml = toml.replace(line, &format!("d_safe = {RAISED_D_SAFE}"));
+    std::fs::write(dst.join("cell.toml"), toml).unwrap();
+    dst.join("cell.toml")
+}
+
 #[test]
 fn a_forced_violation_shows_the_same_count_in_the_monitor_the_log_the_mcap_and_a_recount() {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("wcviol{}_", std::process::id());
     let mcap = dir.path().join("viol.mcap");
-    // Both agents ignore their leases: each drives its plan on its nominal timeline, through
-    // the waits the plan needs because those timelines come too close — whichever robot the
-    // plan makes wait (the plan is seeded, so this is the same run every time; session 7: one
-    // violation, closest 0.076 m).
+    // d_safe raised to RAISED_D_SAFE (a copy of the default cell), so that the plan leans on
+    // its waits; and both agents ignore their leases: each drives its plan on its nominal
+    // timeline, through the waits — whichever robot the plan makes wait. (At the default
+    // 0.15 m the session-8 plan's nominal timelines keep 0.29 m apart: no violation to show.
+    // Raised, session 8: one violation, closest 0.098 m.)
+    let cell = raised_d_safe_cell(dir.path());
     let child = start(
         dir.path(),
         &prefix,
         &[
+            cell.to_str().unwrap(),
             "--record",
             mcap.to_str().unwrap(),
             "--inject",
@@ -284,7 +305,8 @@ fn a_forced_violation_shows_the_same_count_in_the_monitor_the_log_the_mcap_and_a
     assert_eq!(recorded, n);
     // The independent recount: replay the recorded poses in arrival order, each robot at its
     // latest pose, distances by parry3d-f64; count the entries under d_safe.
-    let d_safe = harness::cell().process.d_safe;
+    let d_safe = RAISED_D_SAFE;
+    assert!(harness::cell().process.d_safe < d_safe, "the default cell's d_safe is lower");
     let mut poses: Vec<(u64, usize, [f64; 6])> = msgs
         .iter()
         .filter_map(|m| {
