@@ -774,7 +774,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 latency,
             };
             let rep = weldcell_robot_agents::run(&c, &p, &args)?;
-            eprintln!(
+            stderr_line(format_args!(
                 "[agent {}] {} welds, {} poses, {} leases rejected (malformed {}, addressee {}, session {}, order {}), stopped {:.2} s of cell time",
                 args.robot,
                 rep.welds,
@@ -785,12 +785,12 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 rep.rejected.session,
                 rep.rejected.order,
                 rep.stopped_time
-            );
+            ));
             if rep.interrupted > 0 {
-                eprintln!(
+                stderr_line(format_args!(
                     "[agent {}] {} weld(s) interrupted mid-dwell: not counted, not redone",
                     args.robot, rep.interrupted
-                );
+                ));
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -928,4 +928,13 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// Writes one line to stderr in a single write. `eprintln!` writes each formatted piece on
+/// its own, and the agents of a cell share the supervisor's stderr: their report lines
+/// interleaved mid-line (found by `tests/monitor.rs`, which reads them).
+fn stderr_line(args: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let line = format!("{args}\n");
+    let _ = std::io::stderr().lock().write_all(line.as_bytes());
 }
