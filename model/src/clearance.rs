@@ -56,12 +56,11 @@ pub fn robot_robot(r1: &Robot, p1: &PosedRobot, r2: &Robot, p2: &PosedRobot) -> 
     let bounded = p2.caps.len() <= reach2.len();
     if bounded {
         for (r, c) in reach2.iter_mut().zip(&p2.caps) {
-            *r = (nalgebra::center(&c.a, &c.b), 0.5 * (c.b - c.a).norm() + c.radius);
+            *r = c.bounding_sphere();
         }
     }
     for (i, (c1, m1)) in p1.caps.iter().zip(&r1.capsules).enumerate() {
-        let (mid1, reach1) =
-            (nalgebra::center(&c1.a, &c1.b), 0.5 * (c1.b - c1.a).norm() + c1.radius);
+        let (mid1, reach1) = c1.bounding_sphere();
         for (j, (c2, m2)) in p2.caps.iter().zip(&r2.capsules).enumerate() {
             let both_guns = m1.gun && m2.gun;
             if bounded {

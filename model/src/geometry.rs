@@ -26,6 +26,14 @@ pub struct Capsule {
     pub radius: f64,
 }
 
+impl Capsule {
+    /// A bounding sphere: the axis's midpoint and the reach from it (half the axis plus the
+    /// radius). |m₁ − m₂| − r₁ − r₂ is a lower bound on two capsules' distance.
+    pub fn bounding_sphere(&self) -> (P3, f64) {
+        (nalgebra::center(&self.a, &self.b), 0.5 * (self.b - self.a).norm() + self.radius)
+    }
+}
+
 /// The closest points of two segments and their distance.
 #[derive(Clone, Copy, Debug)]
 pub struct SegSeg {

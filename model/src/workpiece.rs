@@ -144,20 +144,7 @@ impl Bvh {
     pub fn any_within(&self, mesh: &Mesh, a: &P3, b: &P3, bound: f64) -> bool {
         let mid = nalgebra::center(a, b);
         let half = 0.5 * (b - a).norm();
-        let lower = |n: &Node| -> f64 {
-            let mut d2 = 0.0;
-            for k in 0..3 {
-                let v = if mid[k] < n.lo[k] {
-                    n.lo[k] - mid[k]
-                } else if mid[k] > n.hi[k] {
-                    mid[k] - n.hi[k]
-                } else {
-                    0.0
-                };
-                d2 += v * v;
-            }
-            d2.sqrt() - half
-        };
+        let lower = |n: &Node| lower_bound(&mid, half, n);
         let mut stack: [u32; 64] = [0; 64];
         let mut sp = 1usize;
         while sp > 0 {
@@ -209,20 +196,7 @@ impl Bvh {
         // nearer child first and to prune (exact for a point).
         let mid = nalgebra::center(a, b);
         let half = 0.5 * (b - a).norm();
-        let lower = |n: &Node| -> f64 {
-            let mut d2 = 0.0;
-            for k in 0..3 {
-                let v = if mid[k] < n.lo[k] {
-                    n.lo[k] - mid[k]
-                } else if mid[k] > n.hi[k] {
-                    mid[k] - n.hi[k]
-                } else {
-                    0.0
-                };
-                d2 += v * v;
-            }
-            d2.sqrt() - half
-        };
+        let lower = |n: &Node| lower_bound(&mid, half, n);
         let mut stack: [(u32, f64); 64] = [(0, 0.0); 64];
         let mut sp = 1usize;
         stack[0] = (0, lower(&self.nodes[0]));
@@ -267,6 +241,24 @@ impl Bvh {
         }
         best
     }
+}
+
+/// A lower bound on the distance from a segment (midpoint `mid`, half-length `half`) to
+/// anything in `n`'s box: the midpoint's distance to the box less `half` (exact for a point).
+#[inline]
+fn lower_bound(mid: &P3, half: f64, n: &Node) -> f64 {
+    let mut d2 = 0.0;
+    for k in 0..3 {
+        let v = if mid[k] < n.lo[k] {
+            n.lo[k] - mid[k]
+        } else if mid[k] > n.hi[k] {
+            mid[k] - n.hi[k]
+        } else {
+            0.0
+        };
+        d2 += v * v;
+    }
+    d2.sqrt() - half
 }
 
 /// Distance from point `p` to segment `a`–`b`.

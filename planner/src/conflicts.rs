@@ -77,18 +77,8 @@ impl Aabb {
         }
     }
 
-    /// Distance between two boxes (0 when they overlap): a lower bound of the distance of
-    /// anything inside them.
-    fn distance(&self, o: &Aabb) -> f64 {
-        let mut s = 0.0;
-        for i in 0..3 {
-            let g = (self.lo[i] - o.hi[i]).max(o.lo[i] - self.hi[i]).max(0.0);
-            s += g * g;
-        }
-        s.sqrt()
-    }
-
-    /// The square of [`Aabb::distance`].
+    /// Squared distance between two boxes (0 when they overlap): its root is a lower bound
+    /// of the distance of anything inside them.
     fn distance2(&self, o: &Aabb) -> f64 {
         let mut s = 0.0;
         for i in 0..3 {
@@ -147,10 +137,7 @@ impl Volume {
             chunks.extend(per);
             chunks.push(all);
         }
-        let reach = poses
-            .iter()
-            .map(|c| (nalgebra::center(&c.a, &c.b), 0.5 * (c.b - c.a).norm() + c.radius))
-            .collect();
+        let reach = poses.iter().map(Capsule::bounding_sphere).collect();
         Volume { caps, poses, reach, chunks, whole, speed }
     }
 
@@ -163,15 +150,15 @@ impl Volume {
         if self.poses.is_empty() || o.poses.is_empty() {
             return false;
         }
-        let close = self.whole.iter().any(|a| o.whole.iter().any(|b| a.distance(b) < th));
-        if !close {
-            return false;
-        }
         if th <= 0.0 {
             // No box is closer than 0, so nothing is closer than th.
             return false;
         }
         let th2 = th * th;
+        let close = self.whole.iter().any(|a| o.whole.iter().any(|b| a.distance2(b) < th2));
+        if !close {
+            return false;
+        }
         let (ca, cb) = (self.caps, o.caps);
         let (na, nb) = (self.samples(), o.samples());
         // The capsules of a chunk of `o` near a whole chunk of `self`.
