@@ -313,6 +313,22 @@ enum Bench {
         #[arg(long, default_value_t = 500.0)]
         rate: f64,
     },
+    /// The safety core's time per decision, replaying a plan's poses in one process (run
+    /// `weldcell plan` first), and the parts of a decision.
+    Core {
+        /// The plan file.
+        #[arg(default_value = "plan.json")]
+        plan: PathBuf,
+        /// A cell.toml (default: the embedded cell).
+        #[arg(long)]
+        cell: Option<PathBuf>,
+        /// Pose rate per robot (Hz), as the agents' default.
+        #[arg(long, default_value_t = 500.0)]
+        rate: f64,
+        /// Batches of the parts' timing (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        rounds: usize,
+    },
     /// Cost of the clearance queries on the coordinator's hot path.
     Clearance {
         /// A cell.toml (default: the embedded cell).
@@ -877,6 +893,21 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::BenchEcho { transport, at } => {
             weldcell_coordinator::bench::echo(&transport, &at)?;
             Ok(ExitCode::SUCCESS)
+        }
+        Command::Bench { what: Bench::Core { plan, cell, rate, rounds } } => {
+            let Some((c, p)) = load_with_plan(cell, &plan, true) else {
+                return Ok(ExitCode::from(EXIT_BAD_INPUT));
+            };
+            match weldcell_planner::bench_core::bench_core(&c, &p, rate, rounds) {
+                Ok(s) => {
+                    print!("{s}");
+                    Ok(ExitCode::SUCCESS)
+                }
+                Err(e) => {
+                    eprintln!("error: {}: {e}", plan.display());
+                    Ok(ExitCode::from(EXIT_BAD_INPUT))
+                }
+            }
         }
         Command::Bench { what: Bench::Clearance { cell, samples, rounds } } => {
             let c = load(cell).context("loading the cell")?;

@@ -1,6 +1,7 @@
 //! Offline programming output: `weldcell export rapid | csv` on a real plan of the default
 //! cell, checked against the plan and the model's kinematics computed here, and bad input
-//! refused before anything is written.
+//! refused before anything is written; and `weldcell bench core`, which replays the same plan
+//! through the coordinator's safety core.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -451,4 +452,43 @@ fn bad_input_is_refused_and_nothing_is_written() {
     for rate in ["--rate=0", "--rate=-250", "--rate=NaN", "--rate=inf"] {
         check(export(&["csv", rate], &plan_file, &out), &["--rate"]);
     }
+}
+
+#[test]
+fn bench_core_replays_the_plan_through_the_safety_core() {
+    let fx = fixture();
+    let (dir, plan_file) = workdir(fx);
+    let o = Command::new(BIN)
+        .args(["bench", "core"])
+        .arg(&plan_file)
+        .args(["--rounds", "1", "--rate", "200"])
+        .output()
+        .unwrap();
+    ok(&o);
+    let text = String::from_utf8_lossy(&o.stdout);
+    // "… N decisions (M of them in air moves) at 200 Hz per robot over T s of cell time …"
+    let head = text.lines().next().unwrap();
+    let num = |after: &str| -> f64 {
+        let i = head.find(after).unwrap_or_else(|| panic!("no '{after}' in {head}"));
+        head[..i].split_whitespace().last().unwrap().trim_start_matches('(').parse().unwrap()
+    };
+    let (decisions, air, cell_time) =
+        (num(" decisions"), num(" of them in air"), num(" s of cell time"));
+    // Both robots report every step until the last one finishes.
+    let steps = decisions / 2.0;
+    assert_eq!(decisions % 2.0, 0.0, "{head}");
+    assert!(steps >= cell_time * 200.0 - 1.0 && steps <= cell_time * 200.0 + 2.0, "{head}");
+    assert!(air > 0.0 && air < decisions, "{head}");
+    assert!(head.contains(" 0 violations"), "{head}");
+    for row in ["| Core::step on a pose |", "| forward kinematics + capsules |"] {
+        assert!(text.contains(row), "{text}");
+    }
+    // A missing plan is bad input, named.
+    let o = Command::new(BIN)
+        .args(["bench", "core"])
+        .arg(dir.path().join("missing.json"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing.json"));
 }

@@ -404,7 +404,15 @@ fn another_user_cannot_open_the_cells_iceoryx2_services() {
     for e in std::fs::read_dir("/dev/shm").unwrap().flatten() {
         if e.file_name().to_string_lossy().starts_with(&prefix) {
             use std::os::unix::fs::PermissionsExt;
-            let mode = e.metadata().unwrap().permissions().mode();
+            // iceoryx2 creates and removes short-lived files (a connection's, a node's) while
+            // the cell runs: one listed a moment ago may be gone now, and a file that is gone
+            // exposes nothing. Any other error is the test's failure.
+            let meta = match e.metadata() {
+                Ok(m) => m,
+                Err(err) if err.kind() == std::io::ErrorKind::NotFound => continue,
+                Err(err) => panic!("{:?}: {err}", e.file_name()),
+            };
+            let mode = meta.permissions().mode();
             assert_eq!(mode & 0o077, 0, "{:?} has mode {mode:o}", e.file_name());
             files += 1;
         }

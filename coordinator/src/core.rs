@@ -86,6 +86,11 @@ pub struct Config {
     /// How long the moving robot may make no progress while the other waits before the roles
     /// swap.
     pub stall_timeout: f64,
+    /// Whether each robot's clearance to the workpiece is judged (`d_ws` in air moves). The
+    /// runtime always judges it. The planner's simulation of a plan does not: the rule raises
+    /// violation events and never changes a lease, and a hold only re-times a path, never
+    /// moves it — the clearance of every path to the part is the cost model's check, done once.
+    pub judge_workpiece: bool,
 }
 
 impl Config {
@@ -102,6 +107,7 @@ impl Config {
             uncertainty: 0.002,
             hysteresis: 0.02,
             stall_timeout: 1.0,
+            judge_workpiece: true,
         }
     }
 
@@ -883,7 +889,9 @@ impl Core {
                     }
                 }
                 s.speed = s.speed.max(pose.v_plan);
-                let wd = if pose.motion == Motion::Air {
+                let wd = if !self.cfg.judge_workpiece {
+                    f64::INFINITY
+                } else if pose.motion == Motion::Air {
                     robot_workpiece(
                         robot_ref,
                         &self.posed[robot],

@@ -4,8 +4,8 @@
 //! (arm links and gun); the workpiece distance is exact, pruned by the distance field
 //! ([`crate::workpiece`]). These are the coordinator's hot path.
 
-use crate::geometry::{P3, capsule_capsule};
-use crate::robot::{PosedRobot, Robot};
+use crate::geometry::{Capsule, P3, capsule_capsule};
+use crate::robot::{LinkCapsule, PosedRobot, Robot};
 use crate::workpiece::{FieldScan, Workpiece};
 
 /// A clearance and where it is attained.
@@ -40,35 +40,81 @@ fn worst() -> Clearance {
 /// pass over every capsule pair.
 ///
 /// A pair is computed only where a bound says it could matter: every point of a capsule lies
-/// within (half its axis + its radius) of the axis's midpoint, so |m₁ − m₂| − those two reaches
-/// is a lower bound on the pair's distance; a pair whose bound is not below the minimum so far
-/// (and, for two gun capsules, the gun minimum so far) cannot change the answer — the result
-/// is the one of testing every pair (up to rounding in the bound's last bits).
+/// within its reach (half its axis + its radius, [`crate::robot::LinkCapsule::reach`]) of the
+/// axis's midpoint, so |m₁ − m₂| − both reaches is a lower bound on the pair's distance; a pair
+/// whose bound is not below the minimum so far (and, for two gun capsules, the gun minimum so
+/// far) cannot change the answer — the distances are the ones of testing every pair (up to
+/// rounding in the bound's last bits). The pair of smallest bound (overall, and of the guns)
+/// is computed first, so that the minima start tight and the bound rules out nearly every
+/// other pair. Of pairs at exactly the same distance, the one found first is reported.
 ///
 /// # Performance
-/// At most n₁ × n₂ segment–segment tests (≈ 20 ns each; 9 × 9 capsules ≈ 1.6 µs); with the
-/// bound, mostly the few near pairs.
+/// At most n₁ × n₂ segment–segment tests (≈ 20 ns each; 10 × 10 capsules ≈ 2 µs); with the
+/// bound and the seeds, mostly the two or three nearest pairs.
 pub fn robot_robot(r1: &Robot, p1: &PosedRobot, r2: &Robot, p2: &PosedRobot) -> RobotPair {
     let mut robot = worst();
     let mut gun = worst();
-    // Midpoint and reach of each capsule of the second robot, computed once.
-    let mut reach2 = [(P3::origin(), 0.0f64); 32];
-    let bounded = p2.caps.len() <= reach2.len();
-    if bounded {
-        for (r, c) in reach2.iter_mut().zip(&p2.caps) {
-            *r = c.bounding_sphere();
+    let (n1, n2) = (p1.caps.len().min(r1.capsules.len()), p2.caps.len().min(r2.capsules.len()));
+    // Every pair's bound (on the stack for up to 256 pairs), in one branch-free pass.
+    let mut stack = [0.0f64; 256];
+    let mut heap = Vec::new();
+    let lower: &mut [f64] = if n1 * n2 <= stack.len() {
+        &mut stack[..n1 * n2]
+    } else {
+        heap.resize(n1 * n2, 0.0);
+        &mut heap
+    };
+    // The second robot's midpoints and reaches, gathered once.
+    let mut sph2_stack = [(P3::origin(), 0.0f64); 32];
+    let sph2_heap: Vec<(P3, f64)>;
+    let sphere = |(c, m): (&Capsule, &LinkCapsule)| (nalgebra::center(&c.a, &c.b), m.reach);
+    let sph2: &[(P3, f64)] = if n2 <= sph2_stack.len() {
+        for (s, x) in sph2_stack.iter_mut().zip(p2.caps.iter().zip(&r2.capsules)) {
+            *s = sphere(x);
+        }
+        &sph2_stack[..n2]
+    } else {
+        sph2_heap = p2.caps.iter().zip(&r2.capsules).map(sphere).collect();
+        &sph2_heap
+    };
+    for (i, x) in p1.caps.iter().zip(&r1.capsules).enumerate() {
+        let (m1, reach1) = sphere(x);
+        for (l, &(m2, reach2)) in lower[i * n2..(i + 1) * n2].iter_mut().zip(sph2) {
+            *l = (m1 - m2).norm() - reach1 - reach2;
+        }
+    }
+    // Seeds: the pair of smallest bound overall and among gun pairs.
+    let (mut seed, mut gun_seed) = ((f64::INFINITY, 0, 0), (f64::INFINITY, 0, 0));
+    for i in 0..n1 {
+        for j in 0..n2 {
+            let l = lower[i * n2 + j];
+            if l < seed.0 {
+                seed = (l, i, j);
+            }
+            if l < gun_seed.0 && r1.capsules[i].gun && r2.capsules[j].gun {
+                gun_seed = (l, i, j);
+            }
+        }
+    }
+    // A seed whose bound is not finite (no pair, or no gun pair) is no seed.
+    let seeds = [seed, gun_seed].map(|(l, i, j)| (l < f64::INFINITY).then_some((i, j)));
+    for &(i, j) in seeds.iter().flatten() {
+        let s = capsule_capsule(&p1.caps[i], &p2.caps[j]);
+        if s.distance < robot.distance {
+            robot = Clearance { distance: s.distance, p1: s.p, p2: s.q, part1: i, part2: j };
+        }
+        if r1.capsules[i].gun && r2.capsules[j].gun && s.distance < gun.distance {
+            gun = Clearance { distance: s.distance, p1: s.p, p2: s.q, part1: i, part2: j };
         }
     }
     for (i, (c1, m1)) in p1.caps.iter().zip(&r1.capsules).enumerate() {
-        let (mid1, reach1) = c1.bounding_sphere();
         for (j, (c2, m2)) in p2.caps.iter().zip(&r2.capsules).enumerate() {
             let both_guns = m1.gun && m2.gun;
-            if bounded {
-                let (mid2, reach2) = reach2[j];
-                let lower = (mid1 - mid2).norm() - reach1 - reach2;
-                if lower >= robot.distance && (!both_guns || lower >= gun.distance) {
-                    continue;
-                }
+            let l = lower[i * n2 + j];
+            if (l >= robot.distance && (!both_guns || l >= gun.distance))
+                || seeds.contains(&Some((i, j)))
+            {
+                continue;
             }
             let s = capsule_capsule(c1, c2);
             if s.distance < robot.distance {
@@ -115,6 +161,14 @@ pub fn robot_workpiece(
             WorkpieceParts::Gun => m.gun,
         };
         if take {
+            // One field lookup at the bounding sphere's centre rules out most capsules of an
+            // arm away from the part before their axes are scanned.
+            if cutoff.is_finite() {
+                let (mid, reach) = c.bounding_sphere();
+                if wp.ball_lower(&mid, reach) > cutoff {
+                    continue;
+                }
+            }
             let scan = wp.scan(&c.a, &c.b);
             order.push((scan.lower - c.radius, i, scan));
         }

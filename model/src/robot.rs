@@ -36,6 +36,9 @@ pub struct LinkCapsule {
     pub b: P3,
     /// Radius (m).
     pub radius: f64,
+    /// Half the axis plus the radius: every point of the capsule lies within this of the
+    /// axis's midpoint, in every pose (the capsule is rigid).
+    pub reach: f64,
     /// Part of the gun rather than the arm.
     pub gun: bool,
     /// The torch tip, exempt from `d_ws` inside the standoff.
@@ -290,6 +293,7 @@ pub fn load_urdf(
                 a: o * P3::new(0.0, 0.0, -half),
                 b: o * P3::new(0.0, 0.0, half),
                 radius: r,
+                reach: half + r,
                 gun: false,
                 tip: false,
             });
@@ -347,6 +351,7 @@ impl Robot {
                 a: P3::from(v3(c.a)),
                 b: P3::from(v3(c.b)),
                 radius: c.radius,
+                reach: 0.5 * (v3(c.b) - v3(c.a)).norm() + c.radius,
                 gun: true,
                 tip: c.tip,
             });

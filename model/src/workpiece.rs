@@ -310,7 +310,12 @@ fn segment_hits_box(a: &P3, b: &P3, lo: &[f64; 3], hi: &[f64; 3], grow: f64) -> 
 pub struct DistanceField {
     origin: P3,
     cell: f64,
+    /// 1 / `cell`: lookups multiply, they do not divide.
+    inv_cell: f64,
     dims: [usize; 3],
+    /// The mesh's bounds: outside the grid, the distance to them bounds the mesh's from below.
+    mesh_lo: P3,
+    mesh_hi: P3,
     dist: Vec<f32>,
     nearest: Vec<u32>,
 }
@@ -351,31 +356,52 @@ impl DistanceField {
                 }
             }
         }
-        DistanceField { origin, cell, dims, dist, nearest }
+        DistanceField {
+            origin,
+            cell,
+            inv_cell: 1.0 / cell,
+            dims,
+            mesh_lo: lo,
+            mesh_hi: hi,
+            dist,
+            nearest,
+        }
     }
 
-    /// The cell containing `p`, if inside the grid.
+    /// The cell containing `p` and its centre, if `p` is inside the grid (the hot path of
+    /// [`Workpiece::scan`]: no division).
     #[inline]
-    fn cell_of(&self, p: &P3) -> Option<usize> {
+    fn locate(&self, p: &P3) -> Option<(usize, P3)> {
         let mut idx = [0usize; 3];
         for k in 0..3 {
-            let f = (p[k] - self.origin[k]) / self.cell;
+            let f = (p[k] - self.origin[k]) * self.inv_cell;
             if f.is_nan() || f < 0.0 || f >= self.dims[k] as f64 {
                 return None;
             }
             idx[k] = f as usize;
         }
-        Some(idx[0] + self.dims[0] * (idx[1] + self.dims[1] * idx[2]))
+        let centre = self.origin
+            + nalgebra::Vector3::new(idx[0] as f64 + 0.5, idx[1] as f64 + 0.5, idx[2] as f64 + 0.5)
+                * self.cell;
+        Some((idx[0] + self.dims[0] * (idx[1] + self.dims[1] * idx[2]), centre))
     }
 
-    /// Centre of cell `ci`.
+    /// A lower bound on the distance from `p` to the mesh: inside the grid the cell's exact
+    /// centre distance less `p`'s offset from the centre (the distance is 1-Lipschitz),
+    /// outside it the distance to the mesh's bounding box.
     #[inline]
-    fn centre(&self, ci: usize) -> P3 {
-        let ix = ci % self.dims[0];
-        let iy = (ci / self.dims[0]) % self.dims[1];
-        let iz = ci / (self.dims[0] * self.dims[1]);
-        self.origin
-            + nalgebra::Vector3::new(ix as f64 + 0.5, iy as f64 + 0.5, iz as f64 + 0.5) * self.cell
+    fn point_lower(&self, p: &P3) -> f64 {
+        match self.locate(p) {
+            Some((ci, c)) => f64::from(self.dist[ci]) - (p - c).norm(),
+            None => {
+                let mut d2 = 0.0;
+                for k in 0..3 {
+                    let e = (self.mesh_lo[k] - p[k]).max(p[k] - self.mesh_hi[k]).max(0.0);
+                    d2 += e * e;
+                }
+                d2.sqrt()
+            }
+        }
     }
 
     /// Number of cells.
@@ -440,6 +466,14 @@ impl Workpiece {
         self.field.len()
     }
 
+    /// A lower bound on the distance from the ball of `radius` about `centre` to the mesh,
+    /// from one field lookup (negative where the ball may touch it): what rules out a
+    /// capsule by its bounding sphere before its axis is scanned.
+    #[inline]
+    pub fn ball_lower(&self, centre: &P3, radius: f64) -> f64 {
+        self.field.point_lower(centre) - radius
+    }
+
     /// What the distance field says about the axis `a`–`b`, without touching a triangle.
     pub fn scan(&self, a: &P3, b: &P3) -> FieldScan {
         let f = &self.field;
@@ -454,12 +488,12 @@ impl Workpiece {
         };
         for i in 0..=steps {
             let p = a + (b - a) * (i as f64 / steps as f64);
-            match f.cell_of(&p) {
-                Some(ci) => {
+            match f.locate(&p) {
+                Some((ci, centre)) => {
                     let d = f.dist[ci];
                     // The distance is 1-Lipschitz: points of the axis within step/2 of p are
                     // at least D(centre) − |p − centre| − step/2 from the mesh.
-                    let off = (p - f.centre(ci)).norm();
+                    let off = (p - centre).norm();
                     scan.lower = scan.lower.min(f64::from(d) - off - 0.5 * step);
                     let t = f.nearest[ci];
                     if d < scan.best[0].0 {

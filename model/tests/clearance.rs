@@ -131,6 +131,14 @@ proptest! {
         }
         prop_assert!((got.distance - brute).abs() < TOL, "ours {} brute {}", got.distance, brute);
         prop_assert!((got.distance.max(0.0) - via_parry).abs() < TOL, "ours {} parry {}", got.distance, via_parry);
+        // With the coordinator's cut-off (capsules ruled out by their bounding spheres first):
+        // the exact minimum where it is within the cut-off, None exactly where it is not.
+        for cut in [0.06, 0.15] {
+            match robot_workpiece(robot, &posed, &c.workpiece, WorkpieceParts::All, cut) {
+                Some(h) => prop_assert!((h.distance - brute).abs() < TOL && h.distance <= cut, "cut {} ours {} brute {}", cut, h.distance, brute),
+                None => prop_assert!(brute > cut - 1e-12, "cut {}: None but brute {}", cut, brute),
+            }
+        }
         // Every capsule alone, and with a cut-off: None exactly when farther than the cut-off.
         for cap in &posed.caps {
             let (s, _) = c.workpiece.mesh.segment_distance_brute(&cap.a, &cap.b).unwrap();

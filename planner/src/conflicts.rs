@@ -58,6 +58,12 @@ struct Aabb {
     hi: [f64; 3],
 }
 
+impl Default for Aabb {
+    fn default() -> Self {
+        Aabb::EMPTY
+    }
+}
+
 impl Aabb {
     const EMPTY: Aabb = Aabb { lo: [f64::INFINITY; 3], hi: [f64::NEG_INFINITY; 3] };
 
@@ -99,10 +105,14 @@ struct Volume {
     /// Per capsule of `poses`: its axis's midpoint and its reach from there (half the axis
     /// plus the radius), for a cheap lower bound on a pair's distance.
     reach: Vec<(P3, f64)>,
+    /// Per capsule of `poses`: its box (tighter than the sphere for a long capsule).
+    boxes: Vec<Aabb>,
     /// Per chunk: per capsule box (`caps` of them), then the chunk's box.
     chunks: Vec<Aabb>,
     /// Per capsule box of the whole item.
     whole: Vec<Aabb>,
+    /// The whole item's box.
+    bbox: Aabb,
     /// Planned speed for the margin (m/s).
     speed: f64,
 }
@@ -138,7 +148,19 @@ impl Volume {
             chunks.push(all);
         }
         let reach = poses.iter().map(Capsule::bounding_sphere).collect();
-        Volume { caps, poses, reach, chunks, whole, speed }
+        let mut bbox = Aabb::EMPTY;
+        for b in &whole {
+            bbox.merge(b);
+        }
+        let boxes = poses
+            .iter()
+            .map(|c| {
+                let mut b = Aabb::EMPTY;
+                b.add_capsule(c);
+                b
+            })
+            .collect();
+        Volume { caps, poses, reach, boxes, chunks, whole, bbox, speed }
     }
 
     fn samples(&self) -> usize {
@@ -155,6 +177,9 @@ impl Volume {
             return false;
         }
         let th2 = th * th;
+        if self.bbox.distance2(&o.bbox) >= th2 {
+            return false;
+        }
         let close = self.whole.iter().any(|a| o.whole.iter().any(|b| a.distance2(b) < th2));
         if !close {
             return false;
@@ -171,8 +196,10 @@ impl Volume {
                 // Boxes compared squared; a capsule box of one chunk is first compared with
                 // the other chunk's box, and only the survivors with each other.
                 ys.clear();
-                ys.extend((0..cb).filter(|&y| kb[y].distance2(&ka[ca]) < th2));
-                for (x, bx) in ka[..ca].iter().enumerate() {
+                // Gun and wrist first (the last capsules): where two robots meet over a shared
+                // part, those are the ones that come close.
+                ys.extend((0..cb).rev().filter(|&y| kb[y].distance2(&ka[ca]) < th2));
+                for (x, bx) in ka[..ca].iter().enumerate().rev() {
                     if bx.distance2(&kb[cb]) >= th2 {
                         continue;
                     }
@@ -184,14 +211,23 @@ impl Volume {
                             let (ma, ra) = self.reach[sa * ca + x];
                             for sb in ib * CHUNK..((ib + 1) * CHUNK).min(nb) {
                                 let (mb, rb) = o.reach[sb * cb + y];
-                                if (ma - mb).norm() - ra - rb >= th {
+                                // Far: |ma − mb| − ra − rb ≥ th, squared (th + ra + rb > 0).
+                                let reach = th + ra + rb;
+                                let m2 = (ma - mb).norm_squared();
+                                if m2 >= reach * reach {
                                     continue;
                                 }
-                                let d = capsule_capsule(
-                                    &self.poses[sa * ca + x],
-                                    &o.poses[sb * cb + y],
-                                )
-                                .distance;
+                                // Near: the midpoints lie on the axes, so the capsules are at
+                                // most |ma − mb| less both radii apart.
+                                let (pa, pb) = (&self.poses[sa * ca + x], &o.poses[sb * cb + y]);
+                                let radii = th + pa.radius + pb.radius;
+                                if m2 < radii * radii {
+                                    return true;
+                                }
+                                if self.boxes[sa * ca + x].distance2(&o.boxes[sb * cb + y]) >= th2 {
+                                    continue;
+                                }
+                                let d = capsule_capsule(pa, pb).distance;
                                 if d < th {
                                     return true;
                                 }

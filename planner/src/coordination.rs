@@ -88,12 +88,18 @@ impl Diagram {
                 speed[k].push(held);
             }
         }
-        // Exact clearances only where they matter: per block of BLOCK × BLOCK states, the
-        // clearance at its centre less what both robots can move within the block (capsule
-        // points move at most at their speed bound, and a clearance changes at most by that)
-        // is a lower bound for the whole block; a block whose bound clears the largest margin
-        // it could need is free, and stores that bound.
+        // Exact clearances only where they matter. A clearance changes at most by what both
+        // robots move (capsule points move at most at their speed bound), so the clearance at
+        // a block's centre less (more) the most both robots can move within the block is a
+        // lower (upper) bound for every state of it. Blocks from TOP × TOP states down to
+        // BLOCK × BLOCK: a block whose lower bound clears the largest margin it could need is
+        // free and stores that bound; any other block is split in four. In a BLOCK × BLOCK
+        // block each state is bounded from the centre by its own offset: free where the lower
+        // bound clears the state's own margin, blocked where the upper bound is under its own
+        // blocked distance (the bound is stored: `zone` sees the same zone), and computed
+        // exactly only in between, where the zone depends on the exact value.
         const BLOCK: usize = 5;
+        const TOP: usize = BLOCK * 8;
         let pair = |i: usize, j: usize| {
             robot_robot(
                 &cell.robots[robots[0]],
@@ -104,24 +110,58 @@ impl Diagram {
             .robot
             .distance
         };
+        let vmax =
+            |k: usize, a: usize, e: usize| speed[k][a..e].iter().copied().fold(0.0, f64::max);
         let mut dist = vec![0f32; n[0] * n[1]];
-        for bi in (0..n[0]).step_by(BLOCK) {
-            let ie = (bi + BLOCK).min(n[0]);
-            let ic = (bi + ie - 1) / 2;
-            let v0 = speed[0][bi..ie].iter().copied().fold(0.0, f64::max);
-            for bj in (0..n[1]).step_by(BLOCK) {
-                let je = (bj + BLOCK).min(n[1]);
-                let jc = (bj + je - 1) / 2;
-                let v1 = speed[1][bj..je].iter().copied().fold(0.0, f64::max);
-                let spread = (v0 * (ic - bi).max(ie - 1 - ic) as f64
-                    + v1 * (jc - bj).max(je - 1 - jc) as f64)
-                    * STEP;
-                let bound = pair(ic, jc) - spread;
-                let free = bound >= cfg.margin(v0, v1) + cfg.hysteresis;
+        let mut todo: Vec<(usize, usize, usize, usize)> = Vec::new();
+        for bi in (0..n[0]).step_by(TOP) {
+            for bj in (0..n[1]).step_by(TOP) {
+                todo.push((bi, (bi + TOP).min(n[0]), bj, (bj + TOP).min(n[1])));
+            }
+        }
+        while let Some((bi, ie, bj, je)) = todo.pop() {
+            let (ic, jc) = ((bi + ie - 1) / 2, (bj + je - 1) / 2);
+            let (v0, v1) = (vmax(0, bi, ie), vmax(1, bj, je));
+            let dc = pair(ic, jc);
+            let spread = (v0 * (ic - bi).max(ie - 1 - ic) as f64
+                + v1 * (jc - bj).max(je - 1 - jc) as f64)
+                * STEP;
+            if dc - spread >= cfg.margin(v0, v1) + cfg.hysteresis {
+                let lb = (dc - spread) as f32;
                 for i in bi..ie {
-                    for j in bj..je {
-                        dist[i * n[1] + j] = if free { bound as f32 } else { pair(i, j) as f32 };
+                    dist[i * n[1] + bj..i * n[1] + je].fill(lb);
+                }
+                continue;
+            }
+            if ie - bi > BLOCK || je - bj > BLOCK {
+                // Split in four (halves of at least BLOCK states where the block is larger).
+                let split = |a: usize, e: usize| {
+                    if e - a > BLOCK { a + ((e - a) / 2).div_ceil(BLOCK) * BLOCK } else { e }
+                };
+                let (im, jm) = (split(bi, ie), split(bj, je));
+                for (a, e) in [(bi, im), (im, ie)] {
+                    for (c, f) in [(bj, jm), (jm, je)] {
+                        if a < e && c < f {
+                            todo.push((a, e, c, f));
+                        }
                     }
+                }
+                continue;
+            }
+            for i in bi..ie {
+                for j in bj..je {
+                    let off = (v0 * i.abs_diff(ic) as f64 + v1 * j.abs_diff(jc) as f64) * STEP;
+                    let (vi, vj) = (speed[0][i], speed[1][j]);
+                    let d = if (i, j) == (ic, jc) {
+                        dc
+                    } else if dc - off >= cfg.margin(vi, vj) + cfg.hysteresis {
+                        dc - off
+                    } else if dc + off < cfg.d_safe + 2.0 * cfg.uncertainty + (vi + vj) * STEP {
+                        dc + off
+                    } else {
+                        pair(i, j)
+                    };
+                    dist[i * n[1] + j] = d as f32;
                 }
             }
         }
@@ -367,6 +407,7 @@ mod tests {
             uncertainty: 0.002,
             hysteresis: 0.02,
             stall_timeout: 1.0,
+            judge_workpiece: true,
         }
     }
 

@@ -4,14 +4,18 @@
 //!   ant-colony local obstacle avoidance with shortcutting and an A* reference ([`search`]),
 //!   gun and arm moves checked against the workpiece with via points ([`moves`]), and the cost
 //!   model of every move a robot can make ([`costs`]); [`report`] prints them.
-//! - After the paper's §5 (Planner II, in progress): [`tsp`], the tour optimisers — discrete
-//!   GC-PSO, its baselines (swap-sequence PSO, GA, GA–PSO hybrid, restarted local search),
-//!   2-opt + Or-opt local search, a TSPLIB reader, the two-salesmen min-max problem and the
+//! - After the paper's §5 (Planner II): [`tsp`], the tour optimisers — discrete GC-PSO, its
+//!   baselines (swap-sequence PSO, GA, GA–PSO hybrid, restarted local search), 2-opt + Or-opt
+//!   local search, a TSPLIB reader, the two-salesmen min-max problem and the
 //!   `weldcell bench planner` benchmark. The solvers are generic over a cost matrix
-//!   ([`tsp::Cost`]), so the cell planner can run them on the cost model. [`cellplan`] splits, sequences and
-//!   balances the two robots on the cost model and writes the plan file (waits not yet
-//!   modelled).
+//!   ([`tsp::Cost`]), so the cell planner can run them on the cost model. [`cellplan`] splits,
+//!   sequences and balances the two robots on the cost model with the waits of a conflict
+//!   table ([`conflicts`]) in the fitness, gates the plan by its coordination diagram
+//!   ([`coordination`]), checks candidates under the coordinator's own core ([`simulate`]) and
+//!   writes the plan file; [`export`] turns it into RAPID modules and joint trajectories.
+//! - [`bench_core`]: the safety core's time per decision on a plan's poses.
 
+pub mod bench_core;
 pub mod cellplan;
 pub mod cli;
 pub mod conflicts;

@@ -12,9 +12,12 @@
 //! a pose change follow the cost model's time model, so without conflicts the simulated times
 //! equal the tours' times.
 
-use weldcell_coordinator::core::{CellEvent, Config, Core, Event, Lease, Motion, Pose};
+use std::time::Instant;
+
+use weldcell_coordinator::core::{CellEvent, Config, Core, Event, Gate, Lease, Motion, Pose};
 use weldcell_model::Cell;
 
+use weldcell_proto::Plan;
 use weldcell_proto::wire::MotionState;
 use weldcell_robot_agents::Timeline;
 
@@ -36,7 +39,8 @@ pub struct Prediction {
     /// Time lost to the safety core, per robot (s): held, plus the share of each step a speed
     /// reduction took.
     pub wait_time: Vec<f64>,
-    /// Violations the core raised (0 for a safe plan).
+    /// Robot–robot violations the core raised (0 for a safe plan; the workpiece rule is the
+    /// cost model's, see [`simulate`]).
     pub violations: u64,
     /// Smallest robot–robot clearance (m).
     pub min_robot_clearance: f64,
@@ -46,12 +50,42 @@ pub struct Prediction {
     pub deadlock: bool,
 }
 
-/// Simulates `plan` under the coordinator's core with its default configuration.
+/// Simulates `plan` under the coordinator's core with its default configuration, but for
+/// the workpiece rule ([`Config::judge_workpiece`]): a hold re-times a path and never moves
+/// it, so the clearance of the plan's paths to the part is the cost model's, not the
+/// simulation's, and [`Prediction::violations`] counts robot–robot violations.
 pub fn simulate(cell: &Cell, costs: &CostModel, plan: &CellPlan) -> Prediction {
-    let cfg = Config::for_cell(cell);
-    let n = plan.tours.len();
     let file = plan_file(cell, costs, plan);
     let robots: Vec<usize> = plan.tours.iter().map(|t| t.robot).collect();
+    let cfg = Config { judge_workpiece: false, ..Config::for_cell(cell) };
+    replay(cell, &file, &robots, &plan.gates, cfg, SIM_DT, &mut |_| {})
+}
+
+/// One pose decision of a [`replay`]: the robot, its reported pose, and the core's time for it.
+#[derive(Clone, Copy, Debug)]
+pub struct Decision {
+    /// Cell index of the reporting robot.
+    pub robot: usize,
+    /// The pose as reported.
+    pub pose: Pose,
+    /// Nanoseconds the core's `step` took for it.
+    pub ns: u64,
+}
+
+/// Runs plan file `file` (its parts for cell robots `robots`, with `gates`) under a core of
+/// configuration `cfg` in steps of `dt`, handing every pose decision to `on_decision`:
+/// [`simulate`] at [`SIM_DT`], and `weldcell bench core` at the agents' pose rate with the
+/// runtime's configuration.
+pub fn replay(
+    cell: &Cell,
+    file: &Plan,
+    robots: &[usize],
+    gates: &[Gate],
+    cfg: Config,
+    dt: f64,
+    on_decision: &mut dyn FnMut(Decision),
+) -> Prediction {
+    let n = robots.len();
     let lines: Vec<Timeline> = robots
         .iter()
         .zip(&file.robots)
@@ -73,7 +107,7 @@ pub fn simulate(cell: &Cell, costs: &CostModel, plan: &CellPlan) -> Prediction {
         })
         .collect();
     let mut core = Core::new(cfg, cell.robots.len());
-    core.set_gates(plan.gates.clone());
+    core.set_gates(gates.to_vec());
     for (k, &r) in robots.iter().enumerate() {
         core.step(cell, Event::Joined { robot: r, session: 1 + k as u64 }, 0.0);
     }
@@ -106,8 +140,10 @@ pub fn simulate(cell: &Cell, costs: &CostModel, plan: &CellPlan) -> Prediction {
                 v_plan: bounds[k].at(done[k]),
                 welds: 0,
             };
+            let t0 = Instant::now();
             let out =
                 core.step(cell, Event::Pose { robot: robots[k], pose }, now + 1e-4 * k as f64);
+            on_decision(Decision { robot: robots[k], pose, ns: t0.elapsed().as_nanos() as u64 });
             for (rr, l) in out.leases {
                 if let Some(kk) = robots.iter().position(|&x| x == rr) {
                     lease[kk] = l;
@@ -131,9 +167,9 @@ pub fn simulate(cell: &Cell, costs: &CostModel, plan: &CellPlan) -> Prediction {
             }
             match lease[k] {
                 Lease::Go { speed, .. } => {
-                    let step = (SIM_DT * speed).min(total[k] - done[k]);
+                    let step = (dt * speed).min(total[k] - done[k]);
                     // Slowed down by speed and separation monitoring: lost time, like a wait.
-                    wait_time[k] += SIM_DT * (1.0 - speed);
+                    wait_time[k] += dt * (1.0 - speed);
                     done[k] += step;
                     if done[k] >= total[k] {
                         finish[k] = now + step / speed.max(1e-9);
@@ -144,14 +180,14 @@ pub fn simulate(cell: &Cell, costs: &CostModel, plan: &CellPlan) -> Prediction {
                     if let Some(&(_, end)) =
                         dwells[k].iter().find(|(a, e)| done[k] > *a + 1e-9 && done[k] < *e)
                     {
-                        done[k] = (done[k] + SIM_DT).min(end);
+                        done[k] = (done[k] + dt).min(end);
                     } else if done[k] > 0.0 {
-                        wait_time[k] += SIM_DT;
+                        wait_time[k] += dt;
                     }
                 }
             }
         }
-        now += SIM_DT;
+        now += dt;
     }
     let finish: Vec<f64> =
         finish.iter().map(|f| if f.is_nan() { f64::INFINITY } else { *f }).collect();

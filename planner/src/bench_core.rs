@@ -1,0 +1,180 @@
+//! `weldcell bench core PLAN`: the coordinator's safety core, timed per decision on a plan's
+//! real poses, in one process.
+//!
+//! Both robots follow the plan file through the agents' own timelines at the agents' pose rate
+//! (default 500 Hz), every pose goes through [`weldcell_coordinator::core::Core::step`] as the
+//! coordinator would hand it over (the same gates, the same rules: [`crate::simulate::replay`]),
+//! and each step is timed. `bench runtime` measures the same step inside the running
+//! coordinator, with the transports, the agents and the monitor sharing the two cores; this
+//! one has the machine to itself, so the two medians bracket the core's cost. The table also
+//! times the step's parts on the same poses — forward kinematics, the robot–robot pair check,
+//! the arm-and-gun–workpiece check of an air move — each over all poses in a batch (the mean
+//! per call, the median of `rounds` batches).
+
+use std::fmt::Write;
+use std::hint::black_box;
+use std::time::Instant;
+
+use weldcell_coordinator::core::{Config, Gate, Motion};
+use weldcell_model::Cell;
+use weldcell_model::clearance::{WorkpieceParts, robot_robot, robot_workpiece};
+use weldcell_model::robot::PosedRobot;
+use weldcell_proto::Plan;
+
+use crate::simulate::{Decision, replay};
+
+/// Errors of `bench core`.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchCoreError {
+    /// The plan names a robot the cell does not have.
+    #[error("the plan's robot '{0}' is not in the cell")]
+    UnknownRobot(String),
+    /// The benchmark needs two robots.
+    #[error("the plan has {0} robot part(s); the benchmark needs two")]
+    Robots(usize),
+}
+
+fn percentile(sorted: &[u64], q: f64) -> u64 {
+    if sorted.is_empty() {
+        return 0;
+    }
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+/// Runs the benchmark: `plan` on `cell`, poses every `1 / rate` s, parts timed `rounds` times.
+pub fn bench_core(
+    cell: &Cell,
+    plan: &Plan,
+    rate: f64,
+    rounds: usize,
+) -> Result<String, BenchCoreError> {
+    let robots: Vec<usize> = plan
+        .robots
+        .iter()
+        .map(|rp| {
+            cell.robots
+                .iter()
+                .position(|r| r.id == rp.robot)
+                .ok_or_else(|| BenchCoreError::UnknownRobot(rp.robot.clone()))
+        })
+        .collect::<Result<_, _>>()?;
+    if robots.len() != 2 {
+        return Err(BenchCoreError::Robots(robots.len()));
+    }
+    let index = |id: &str| cell.robots.iter().position(|r| r.id == id);
+    let gates: Vec<Gate> = plan
+        .robots
+        .iter()
+        .zip(&robots)
+        .flat_map(|(rp, &r)| {
+            rp.gates.iter().filter_map(move |g| {
+                Some(Gate { robot: r, at: g.at, other: index(&g.other)?, until: g.until })
+            })
+        })
+        .collect();
+    let dt = 1.0 / rate.max(1.0);
+    let mut decisions: Vec<Decision> = Vec::new();
+    let t0 = Instant::now();
+    let cfg = Config::for_cell(cell);
+    let pred = replay(cell, plan, &robots, &gates, cfg, dt, &mut |d| decisions.push(d));
+    let wall = t0.elapsed().as_secs_f64();
+    let mut ns: Vec<u64> = decisions.iter().map(|d| d.ns).collect();
+    ns.sort_unstable();
+    let air = decisions.iter().filter(|d| d.pose.motion == Motion::Air).count();
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "safety core per pose decision, replayed in one process: {} decisions ({} of them in air moves) at {rate:.0} Hz per robot over {:.2} s of cell time ({:.2} s wall); {} violations, {} waits",
+        decisions.len(),
+        air,
+        pred.cell_time,
+        wall,
+        pred.violations,
+        pred.waits.iter().sum::<u64>(),
+    );
+    let _ = writeln!(s, "| decision | p50 ns | p99 ns | p99.9 ns | max ns |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|");
+    let _ = writeln!(
+        s,
+        "| Core::step on a pose | {} | {} | {} | {} |",
+        percentile(&ns, 0.5),
+        percentile(&ns, 0.99),
+        percentile(&ns, 0.999),
+        ns.last().copied().unwrap_or(0)
+    );
+    // The parts, each over every decision's pose in a batch.
+    let posed: Vec<PosedRobot> =
+        decisions.iter().map(|d| cell.robots[d.robot].posed(&d.pose.q)).collect();
+    // The other robot's latest pose at each decision (the pair the core checks).
+    let mut other: Vec<Option<usize>> = Vec::with_capacity(decisions.len());
+    let mut latest: [Option<usize>; 2] = [None, None];
+    for (i, d) in decisions.iter().enumerate() {
+        let k = usize::from(d.robot == robots[1]);
+        other.push(latest[1 - k]);
+        latest[k] = Some(i);
+    }
+    let cutoff = cell.process.d_ws + 0.05;
+    let mut rows: Vec<(&str, usize, Vec<f64>)> = vec![
+        ("forward kinematics + capsules", 0, Vec::new()),
+        ("robot–robot, every capsule pair (bounded)", 0, Vec::new()),
+        ("arm + gun–workpiece below the report cut-off, air moves", 0, Vec::new()),
+    ];
+    let mut links = Vec::new();
+    let mut out = PosedRobot::default();
+    for _ in 0..rounds.max(1) {
+        let t = Instant::now();
+        for d in &decisions {
+            cell.robots[d.robot].pose_capsules(&d.pose.q, &mut links, &mut out);
+            black_box(&out);
+        }
+        rows[0].1 = decisions.len();
+        rows[0].2.push(t.elapsed().as_nanos() as f64 / decisions.len().max(1) as f64);
+        let t = Instant::now();
+        let mut calls = 0usize;
+        for (i, d) in decisions.iter().enumerate() {
+            if let Some(o) = other[i] {
+                let c = robot_robot(
+                    &cell.robots[d.robot],
+                    &posed[i],
+                    &cell.robots[decisions[o].robot],
+                    &posed[o],
+                );
+                black_box(c.robot.distance);
+                calls += 1;
+            }
+        }
+        rows[1].1 = calls;
+        rows[1].2.push(t.elapsed().as_nanos() as f64 / calls.max(1) as f64);
+        let t = Instant::now();
+        let mut calls = 0usize;
+        for (i, d) in decisions.iter().enumerate() {
+            if d.pose.motion == Motion::Air {
+                let c = robot_workpiece(
+                    &cell.robots[d.robot],
+                    &posed[i],
+                    &cell.workpiece,
+                    WorkpieceParts::All,
+                    cutoff,
+                );
+                black_box(c.map(|c| c.distance));
+                calls += 1;
+            }
+        }
+        rows[2].1 = calls;
+        rows[2].2.push(t.elapsed().as_nanos() as f64 / calls.max(1) as f64);
+    }
+    let _ = writeln!(
+        s,
+        "\n| part of a decision | calls | mean ns per call (median of {rounds} batches) |"
+    );
+    let _ = writeln!(s, "|---|---:|---:|");
+    for (name, calls, mut v) in rows {
+        let _ = writeln!(s, "| {name} | {calls} | {:.0} |", median(&mut v));
+    }
+    Ok(s)
+}
