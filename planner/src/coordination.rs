@@ -53,7 +53,7 @@ pub struct Diagram {
 
 /// What the core does in a state of the diagram.
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum Zone {
+pub enum Zone {
     /// Both robots move at full speed.
     Free,
     /// Under the hold margin: one robot waits, the other moves at these speed fractions (its
@@ -67,6 +67,16 @@ enum Zone {
 impl Diagram {
     /// Builds the diagram of robots `robots` (cell indices) following `lines`.
     pub fn new(cell: &Cell, robots: [usize; 2], lines: [&Timeline; 2]) -> Diagram {
+        Self::build(cell, robots, lines, false)
+    }
+
+    /// The same diagram with every state's clearance computed exactly: the reference that
+    /// [`Diagram::new`]'s bounds must match zone for zone (a test checks it).
+    pub fn exhaustive(cell: &Cell, robots: [usize; 2], lines: [&Timeline; 2]) -> Diagram {
+        Self::build(cell, robots, lines, true)
+    }
+
+    fn build(cell: &Cell, robots: [usize; 2], lines: [&Timeline; 2], exact: bool) -> Diagram {
         let cfg = Config::for_cell(cell);
         let total = [lines[0].total(), lines[1].total()];
         let n = [(total[0] / STEP).ceil() as usize + 1, (total[1] / STEP).ceil() as usize + 1];
@@ -96,8 +106,10 @@ impl Diagram {
         // free and stores that bound; any other block is split in four. In a BLOCK × BLOCK
         // block each state is bounded from the centre by its own offset: free where the lower
         // bound clears the state's own margin, blocked where the upper bound is under its own
-        // blocked distance (the bound is stored: `zone` sees the same zone), and computed
-        // exactly only in between, where the zone depends on the exact value.
+        // blocked distance, in the margin zone with both speed fractions 1 where both bounds
+        // lie between that zone's full-speed distance and its upper end (the bound is stored,
+        // checked as stored: `zone` sees the zone and fractions of the exact value), and
+        // computed exactly only elsewhere, where they depend on the exact value.
         const BLOCK: usize = 5;
         const TOP: usize = BLOCK * 8;
         let pair = |i: usize, j: usize| {
@@ -113,6 +125,14 @@ impl Diagram {
         let vmax =
             |k: usize, a: usize, e: usize| speed[k][a..e].iter().copied().fold(0.0, f64::max);
         let mut dist = vec![0f32; n[0] * n[1]];
+        if exact {
+            for i in 0..n[0] {
+                for j in 0..n[1] {
+                    dist[i * n[1] + j] = pair(i, j) as f32;
+                }
+            }
+            return Diagram { n, dist, speed, total, cfg };
+        }
         let mut todo: Vec<(usize, usize, usize, usize)> = Vec::new();
         for bi in (0..n[0]).step_by(TOP) {
             for bj in (0..n[1]).step_by(TOP) {
@@ -126,7 +146,8 @@ impl Diagram {
             let spread = (v0 * (ic - bi).max(ie - 1 - ic) as f64
                 + v1 * (jc - bj).max(je - 1 - jc) as f64)
                 * STEP;
-            if dc - spread >= cfg.margin(v0, v1) + cfg.hysteresis {
+            let free_at = cfg.margin(v0, v1) + cfg.hysteresis;
+            if dc - spread >= free_at && f64::from((dc - spread) as f32) >= free_at {
                 let lb = (dc - spread) as f32;
                 for i in bi..ie {
                     dist[i * n[1] + bj..i * n[1] + je].fill(lb);
@@ -148,16 +169,34 @@ impl Diagram {
                 }
                 continue;
             }
+            // Whether a bound `x` holds the whole range [lo, hi) of the exact value, as stored.
+            let within = |x: f64, lo: f64, hi: f64| {
+                let stored = f64::from(x as f32);
+                stored >= lo && stored < hi
+            };
+            let reach = cfg.latency.max(cfg.lease) + cfg.stop_time;
             for i in bi..ie {
                 for j in bj..je {
                     let off = (v0 * i.abs_diff(ic) as f64 + v1 * j.abs_diff(jc) as f64) * STEP;
                     let (vi, vj) = (speed[0][i], speed[1][j]);
+                    let (lo, hi) = (dc - off, dc + off);
+                    let free_at = cfg.margin(vi, vj) + cfg.hysteresis;
+                    let blocked_under = cfg.d_safe + 2.0 * cfg.uncertainty + (vi + vj) * STEP;
+                    // In the margin zone at full speed for both (`zone`'s fractions are 1;
+                    // 1 µm above the limit, so that rounding cannot make one 1 − ε).
+                    let full_at = cfg.d_safe + 2.0 * cfg.uncertainty + vi.max(vj) * reach + 1e-6;
                     let d = if (i, j) == (ic, jc) {
                         dc
-                    } else if dc - off >= cfg.margin(vi, vj) + cfg.hysteresis {
-                        dc - off
-                    } else if dc + off < cfg.d_safe + 2.0 * cfg.uncertainty + (vi + vj) * STEP {
-                        dc + off
+                    } else if lo >= free_at && within(lo, free_at, f64::INFINITY) {
+                        lo
+                    } else if hi < blocked_under && within(hi, f64::NEG_INFINITY, blocked_under) {
+                        hi
+                    } else if lo >= full_at
+                        && full_at >= blocked_under
+                        && hi < free_at
+                        && within(lo, full_at, free_at)
+                    {
+                        lo
                     } else {
                         pair(i, j)
                     };
@@ -168,7 +207,8 @@ impl Diagram {
         Diagram { n, dist, speed, total, cfg }
     }
 
-    fn zone(&self, i: usize, j: usize) -> Zone {
+    /// What the core does in state `(i, j)`.
+    pub fn zone(&self, i: usize, j: usize) -> Zone {
         let d = f64::from(self.dist[i * self.n[1] + j]);
         let v = [self.speed[0][i], self.speed[1][j]];
         let c = &self.cfg;

@@ -243,6 +243,38 @@ mod dual_robot_plan {
     }
 
     #[test]
+    fn the_coordination_diagram_s_bounds_give_the_zones_of_computing_every_state() {
+        use weldcell_planner::coordination::Diagram;
+        use weldcell_robot_agents::Timeline;
+        let c = cell();
+        let p = plan(c, costs(), &params(3)).unwrap();
+        let f = plan_file(c, costs(), &p);
+        let robots = [p.tours[0].robot, p.tours[1].robot];
+        let lines = [
+            Timeline::new(c, robots[0], &f.robots[0], f.time_model),
+            Timeline::new(c, robots[1], &f.robots[1], f.time_model),
+        ];
+        let fast = Diagram::new(c, robots, [&lines[0], &lines[1]]);
+        let exact = Diagram::exhaustive(c, robots, [&lines[0], &lines[1]]);
+        assert_eq!(fast.n, exact.n);
+        let mut kinds = [0usize; 3];
+        for i in 0..fast.n[0] {
+            for j in 0..fast.n[1] {
+                let z = exact.zone(i, j);
+                assert_eq!(fast.zone(i, j), z, "state ({i}, {j})");
+                kinds[match z {
+                    weldcell_planner::coordination::Zone::Free => 0,
+                    weldcell_planner::coordination::Zone::Margin(_) => 1,
+                    weldcell_planner::coordination::Zone::Blocked => 2,
+                }] += 1;
+            }
+        }
+        // The plan's robots meet: every kind of state is there to compare.
+        assert!(kinds.iter().all(|&k| k > 0), "{kinds:?}");
+        assert_eq!(fast.schedule().map(|s| s.time), exact.schedule().map(|s| s.time));
+    }
+
+    #[test]
     fn the_plan_is_reproducible_by_seed() {
         let c = cell();
         assert_eq!(plan(c, costs(), &params(5)).unwrap(), plan(c, costs(), &params(5)).unwrap());
