@@ -195,6 +195,7 @@ impl Diagram {
                         && full_at >= blocked_under
                         && hi < free_at
                         && within(lo, full_at, free_at)
+                        && within(hi, full_at, free_at)
                     {
                         lo
                     } else {
