@@ -514,20 +514,41 @@ struct Counters {
 /// How often the status goes out (wall clock), besides after every event.
 pub const STATUS_PERIOD: Duration = Duration::from_millis(10);
 
+/// The cell indices of the plan's robot parts, in the plan's order, or the first id the cell
+/// does not have.
+pub fn plan_robots(cell: &Cell, plan: &Plan) -> Result<Vec<usize>, String> {
+    plan.robots
+        .iter()
+        .map(|rp| cell.robots.iter().position(|r| r.id == rp.robot).ok_or_else(|| rp.robot.clone()))
+        .collect()
+}
+
+/// The plan's gates (its coordination diagram's waits) for the core, by cell index; `robots`
+/// from [`plan_robots`].
+pub fn plan_gates(cell: &Cell, plan: &Plan, robots: &[usize]) -> Vec<crate::core::Gate> {
+    let index = |id: &str| cell.robots.iter().position(|r| r.id == id);
+    plan.robots
+        .iter()
+        .zip(robots)
+        .flat_map(|(rp, &r)| {
+            rp.gates.iter().filter_map(move |g| {
+                Some(crate::core::Gate {
+                    robot: r,
+                    at: g.at,
+                    other: index(&g.other)?,
+                    until: g.until,
+                })
+            })
+        })
+        .collect()
+}
+
 /// Runs the coordinator until every robot of the plan reports done.
 pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSummary> {
     // Before anything is opened or logged: robots never follow a plan they cannot follow.
     plan.check_executable()?;
-    let robots: Vec<usize> = plan
-        .robots
-        .iter()
-        .map(|rp| {
-            cell.robots
-                .iter()
-                .position(|r| r.id == rp.robot)
-                .ok_or_else(|| anyhow::anyhow!("plan robot '{}' is not in the cell", rp.robot))
-        })
-        .collect::<anyhow::Result<_>>()?;
+    let robots = plan_robots(cell, plan)
+        .map_err(|id| anyhow::anyhow!("plan robot '{id}' is not in the cell"))?;
     let node = ice::node("coordinator", &args.prefix)
         .map_err(|e| anyhow::anyhow!("iceoryx2 node: {e}"))?;
     let mut subs = Vec::new();
@@ -714,24 +735,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
     for (r, w) in recovered.welds.iter().enumerate() {
         core.recover_welds(r, *w);
     }
-    // The plan's gates (its coordination diagram's waits), by cell index.
-    let index = |id: &str| cell.robots.iter().position(|r| r.id == id);
-    core.set_gates(
-        plan.robots
-            .iter()
-            .zip(&robots)
-            .flat_map(|(rp, &r)| {
-                rp.gates.iter().filter_map(move |g| {
-                    Some(crate::core::Gate {
-                        robot: r,
-                        at: g.at,
-                        other: index(&g.other)?,
-                        until: g.until,
-                    })
-                })
-            })
-            .collect(),
-    );
+    core.set_gates(plan_gates(cell, plan, &robots));
     for (rp, &r) in plan.robots.iter().zip(&robots) {
         core.set_weld_dwells(r, Timeline::new(cell, r, rp, plan.time_model).weld_dwells());
     }

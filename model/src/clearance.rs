@@ -163,11 +163,9 @@ pub fn robot_workpiece(
         if take {
             // One field lookup at the bounding sphere's centre rules out most capsules of an
             // arm away from the part before their axes are scanned.
-            if cutoff.is_finite() {
-                let (mid, reach) = c.bounding_sphere();
-                if wp.ball_lower(&mid, reach) > cutoff {
-                    continue;
-                }
+            if cutoff.is_finite() && wp.ball_lower(&nalgebra::center(&c.a, &c.b), m.reach) > cutoff
+            {
+                continue;
             }
             let scan = wp.scan(&c.a, &c.b);
             order.push((scan.lower - c.radius, i, scan));

@@ -15,7 +15,8 @@ use std::fmt::Write;
 use std::hint::black_box;
 use std::time::Instant;
 
-use weldcell_coordinator::core::{Config, Gate, Motion};
+use weldcell_coordinator::core::{Config, Motion};
+use weldcell_coordinator::run::{plan_gates, plan_robots};
 use weldcell_model::Cell;
 use weldcell_model::clearance::{WorkpieceParts, robot_robot, robot_workpiece};
 use weldcell_model::robot::PosedRobot;
@@ -53,30 +54,11 @@ pub fn bench_core(
     rate: f64,
     rounds: usize,
 ) -> Result<String, BenchCoreError> {
-    let robots: Vec<usize> = plan
-        .robots
-        .iter()
-        .map(|rp| {
-            cell.robots
-                .iter()
-                .position(|r| r.id == rp.robot)
-                .ok_or_else(|| BenchCoreError::UnknownRobot(rp.robot.clone()))
-        })
-        .collect::<Result<_, _>>()?;
+    let robots = plan_robots(cell, plan).map_err(BenchCoreError::UnknownRobot)?;
     if robots.len() != 2 {
         return Err(BenchCoreError::Robots(robots.len()));
     }
-    let index = |id: &str| cell.robots.iter().position(|r| r.id == id);
-    let gates: Vec<Gate> = plan
-        .robots
-        .iter()
-        .zip(&robots)
-        .flat_map(|(rp, &r)| {
-            rp.gates.iter().filter_map(move |g| {
-                Some(Gate { robot: r, at: g.at, other: index(&g.other)?, until: g.until })
-            })
-        })
-        .collect();
+    let gates = plan_gates(cell, plan, &robots);
     let dt = 1.0 / rate.max(1.0);
     let mut decisions: Vec<Decision> = Vec::new();
     let t0 = Instant::now();

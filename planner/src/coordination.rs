@@ -147,7 +147,9 @@ impl Diagram {
                 + v1 * (jc - bj).max(je - 1 - jc) as f64)
                 * STEP;
             let free_at = cfg.margin(v0, v1) + cfg.hysteresis;
-            if dc - spread >= free_at && f64::from((dc - spread) as f32) >= free_at {
+            // Checked as stored: rounding to f32 is monotone, so a stored bound in a zone puts
+            // the stored exact value there too.
+            if f64::from((dc - spread) as f32) >= free_at {
                 let lb = (dc - spread) as f32;
                 for i in bi..ie {
                     dist[i * n[1] + bj..i * n[1] + je].fill(lb);
@@ -169,7 +171,7 @@ impl Diagram {
                 }
                 continue;
             }
-            // Whether a bound `x` holds the whole range [lo, hi) of the exact value, as stored.
+            // Whether bound `x`, as stored (f32), lies in [lo, hi).
             let within = |x: f64, lo: f64, hi: f64| {
                 let stored = f64::from(x as f32);
                 stored >= lo && stored < hi
@@ -187,13 +189,11 @@ impl Diagram {
                     let full_at = cfg.d_safe + 2.0 * cfg.uncertainty + vi.max(vj) * reach + 1e-6;
                     let d = if (i, j) == (ic, jc) {
                         dc
-                    } else if lo >= free_at && within(lo, free_at, f64::INFINITY) {
+                    } else if within(lo, free_at, f64::INFINITY) {
                         lo
-                    } else if hi < blocked_under && within(hi, f64::NEG_INFINITY, blocked_under) {
+                    } else if within(hi, f64::NEG_INFINITY, blocked_under) {
                         hi
-                    } else if lo >= full_at
-                        && full_at >= blocked_under
-                        && hi < free_at
+                    } else if full_at >= blocked_under
                         && within(lo, full_at, free_at)
                         && within(hi, full_at, free_at)
                     {

@@ -48,7 +48,8 @@
 //!    personal bests (asynchronous within an iteration).
 //! 8. **Canonical tours**: position 0 holds the problem's anchor node and no swap touches it
 //!    (see [`super`]); otherwise rotations of one tour would look far apart.
-//! 9. **A follower's attraction terms are partial moves** (session 9; [`Config::prefix_moves`]).
+//! 9. **A follower's attraction terms are partial moves** (session 9; sessions 3–8 scaled them
+//!    by choice 1, with both differences taken from the tour before the move).
 //!    The swaps of a difference `p_j − x` depend on each other (the greedy sequence fixes one
 //!    position after another), so a random subset of them (choice 1) is not part of the way
 //!    to `p_j` but a scramble; and a difference taken from the tour before the move no longer
@@ -105,10 +106,6 @@ pub struct Config {
     /// With the local-search switch on, whether followers' new tours are searched too (default
     /// `false`: leaders only, see the module doc).
     pub search_followers: bool,
-    /// Followers' attraction terms as partial moves (interpretation 9 of the module doc; the
-    /// default). `false` is sessions 3–8's reading: every term's swaps kept at random and the
-    /// differences taken from the follower's tour before the move.
-    pub prefix_moves: bool,
 }
 
 impl Default for Config {
@@ -119,7 +116,6 @@ impl Default for Config {
             omega_start: 0.9,
             omega_end: 0.4,
             search_followers: false,
-            prefix_moves: true,
         }
     }
 }
@@ -232,55 +228,24 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
             let fi = swarm[i].f;
             let s1 = ((fi - swarm[lead1].pf) / (fi.abs() + EPS)).exp();
             let r1 = uniform(&mut rng);
-            if cfg.prefix_moves {
-                let mut x = std::mem::take(&mut swarm[i].x);
-                prev.clone_from(&x);
-                newv.clear();
-                // Inertia: interpretation 1 (a prefix here made the cell plans worse).
-                scale_into(&swarm[i].v, omega, &mut rng, &mut newv);
-                apply(&mut x, &newv);
-                // A share c of the way from where the follower is now towards `target`: the
-                // first ⌊c·|d| + u⌋ swaps of d = target − x (u uniform, so the expected share
-                // is c), each of which puts one more position of `target` in place.
-                let mut toward = |target: &[u32], c: f64, x: &mut Vec<u32>, rng: &mut _| {
-                    diff.clear();
-                    difference(target, x, &mut ds, &mut diff);
-                    let want = super::swap::keep_probability(c) * diff.len() as f64;
-                    let k = ((want + uniform(rng)).floor() as usize).min(diff.len());
-                    apply(x, &diff[..k]);
-                    newv.extend_from_slice(&diff[..k]);
-                };
-                toward(&swarm[lead1].p, s1 * r1, &mut x, &mut rng);
-                if n_leaders > 1 {
-                    let mut j2 = below(&mut rng, 0, n_leaders - 1);
-                    if j2 >= j1 {
-                        j2 += 1;
-                    }
-                    let lead2 = leaders[j2];
-                    let s2 = ((swarm[lead2].pf - fi) / f_scale).exp();
-                    let r2 = uniform(&mut rng);
-                    toward(&swarm[lead2].p, s2 * r2, &mut x, &mut rng);
-                }
-                clamp(&mut newv, n, &mut rng);
-                let q = &mut swarm[i];
-                q.x = x;
-                std::mem::swap(&mut q.v, &mut newv);
-                q.f = if cfg.search_followers {
-                    tr.eval_after(&mut q.x, &prev)
-                } else {
-                    tr.eval_with(&mut q.x, false)
-                };
-                if q.f < q.pf {
-                    q.pf = q.f;
-                    q.p.clone_from(&q.x);
-                }
-                continue;
-            }
+            let mut x = std::mem::take(&mut swarm[i].x);
+            prev.clone_from(&x);
             newv.clear();
+            // Inertia: interpretation 1 (a prefix here made the cell plans worse).
             scale_into(&swarm[i].v, omega, &mut rng, &mut newv);
-            diff.clear();
-            difference(&swarm[lead1].p, &swarm[i].x, &mut ds, &mut diff);
-            scale_into(&diff, s1 * r1, &mut rng, &mut newv);
+            apply(&mut x, &newv);
+            // Interpretation 9: a share c of the way from where the follower is now towards
+            // `target`: the first ⌊c·|d| + u⌋ swaps of d = target − x (u uniform, so the
+            // expected share is c), each of which puts one more position of `target` in place.
+            let mut toward = |target: &[u32], c: f64, x: &mut Vec<u32>, rng: &mut _| {
+                diff.clear();
+                difference(target, x, &mut ds, &mut diff);
+                let want = super::swap::keep_probability(c) * diff.len() as f64;
+                let k = ((want + uniform(rng)).floor() as usize).min(diff.len());
+                apply(x, &diff[..k]);
+                newv.extend_from_slice(&diff[..k]);
+            };
+            toward(&swarm[lead1].p, s1 * r1, &mut x, &mut rng);
             if n_leaders > 1 {
                 let mut j2 = below(&mut rng, 0, n_leaders - 1);
                 if j2 >= j1 {
@@ -289,15 +254,12 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
                 let lead2 = leaders[j2];
                 let s2 = ((swarm[lead2].pf - fi) / f_scale).exp();
                 let r2 = uniform(&mut rng);
-                diff.clear();
-                difference(&swarm[lead2].p, &swarm[i].x, &mut ds, &mut diff);
-                scale_into(&diff, s2 * r2, &mut rng, &mut newv);
+                toward(&swarm[lead2].p, s2 * r2, &mut x, &mut rng);
             }
             clamp(&mut newv, n, &mut rng);
             let q = &mut swarm[i];
+            q.x = x;
             std::mem::swap(&mut q.v, &mut newv);
-            prev.clone_from(&q.x);
-            apply(&mut q.x, &q.v);
             q.f = if cfg.search_followers {
                 tr.eval_after(&mut q.x, &prev)
             } else {
