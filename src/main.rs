@@ -306,8 +306,9 @@ enum Bench {
     /// The runtime's pose → lease latency over iceoryx2 and Zenoh beside each transport's
     /// ping-pong floor, the safety core's time per decision, the coordinator's CPU share.
     Runtime {
-        /// Seconds of each floor measurement.
-        #[arg(long, default_value_t = 10.0)]
+        /// Seconds of each floor measurement (20 s: about as many round trips as one agent of
+        /// the cell makes).
+        #[arg(long, default_value_t = 20.0)]
         seconds: f64,
         /// Pose rate (Hz) of the floor measurements (the cell's agents use their default).
         #[arg(long, default_value_t = 500.0)]

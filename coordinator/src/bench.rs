@@ -5,11 +5,14 @@
 //!   wake-up mechanism and no decision — iceoryx2 publish + event notify, the other side woken
 //!   by its listener; Zenoh TCP on loopback, the other side woken by its subscriber's channel —
 //!   with the cell's own sample types (a pose up, a lease down) at the cell's pose rate.
-//! - **Ours**: `weldcell run` of the default cell at time scale 1 with r1 over iceoryx2 and r2
-//!   over Zenoh, both at 500 Hz, a recorder attached; each agent measures every pose's round
-//!   trip to the lease decided on it (`--latency`: after each pose it waits, event-driven, for
-//!   that lease). Also the core's time per decision and the coordinator's CPU share, from the
-//!   run's summary, and how many robots were judged lost (spurious stops).
+//! - **Ours**: `weldcell run` of the default cell at time scale 1, both agents at 500 Hz, a
+//!   recorder attached: once with both agents over iceoryx2, once with both remote over Zenoh
+//!   on loopback (each under its own iceoryx2 prefix), and both again with `--realtime`. Each
+//!   agent measures every pose's round trip to the lease decided on it (`--latency`: from
+//!   before the send, it waits event-driven for that lease, Go or Hold); a lease not back
+//!   within the pose period is recorded as the time waited and counted as late. Also the
+//!   core's time per decision and the coordinator's CPU share, from the run's summary, and how
+//!   many robots were judged lost (spurious stops).
 //!
 //! Percentiles are nearest-rank over every sample; nothing is dropped.
 
@@ -226,6 +229,50 @@ fn read_ns(p: &Path) -> anyhow::Result<Vec<u64>> {
     Ok(t.lines().filter_map(|l| l.trim().parse().ok()).collect())
 }
 
+/// One measured cell run: both agents' round trips pooled, and what its summary says.
+struct CellRun {
+    lat: Vec<u64>,
+    /// Round trips not back within one pose period, recorded as the time waited.
+    late: usize,
+    summary: serde_json::Value,
+    lost: usize,
+    realtime_applied: bool,
+}
+
+/// `weldcell run` of the benchmark cell with `--latency-dir`: every robot over iceoryx2, or
+/// every robot remote over Zenoh (`zenoh`), optionally `--realtime`.
+fn measure_cell(
+    exe: &Path,
+    dir: &Path,
+    name: &str,
+    zenoh: bool,
+    realtime: bool,
+) -> anyhow::Result<CellRun> {
+    let d = dir.join(name);
+    std::fs::create_dir_all(&d)?;
+    let mut c = cell(exe, name, &d, "run", zenoh);
+    if realtime {
+        c.arg("--realtime");
+    }
+    let st =
+        c.arg("--latency-dir").arg(&d).stdout(Stdio::null()).stderr(Stdio::piped()).output()?;
+    anyhow::ensure!(st.status.success(), "the benchmark cell {name} failed ({})", st.status);
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("run/summary.json"))?)?;
+    let events = std::fs::read_to_string(d.join("run/events.jsonl"))?;
+    let lost = events.lines().filter(|l| l.contains("\"agent_lost\"")).count();
+    let mut lat = read_ns(&d.join("latency-r1.txt"))?;
+    lat.extend(read_ns(&d.join("latency-r2.txt"))?);
+    let late = lat.iter().filter(|&&x| x >= 2_000_000).count();
+    Ok(CellRun {
+        lat,
+        late,
+        summary,
+        lost,
+        realtime_applied: !String::from_utf8_lossy(&st.stderr).contains("--realtime not applied"),
+    })
+}
+
 /// Runs the benchmark and returns its report (a Markdown table and notes).
 pub fn runtime(exe: &Path, seconds: f64, rate: f64) -> anyhow::Result<String> {
     let n = (seconds * rate) as usize;
@@ -233,98 +280,124 @@ pub fn runtime(exe: &Path, seconds: f64, rate: f64) -> anyhow::Result<String> {
     let mut fi = floor_ice(exe, n, rate)?;
     eprintln!("[bench] floor: Zenoh TCP ping-pong, {n} round trips at {rate} Hz");
     let mut fz = floor_zenoh(exe, n, rate)?;
-    eprintln!("[bench] the cell: weldcell run, r1 over iceoryx2, r2 over Zenoh, recorder attached");
     let dir = tempfile_dir()?;
-    let st = cell(exe, "wcbr", &dir, "run")
-        .arg("--latency-dir")
-        .arg(&dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .output()?;
-    anyhow::ensure!(st.status.success(), "the benchmark cell failed ({})", st.status);
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("run/summary.json"))?)?;
-    let events = std::fs::read_to_string(dir.join("run/events.jsonl"))?;
-    let lost = events.lines().filter(|l| l.contains("\"agent_lost\"")).count();
+    eprintln!("[bench] the cell over iceoryx2: weldcell run, both agents local, recorder attached");
+    let ice = measure_cell(exe, &dir, "ice", false, false)?;
+    eprintln!("[bench] the cell over Zenoh: both agents remote on loopback, recorder attached");
+    let zen = measure_cell(exe, &dir, "zen", true, false)?;
     // The floor again, beside a running cell (a second one, not measured): the same
     // ping-pong with the cell's processes competing for the two cores, as ours do.
     eprintln!("[bench] floor: iceoryx2 ping-pong beside a second running cell");
-    let mut busy =
-        cell(exe, "wcbl", &dir, "load").stdout(Stdio::null()).stderr(Stdio::null()).spawn()?;
+    let load = dir.join("load");
+    std::fs::create_dir_all(&load)?;
+    let mut busy = cell(exe, "wcbl", &load, "load", false)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()?;
     // Until the cell runs: its event log names both agents.
-    let log = dir.join("load/events.jsonl");
+    let log = load.join("load/events.jsonl");
     let t0 = Instant::now();
     while std::fs::read_to_string(&log).map_or(0, |l| l.matches("agent_joined").count()) < 2 {
         anyhow::ensure!(t0.elapsed() < Duration::from_secs(60), "the load cell did not start");
         std::thread::sleep(Duration::from_millis(20));
     }
-    let fl = floor_ice(exe, n.min((10.0 * rate) as usize), rate);
+    let fl = floor_ice(exe, n.min((15.0 * rate) as usize), rate);
     let _ = busy.wait();
     let mut fl = fl?;
-    let [fl50, fl99, fl999, flmax] = percentiles(&mut fl);
-    // The cell again with `--realtime`: the coordinator's and the agents' loops on SCHED_FIFO.
-    eprintln!("[bench] the cell again with --realtime (SCHED_FIFO loops)");
-    let rt_dir = dir.join("rt");
-    std::fs::create_dir_all(&rt_dir)?;
-    let rt = cell(exe, "wcbt", &rt_dir, "run")
-        .arg("--realtime")
-        .arg("--latency-dir")
-        .arg(&rt_dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .output()?;
-    anyhow::ensure!(rt.status.success(), "the --realtime cell failed ({})", rt.status);
-    let rt_applied = !String::from_utf8_lossy(&rt.stderr).contains("--realtime not applied");
-    let mut ri = read_ns(&rt_dir.join("latency-r1.txt"))?;
-    let mut rz = read_ns(&rt_dir.join("latency-r2.txt"))?;
-    let (nri, nrz) = (ri.len(), rz.len());
-    let [ri50, ri99, ri999, rimax] = percentiles(&mut ri);
-    let [rz50, rz99, rz999, rzmax] = percentiles(&mut rz);
-    let rt_note = if rt_applied { "" } else { " — not applied: no permission, normal priority" };
-    let mut oi = read_ns(&dir.join("latency-r1.txt"))?;
-    let mut oz = read_ns(&dir.join("latency-r2.txt"))?;
-    let (ni, nz) = (oi.len(), oz.len());
+    eprintln!("[bench] both cells again with --realtime (SCHED_FIFO loops)");
+    let ice_rt = measure_cell(exe, &dir, "ice_rt", false, true)?;
+    let zen_rt = measure_cell(exe, &dir, "zen_rt", true, true)?;
+    let _ = std::fs::remove_dir_all(&dir);
+
     let [fi50, fi99, fi999, fimax] = percentiles(&mut fi);
     let [fz50, fz99, fz999, fzmax] = percentiles(&mut fz);
-    let [oi50, oi99, oi999, oimax] = percentiles(&mut oi);
-    let [oz50, oz99, oz999, ozmax] = percentiles(&mut oz);
-    let cell_s = summary["cell_time_s"].as_f64().unwrap_or(f64::NAN);
-    let cpu = summary["coordinator_cpu_s"].as_f64().unwrap_or(f64::NAN);
-    let _ = std::fs::remove_dir_all(&dir);
-    Ok(format!(
-        "| path (µs) | samples | p50 | p99 | p99.9 | max | p99 / floor p99 |\n|---|---:|---:|---:|---:|---:|---:|\n\
-         | floor: iceoryx2 ping-pong (event + listener) | {} | {fi50:.0} | {fi99:.0} | {fi999:.0} | {fimax:.0} | 1 |\n\
-         | floor: the same, beside a running cell | {} | {fl50:.0} | {fl99:.0} | {fl999:.0} | {flmax:.0} | {:.2} |\n\
-         | **pose → lease, iceoryx2 (r1)** | {ni} | {oi50:.0} | {oi99:.0} | {oi999:.0} | {oimax:.0} | {:.2} ({:.2} × the loaded floor) |\n\
-         | floor: Zenoh TCP ping-pong | {} | {fz50:.0} | {fz99:.0} | {fz999:.0} | {fzmax:.0} | 1 |\n\
-         | **pose → lease, Zenoh TCP (r2)** | {nz} | {oz50:.0} | {oz99:.0} | {oz999:.0} | {ozmax:.0} | {:.2} |\n\
-         | pose → lease, iceoryx2 (r1), `--realtime`{rt_note} | {nri} | {ri50:.0} | {ri99:.0} | {ri999:.0} | {rimax:.0} | {:.2} |\n\
-         | pose → lease, Zenoh TCP (r2), `--realtime`{rt_note} | {nrz} | {rz50:.0} | {rz99:.0} | {rz999:.0} | {rzmax:.0} | {:.2} |\n\n\
-         Safety core per pose decision: median {} ns, p99 {} ns. Coordinator CPU: {cpu:.2} s over \
-         {cell_s:.1} s of cell ({:.0} % of one core). Robots judged lost (spurious stops): {lost}. \
-         Violations: {}.\n",
+    let [fl50, fl99, fl999, flmax] = percentiles(&mut fl);
+    let mut out = String::from(
+        "| path (µs) | samples | late² | p50 | p99 | p99.9 | max | p99 / floor p99 |\n\
+         |---|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    let mut row = |what: &str, n: usize, late: usize, p: [f64; 4], ratio: String| {
+        let [a, b, c, d] = p;
+        out.push_str(&format!(
+            "| {what} | {n} | {late} | {a:.0} | {b:.0} | {c:.0} | {d:.0} | {ratio} |\n"
+        ));
+    };
+    row(
+        "floor: iceoryx2 ping-pong (event + listener)",
         fi.len(),
+        0,
+        [fi50, fi99, fi999, fimax],
+        "1".into(),
+    );
+    row(
+        "floor: the same, beside a running cell",
         fl.len(),
-        fl99 / fi99,
-        oi99 / fi99,
-        oi99 / fl99,
-        fz.len(),
-        oz99 / fz99,
-        ri99 / fi99,
-        rz99 / fz99,
-        summary["step_ns_p50"],
-        summary["step_ns_p99"],
-        100.0 * cpu / cell_s,
-        summary["violations"],
-    ))
+        0,
+        [fl50, fl99, fl999, flmax],
+        format!("{:.2}", fl99 / fi99),
+    );
+    let rt_note =
+        |r: &CellRun| if r.realtime_applied { "" } else { " (not applied: no permission)" };
+    for (label, r, floor99, loaded) in [
+        ("**pose → lease, iceoryx2 (r1 + r2)**", &ice, fi99, Some(fl99)),
+        ("pose → lease, iceoryx2, `--realtime`", &ice_rt, fi99, None),
+    ] {
+        let mut v = r.lat.clone();
+        let p = percentiles(&mut v);
+        let ratio = match loaded {
+            Some(l) => format!("{:.2} ({:.2} × the loaded floor)", p[1] / floor99, p[1] / l),
+            None => format!("{:.2}", p[1] / floor99),
+        };
+        let label =
+            if loaded.is_none() { format!("{label}{}", rt_note(r)) } else { label.to_string() };
+        row(&label, v.len(), r.late, p, ratio);
+    }
+    row("floor: Zenoh TCP ping-pong", fz.len(), 0, [fz50, fz99, fz999, fzmax], "1".into());
+    for (label, r, rt) in [
+        ("**pose → lease, Zenoh TCP (r1 + r2)**", &zen, false),
+        ("pose → lease, Zenoh TCP, `--realtime`", &zen_rt, true),
+    ] {
+        let mut v = r.lat.clone();
+        let p = percentiles(&mut v);
+        let label = if rt { format!("{label}{}", rt_note(r)) } else { label.to_string() };
+        row(&label, v.len(), r.late, p, format!("{:.2}", p[1] / fz99));
+    }
+    out.push_str(
+        "\n² round trips not back within one pose period (2 ms), counted at the time waited.\n\n",
+    );
+    for (what, r) in [
+        ("iceoryx2", &ice),
+        ("Zenoh", &zen),
+        ("iceoryx2 --realtime", &ice_rt),
+        ("Zenoh --realtime", &zen_rt),
+    ] {
+        let cell_s = r.summary["cell_time_s"].as_f64().unwrap_or(f64::NAN);
+        let cpu = r.summary["coordinator_cpu_s"].as_f64().unwrap_or(f64::NAN);
+        out.push_str(&format!(
+            "- {what}: safety core per pose decision median {} ns, p99 {} ns; coordinator CPU \
+             {cpu:.2} s over {cell_s:.1} s of cell ({:.0} % of one core); robots judged lost \
+             (spurious stops): {}; violations: {}.\n",
+            r.summary["step_ns_p50"],
+            r.summary["step_ns_p99"],
+            100.0 * cpu / cell_s,
+            r.lost,
+            r.summary["violations"],
+        ));
+    }
+    Ok(out)
 }
 
-/// `weldcell run` of the benchmark cell: time scale 1, r2 remote over Zenoh, the recorder
-/// attached, run directory `dir/name`, recording `dir/name.mcap`, its own iceoryx2 prefix.
-fn cell(exe: &Path, prefix: &str, dir: &Path, name: &str) -> Command {
+/// `weldcell run` of the benchmark cell: time scale 1, every robot remote over Zenoh when
+/// `zenoh`, the recorder attached, run directory `dir/name`, recording `dir/name.mcap`, its
+/// own iceoryx2 prefix.
+fn cell(exe: &Path, prefix: &str, dir: &Path, name: &str, zenoh: bool) -> Command {
     let mut c = Command::new(exe);
-    c.args(["run", "--time-scale", "1", "--remote", "r2", "--prefix"])
-        .arg(format!("{prefix}{}_", std::process::id()))
+    c.args(["run", "--time-scale", "1"]);
+    if zenoh {
+        c.args(["--remote", "r1", "--remote", "r2"]);
+    }
+    c.arg("--prefix")
+        .arg(format!("wcb{prefix}{}_", std::process::id()))
         .arg("--dir")
         .arg(dir.join(name))
         .arg("--record")

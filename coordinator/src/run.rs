@@ -264,7 +264,16 @@ struct ZenOut {
 }
 
 impl Outbox<'_> {
-    fn apply(&mut self, out: crate::core::Output, violations: u64) -> anyhow::Result<()> {
+    /// Writes `out` down and sends it. `decided_on`: the robot and pose time (`t_ns`) this
+    /// step judged, if it judged a pose; that robot's lease carries the pose's time as its
+    /// basis, a Go's as its expiry basis and a Hold's or Stop's as the decision's reference
+    /// (the agent matches its round trips on it).
+    fn apply(
+        &mut self,
+        out: crate::core::Output,
+        violations: u64,
+        decided_on: Option<(usize, u64)>,
+    ) -> anyhow::Result<()> {
         if !out.events.is_empty() {
             let wall = wall_ns();
             let mut samples = Vec::with_capacity(out.events.len());
@@ -286,8 +295,8 @@ impl Outbox<'_> {
                 Lease::Go { duration, basis, speed } => {
                     (0u8, (duration * 1e9) as u64, (basis * 1e9).round() as u64, speed)
                 }
-                Lease::Hold => (1, 0, 0, 0.0),
-                Lease::Stop => (2, 0, 0, 0.0),
+                Lease::Hold => (1, 0, pose_basis(decided_on, r), 0.0),
+                Lease::Stop => (2, 0, pose_basis(decided_on, r), 0.0),
                 Lease::End => (3, 0, 0, 0.0),
             };
             let s = LeaseSample {
@@ -428,6 +437,11 @@ impl Drop for Waker {
             let _ = t.join();
         }
     }
+}
+
+/// The pose time a Hold or Stop for robot `r` was decided on (0: none, as the wire says).
+fn pose_basis(decided_on: Option<(usize, u64)>, r: usize) -> u64 {
+    decided_on.filter(|&(x, _)| x == r).map_or(0, |(_, t)| t)
 }
 
 /// One sample out on iceoryx2 (its listeners woken through `notify`, before anything else
@@ -857,7 +871,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
                 }
                 outbox.sessions[k] = core.session(robots[k]);
                 events |= !out.events.is_empty();
-                outbox.apply(out, core.violations)?;
+                outbox.apply(out, core.violations, None)?;
             }
             let state = MotionState::from_u8(p.state).unwrap_or(MotionState::Idle);
             last_state[k] = state;
@@ -888,7 +902,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
                 outbox.remote[k] = Some(via_zenoh);
             }
             events |= !out.events.is_empty();
-            outbox.apply(out, core.violations)?;
+            outbox.apply(out, core.violations, Some((robots[k], p.t_ns)))?;
             if p.progress > last_progress.1 + 1e-9 {
                 last_progress = (Instant::now(), p.progress);
             }
@@ -921,7 +935,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
             eprintln!("[coordinator] operator: {} at {now:.3} s", command.name());
             let out = core.step(cell, Event::Operator { command, seq: o.seq }, now);
             events |= !out.events.is_empty();
-            outbox.apply(out, core.violations)?;
+            outbox.apply(out, core.violations, None)?;
         }
         if core.paused() {
             // A paused cell makes no progress by design: not a stall.
@@ -930,7 +944,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         if !any {
             let out = core.step(cell, Event::Tick, now);
             events |= !out.events.is_empty();
-            outbox.apply(out, core.violations)?;
+            outbox.apply(out, core.violations, None)?;
         }
         outbox.status(&core, &counters, &tasks, now, 0, events)?;
         if core.operator_stopped() {
@@ -968,7 +982,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         leases: robots.iter().map(|&r| (r, Lease::End)).collect(),
         events: Vec::new(),
     };
-    let _ = outbox.apply(stop, core.violations);
+    let _ = outbox.apply(stop, core.violations, None);
     outbox.event_seq += 1;
     let wall = wall_ns();
     let end = serde_json::json!({

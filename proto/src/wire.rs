@@ -31,7 +31,7 @@
 //! `LeaseSample`, 72 bytes: version u16 @0, kind (= 2) u16 @2, robot u32 @4, session u64 @8
 //! (the coordinator's), seq u64 @16, command u8 @24 (0 Go, 1 Hold, 2 Stop, 3 End), padding u8 × 7 @25,
 //! duration_ns u64 @32, basis_t_ns u64 @40 (the `t_ns` of the agent's pose the decision was
-//! based on; 0: none), agent_session u64 @48 (the agent session addressed), speed f64 @56
+//! based on — a Go, or a Hold or Stop decided on that robot's own pose; 0: none), agent_session u64 @48 (the agent session addressed), speed f64 @56
 //! (fraction of the planned speed a `Go` allows, 0..=1), crc32 of bytes 0..64 u32 @64,
 //! padding u32 @68.
 //!

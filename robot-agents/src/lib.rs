@@ -409,6 +409,20 @@ impl Link {
     }
 }
 
+/// The first tick at or after `now` of robot `slot.0` of `slot.1` on this host's tick grid:
+/// the agents of one host tick at the same rate offset by `period / robots` from each other
+/// on the shared monotonic clock, so their poses do not reach the coordinator at the same
+/// moment and neither waits for the other's decision (remote agents keep their own phase;
+/// nothing depends on it but latency). `now` itself when the clock cannot be read.
+fn tick_grid(period: Duration, slot: (usize, usize), now: Instant) -> Instant {
+    use iceoryx2_bb_posix::clock::{ClockType, Time};
+    let Ok(t) = Time::now_with_clock(ClockType::Monotonic) else { return now };
+    let p = period.as_nanos().max(1) as u64;
+    let offset = p * slot.0 as u64 / slot.1.max(1) as u64;
+    let into = (t.as_duration().as_nanos() as u64 + p - offset % p) % p;
+    now + Duration::from_nanos((p - into) % p)
+}
+
 /// How long a robot takes to decelerate to a stop on its path after a `Hold` (s of cell time;
 /// the speed falls linearly, so it covers half its speed times this). The coordinator's
 /// margin counts it as the stopping time ([`HOLD_STOP_TIME`] is its `stop_time`); the
@@ -819,7 +833,11 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
     let mut last = clock();
     let mut done_since: Option<f64> = None;
     let mut end_seen = false;
-    let mut next = Instant::now();
+    // Whether a lease decided on one of our poses came back yet: until then the coordinator
+    // is not there or has not taken the robot, and a pose without an answer is no latency.
+    let mut joined = false;
+    let slot = (r, cell.robots.len());
+    let mut next = tick_grid(period, slot, Instant::now());
     loop {
         if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
             // Ctrl-C or SIGTERM: the robot stands (no lease is honoured any more) and the
@@ -1018,16 +1036,22 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
             ..Default::default()
         }
         .sealed();
+        // Taken before the send, as the floor's ping does.
+        let sent = Instant::now();
         link.send(&sample)?;
         if args.latency.is_some() {
-            // The round trip of this pose: until its lease (the one decided on it) is back, or
-            // the next tick. What arrives is handled at the next tick, like any lease.
-            let sent = Instant::now();
+            // The round trip of this pose: until its lease (the one decided on it, Go or
+            // Hold: both carry the pose's time) is back, or the next tick. What arrives is
+            // handled at the next tick, like any lease. A lease not back by then is recorded
+            // as the time waited (a lower bound), so the slow tail is not dropped.
             let until = next + period;
             let mut found = false;
             while !found {
                 let left = until.saturating_duration_since(Instant::now());
                 if left.is_zero() {
+                    if joined {
+                        latencies.push((Instant::now() - sent).as_nanos() as u64);
+                    }
                     break;
                 }
                 let got = link.wait_lease(left)?;
@@ -1035,6 +1059,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
                 for l in got {
                     if l.as_ref().is_ok_and(|x| x.basis_t_ns == sample.t_ns) {
                         found = true;
+                        joined = true;
                         latencies.push((at - sent).as_nanos() as u64);
                     }
                     pending.push(l);
@@ -1065,7 +1090,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         next += period;
         let wait = next.saturating_duration_since(Instant::now());
         if wait.is_zero() {
-            next = Instant::now();
+            next = tick_grid(period, slot, Instant::now());
         }
         link.wait(wait).map_err(|e| {
             anyhow::anyhow!(
