@@ -119,8 +119,9 @@ pub struct CellPlan {
     /// The conflict walk's estimate for this plan ([`crate::conflicts`]): cell time with
     /// waits (s) and waits; `None` where a move is missing.
     pub estimate: Option<(f64, u32)>,
-    /// Conflicting item pairs in the conflict table, and item pairs tested.
-    pub conflicts: (usize, usize),
+    /// The conflict table when the plan was chosen: pairs judged conflicting, pairs judged
+    /// (on demand), and item pairs in the table ([`Conflicts::judged`]).
+    pub conflicts: (usize, usize, usize),
     /// Candidate plans simulated exactly to choose this one.
     pub simulated: usize,
 }
@@ -472,7 +473,7 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
             gates: Vec::new(),
             coordination: None,
             estimate: w.map(|w| (w.cell_time(), w.waits)),
-            conflicts: (conf.conflicting, conf.live[0] * conf.live[1]),
+            conflicts: (0, 0, 0),
             simulated: 0,
         };
         (cp, w)
@@ -637,6 +638,7 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
     }
     if let Some(b) = best.as_mut() {
         b.simulated = simulated;
+        b.conflicts = conf.judged();
     }
     match best {
         Some(cp) => Ok(cp),
@@ -752,8 +754,8 @@ pub fn summary(cell: &Cell, plan: &CellPlan) -> String {
     if let Some((t, waits)) = plan.estimate {
         let _ = writeln!(
             s,
-            "conflict table: {} of {} segment pairs within the hold margin; the walk's estimate {t:.2} s with {waits} waits; {} candidates simulated",
-            plan.conflicts.0, plan.conflicts.1, plan.simulated
+            "conflict table (judged on demand): {} of {} segment pairs judged, {} of them within the hold margin; the walk's estimate {t:.2} s with {waits} waits; {} candidates simulated",
+            plan.conflicts.1, plan.conflicts.2, plan.conflicts.0, plan.simulated
         );
     }
     if let Some(p) = &plan.prediction {

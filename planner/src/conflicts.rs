@@ -18,6 +18,13 @@
 //! samples, pruned in three levels: per-capsule boxes of the whole item, per-chunk boxes, and
 //! capsule–capsule distances only where the boxes come within the margin.
 //!
+//! The table is judged **on demand**: the items' volumes are built up front, a pair is tested
+//! the first time a walk asks for it, and the answer is kept (one byte per pair, shared by
+//! every thread; two threads asking at once both test and store the same answer). On the
+//! default cell the planner's walks ask for about a tenth of the pairs, so most of the
+//! expensive proofs that two far pieces never meet are never needed. The answers are the
+//! eager table's, so plans do not change.
+//!
 //! # Walk
 //! [`Conflicts::walk`] times two tours against each other: a robot enters its next segment
 //! only if it does not conflict with what the other occupies now (its segment in progress, or
@@ -32,6 +39,8 @@
 //! The walk is a fitness, not a safety check: the chosen plans are still simulated exactly
 //! under the coordinator's core ([`crate::simulate`]).
 
+use std::sync::atomic::{AtomicU8, Ordering};
+
 use weldcell_coordinator::core::Config;
 use weldcell_model::Cell;
 use weldcell_model::geometry::{Capsule, P3, capsule_capsule};
@@ -45,9 +54,6 @@ use crate::costs::{CostModel, Node};
 
 /// Largest joint step between two samples of an item's volume (rad).
 pub const DQ: f64 = 0.05;
-
-/// Threads that build the table.
-const THREADS: usize = 2;
 
 /// Samples per chunk of an item's volume.
 const CHUNK: usize = 4;
@@ -297,13 +303,18 @@ impl Walk {
 }
 
 /// The conflict table of two robots and the items' durations.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct Conflicts {
     joints: usize,
     /// Items per robot: stands (`joints + 1`), works (`joints`), then the moves' pieces.
     items: [usize; 2],
-    /// Row-major bits: item of robot 0 × item of robot 1.
-    bits: Vec<u64>,
+    /// Per robot, per item: its sampled volume.
+    vols: [Vec<Volume>; 2],
+    /// The coordinator's tunables: the hold margin a pair is judged against.
+    cfg: Config,
+    /// Row-major per pair (item of robot 0 × item of robot 1): [`UNJUDGED`], [`CLEAR`] or
+    /// [`CONFLICT`].
+    memo: Vec<AtomicU8>,
     /// Per robot, per joint: the work's duration (approach, weld, retract) (s).
     work: [Vec<f64>; 2],
     /// Per robot, per (from, to) node pair: the move's travel time, without the work at its
@@ -318,8 +329,28 @@ pub struct Conflicts {
     share: [Vec<f64>; 2],
     /// Items of each robot with a volume.
     pub live: [usize; 2],
-    /// Conflicting pairs among them.
-    pub conflicting: usize,
+}
+
+const UNJUDGED: u8 = 0;
+const CLEAR: u8 = 1;
+const CONFLICT: u8 = 2;
+
+impl Clone for Conflicts {
+    fn clone(&self) -> Self {
+        Conflicts {
+            joints: self.joints,
+            items: self.items,
+            vols: self.vols.clone(),
+            cfg: self.cfg,
+            memo: self.memo.iter().map(|m| AtomicU8::new(m.load(Ordering::Relaxed))).collect(),
+            work: self.work.clone(),
+            moves: self.moves.clone(),
+            reversal: self.reversal.clone(),
+            pieces: self.pieces.clone(),
+            share: self.share.clone(),
+            live: self.live,
+        }
+    }
 }
 
 /// A move is cut into pieces of about this much travel time (s), each an item: a robot holds
@@ -368,14 +399,15 @@ impl Conflicts {
         let mut me = Conflicts {
             joints,
             items: [0, 0],
-            bits: Vec::new(),
+            vols: [Vec::new(), Vec::new()],
+            cfg,
+            memo: Vec::new(),
             work: [vec![f64::NAN; joints], vec![f64::NAN; joints]],
             moves: [vec![f64::NAN; n * n], vec![f64::NAN; n * n]],
             reversal,
             pieces: [vec![(0, 0); pairs], vec![(0, 0); pairs]],
             share: [Vec::new(), Vec::new()],
             live: [0, 0],
-            conflicting: 0,
         };
         let v = p.travel_speed;
         let tm = costs.time_model;
@@ -450,52 +482,43 @@ impl Conflicts {
             vols[k] = vol;
         }
         let [n0, n1] = me.items;
-        me.bits = vec![0; (n0 * n1).div_ceil(64)];
-        // Rows of robot 0's items split over two threads (the machine's cores).
-        let [v0, v1] = &vols;
-        let row = |a: usize| -> Vec<usize> {
-            let va = &v0[a];
-            if va.poses.is_empty() {
-                return Vec::new();
-            }
-            (0..n1)
-                .filter(|&b| va.near(&v1[b], cfg.margin(va.speed, v1[b].speed) + cfg.hysteresis))
-                .collect()
-        };
-        let rows: Vec<Vec<usize>> = std::thread::scope(|s| {
-            let hs: Vec<_> = (0..THREADS)
-                .map(|t| {
-                    let row = &row;
-                    s.spawn(move || {
-                        (0..n0)
-                            .filter(|a| a % THREADS == t)
-                            .map(|a| (a, row(a)))
-                            .collect::<Vec<_>>()
-                    })
-                })
-                .collect();
-            let mut rows = vec![Vec::new(); n0];
-            for h in hs {
-                for (a, r) in h.join().expect("conflict table thread panicked") {
-                    rows[a] = r;
-                }
-            }
-            rows
-        });
-        for (a, r) in rows.iter().enumerate() {
-            for &b in r {
-                let bit = a * n1 + b;
-                me.bits[bit / 64] |= 1 << (bit % 64);
-                me.conflicting += 1;
-            }
-        }
+        me.memo = (0..n0 * n1).map(|_| AtomicU8::new(UNJUDGED)).collect();
+        me.vols = vols;
         me
     }
 
-    /// Whether item `a` of robot 0 and item `b` of robot 1 conflict.
+    /// Whether item `a` of robot 0 and item `b` of robot 1 conflict: judged the first time it
+    /// is asked, then remembered.
     pub fn conflict(&self, a: u32, b: u32) -> bool {
-        let bit = a as usize * self.items[1] + b as usize;
-        self.bits[bit / 64] >> (bit % 64) & 1 == 1
+        let i = a as usize * self.items[1] + b as usize;
+        match self.memo[i].load(Ordering::Relaxed) {
+            CLEAR => false,
+            CONFLICT => true,
+            _ => {
+                let (va, vb) = (&self.vols[0][a as usize], &self.vols[1][b as usize]);
+                let th = self.cfg.margin(va.speed, vb.speed) + self.cfg.hysteresis;
+                let near = va.near(vb, th);
+                self.memo[i].store(if near { CONFLICT } else { CLEAR }, Ordering::Relaxed);
+                near
+            }
+        }
+    }
+
+    /// The pairs judged so far that conflict, the pairs judged so far, and the pairs of items
+    /// with a volume (what an eager table would judge).
+    pub fn judged(&self) -> (usize, usize, usize) {
+        let (mut conflicting, mut judged) = (0, 0);
+        for m in &self.memo {
+            match m.load(Ordering::Relaxed) {
+                CONFLICT => {
+                    conflicting += 1;
+                    judged += 1;
+                }
+                CLEAR => judged += 1,
+                _ => {}
+            }
+        }
+        (conflicting, judged, self.live[0] * self.live[1])
     }
 
     /// The segments of robot `k` (0 or 1) welding `order` (cell joint indices) from home and
@@ -614,22 +637,36 @@ impl Conflicts {
 mod tests {
     use super::*;
 
+    /// A table judged in full: `pairs` conflict, every other pair is clear (so the volumes
+    /// and the margin are never asked).
     fn table(items: usize, pairs: &[(u32, u32)]) -> Conflicts {
-        let mut c = Conflicts {
+        let cfg = Config {
+            d_safe: 0.0,
+            d_ws: 0.0,
+            lease: 0.0,
+            deadline: 0.0,
+            latency: 0.0,
+            stop_time: 0.0,
+            uncertainty: 0.0,
+            hysteresis: 0.0,
+            stall_timeout: 0.0,
+            judge_workpiece: false,
+        };
+        let c = Conflicts {
             joints: 0,
             items: [items, items],
-            bits: vec![0; (items * items).div_ceil(64)],
+            vols: [vec![], vec![]],
+            cfg,
+            memo: (0..items * items).map(|_| AtomicU8::new(CLEAR)).collect(),
             work: [vec![], vec![]],
             moves: [vec![], vec![]],
             reversal: vec![],
             pieces: [vec![], vec![]],
             share: [vec![], vec![]],
             live: [items, items],
-            conflicting: 0,
         };
         for &(a, b) in pairs {
-            let bit = a as usize * items + b as usize;
-            c.bits[bit / 64] |= 1 << (bit % 64);
+            c.memo[a as usize * items + b as usize].store(CONFLICT, Ordering::Relaxed);
         }
         c
     }

@@ -282,8 +282,12 @@ pub struct Cleanup {
     pub alive_nodes: usize,
     /// Of those, the cell's own roles (coordinator, agents), not monitors.
     pub alive_cell_nodes: usize,
-    /// Leftover files removed from /dev/shm.
+    /// Leftover files removed from /dev/shm, the node counter below not included.
     pub shm_files: usize,
+    /// Whether the prefix's `node.<version>.global_mgmt` segment was removed: iceoryx2 0.10's
+    /// per-domain node counter, created without ownership so that it outlives every node by
+    /// design (`GlobalManagementSegment`); every clean run leaves it, so it is no leak.
+    pub node_counter: bool,
 }
 
 /// Removes what the cell's processes under `prefix` left behind: the resources of dead nodes
@@ -317,9 +321,13 @@ pub fn cleanup(prefix: &str) -> Result<Cleanup, IceError> {
     {
         for e in dir.flatten() {
             let name = e.file_name();
-            if name.to_string_lossy().starts_with(prefix) && std::fs::remove_file(e.path()).is_ok()
-            {
-                out.shm_files += 1;
+            let name = name.to_string_lossy();
+            if name.starts_with(prefix) && std::fs::remove_file(e.path()).is_ok() {
+                if name.ends_with(".global_mgmt") {
+                    out.node_counter = true;
+                } else {
+                    out.shm_files += 1;
+                }
             }
         }
     }
