@@ -1106,6 +1106,26 @@ mod tests {
     use super::*;
 
     #[test]
+    fn agents_of_one_host_tick_half_a_period_apart() {
+        let p = Duration::from_millis(2);
+        let now = Instant::now();
+        let t: Vec<Instant> = (0..2).map(|k| tick_grid(p, (k, 2), now)).collect();
+        for x in &t {
+            // The next tick of each slot, within one period from now.
+            assert!(*x >= now && *x < now + p + Duration::from_micros(50), "{x:?} vs {now:?}");
+        }
+        // Slot 1 is half a period after slot 0, modulo the period (the clock is read once per
+        // call, so allow for the time between the reads).
+        let d = (t[1].max(t[0]) - t[1].min(t[0])).as_nanos() as i64;
+        let off = if t[1] >= t[0] { d } else { p.as_nanos() as i64 - d };
+        assert!((off - 1_000_000).abs() < 50_000, "slot 1 is {off} ns after slot 0");
+        // One robot alone: no offset, the grid itself.
+        let a = tick_grid(p, (0, 1), now);
+        let b = tick_grid(p, (0, 2), now);
+        assert!((a.max(b) - a.min(b)) < Duration::from_micros(50));
+    }
+
+    #[test]
     fn the_paper_times_a_step_by_tcp_distance_alone_and_the_limits_never_faster() {
         let cell = Cell::load_default().expect("default cell");
         let robot = &cell.robots[0];
