@@ -224,9 +224,23 @@ pub fn floor_zenoh(exe: &Path, n: usize, rate: f64) -> anyhow::Result<Vec<u64>> 
     Ok(out)
 }
 
-fn read_ns(p: &Path) -> anyhow::Result<Vec<u64>> {
+/// An agent's `--latency` file: every round trip (ns), and how many of them were late (lines
+/// `late NS`: not back within the pose period, at the time waited).
+fn read_ns(p: &Path) -> anyhow::Result<(Vec<u64>, usize)> {
     let t = std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
-    Ok(t.lines().filter_map(|l| l.trim().parse().ok()).collect())
+    let mut out = Vec::new();
+    let mut late = 0;
+    for (i, l) in t.lines().enumerate() {
+        let (v, is_late) = match l.trim().strip_prefix("late ") {
+            Some(v) => (v, true),
+            None => (l.trim(), false),
+        };
+        let v: u64 =
+            v.parse().map_err(|e| anyhow::anyhow!("{}: line {}: {e}", p.display(), i + 1))?;
+        out.push(v);
+        late += usize::from(is_late);
+    }
+    Ok((out, late))
 }
 
 /// One measured cell run: both agents' round trips pooled, and what its summary says.
@@ -261,9 +275,10 @@ fn measure_cell(
         serde_json::from_slice(&std::fs::read(d.join("run/summary.json"))?)?;
     let events = std::fs::read_to_string(d.join("run/events.jsonl"))?;
     let lost = events.lines().filter(|l| l.contains("\"agent_lost\"")).count();
-    let mut lat = read_ns(&d.join("latency-r1.txt"))?;
-    lat.extend(read_ns(&d.join("latency-r2.txt"))?);
-    let late = lat.iter().filter(|&&x| x >= 2_000_000).count();
+    let (mut lat, late1) = read_ns(&d.join("latency-r1.txt"))?;
+    let (lat2, late2) = read_ns(&d.join("latency-r2.txt"))?;
+    lat.extend(lat2);
+    let late = late1 + late2;
     Ok(CellRun {
         lat,
         late,
@@ -363,7 +378,8 @@ pub fn runtime(exe: &Path, seconds: f64, rate: f64) -> anyhow::Result<String> {
         row(&label, v.len(), r.late, p, format!("{:.2}", p[1] / fz99));
     }
     out.push_str(
-        "\n² round trips not back within one pose period (2 ms), counted at the time waited.\n\n",
+        "\n² round trips not back within one pose period (the agent's next tick), counted at the \
+         time waited once a later pose was answered.\n\n",
     );
     for (what, r) in [
         ("iceoryx2", &ice),

@@ -409,18 +409,25 @@ impl Link {
     }
 }
 
-/// The first tick at or after `now` of robot `slot.0` of `slot.1` on this host's tick grid:
-/// the agents of one host tick at the same rate offset by `period / robots` from each other
-/// on the shared monotonic clock, so their poses do not reach the coordinator at the same
-/// moment and neither waits for the other's decision (remote agents keep their own phase;
-/// nothing depends on it but latency). `now` itself when the clock cannot be read.
-fn tick_grid(period: Duration, slot: (usize, usize), now: Instant) -> Instant {
+/// Nanoseconds from monotonic time `mono_ns` back to the last tick at or before it of robot
+/// `slot.0` of `slot.1` on a grid of period `p_ns`: the agents of one host tick at the same
+/// rate, offset by `p / robots` from each other on the shared monotonic clock.
+fn since_grid_tick(mono_ns: u64, p_ns: u64, slot: (usize, usize)) -> u64 {
+    let p = p_ns.max(1);
+    let offset = p * slot.0 as u64 / slot.1.max(1) as u64;
+    (mono_ns % p + p - offset % p) % p
+}
+
+/// The last tick at or before `now` of robot `slot.0` of `slot.1` on this host's tick grid
+/// ([`since_grid_tick`]), so that the two agents' poses do not reach the coordinator at the
+/// same moment and neither decision waits for the other's (an agent on another host has its
+/// own clock, hence its own phase; nothing depends on it but latency). `now` itself when the
+/// clock cannot be read.
+fn last_grid_tick(period: Duration, slot: (usize, usize), now: Instant) -> Instant {
     use iceoryx2_bb_posix::clock::{ClockType, Time};
     let Ok(t) = Time::now_with_clock(ClockType::Monotonic) else { return now };
-    let p = period.as_nanos().max(1) as u64;
-    let offset = p * slot.0 as u64 / slot.1.max(1) as u64;
-    let into = (t.as_duration().as_nanos() as u64 + p - offset % p) % p;
-    now + Duration::from_nanos((p - into) % p)
+    let back = since_grid_tick(t.as_duration().as_nanos() as u64, period.as_nanos() as u64, slot);
+    now.checked_sub(Duration::from_nanos(back)).unwrap_or(now)
 }
 
 /// How long a robot takes to decelerate to a stop on its path after a `Hold` (s of cell time;
@@ -833,11 +840,15 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
     let mut last = clock();
     let mut done_since: Option<f64> = None;
     let mut end_seen = false;
-    // Whether a lease decided on one of our poses came back yet: until then the coordinator
-    // is not there or has not taken the robot, and a pose without an answer is no latency.
-    let mut joined = false;
+    // Whether a lease decided on one of our poses came back yet (before, the coordinator is
+    // not there or has not taken the robot); late round trips not yet followed by an answer,
+    // and those that were.
+    let mut answered = false;
+    let mut late: Vec<u64> = Vec::new();
+    let mut late_kept: Vec<u64> = Vec::new();
     let slot = (r, cell.robots.len());
-    let mut next = tick_grid(period, slot, Instant::now());
+    // The first tick at once, the next one on the grid.
+    let mut next = last_grid_tick(period, slot, Instant::now());
     loop {
         if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
             // Ctrl-C or SIGTERM: the robot stands (no lease is honoured any more) and the
@@ -1039,19 +1050,19 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         // Taken before the send, as the floor's ping does.
         let sent = Instant::now();
         link.send(&sample)?;
-        if args.latency.is_some() {
+        if args.latency.is_some() && !end_seen {
             // The round trip of this pose: until its lease (the one decided on it, Go or
             // Hold: both carry the pose's time) is back, or the next tick. What arrives is
-            // handled at the next tick, like any lease. A lease not back by then is recorded
-            // as the time waited (a lower bound), so the slow tail is not dropped.
+            // handled at the next tick, like any lease. A lease not back by then is late: kept
+            // at the time waited (a lower bound), so the slow tail is not dropped — once a
+            // later pose is answered, which shows the coordinator was deciding; late ones
+            // still open when the cell ends (or before the first answer) were never decided.
             let until = next + period;
             let mut found = false;
             while !found {
                 let left = until.saturating_duration_since(Instant::now());
                 if left.is_zero() {
-                    if joined {
-                        latencies.push((Instant::now() - sent).as_nanos() as u64);
-                    }
+                    late.push((Instant::now() - sent).as_nanos() as u64);
                     break;
                 }
                 let got = link.wait_lease(left)?;
@@ -1059,7 +1070,11 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
                 for l in got {
                     if l.as_ref().is_ok_and(|x| x.basis_t_ns == sample.t_ns) {
                         found = true;
-                        joined = true;
+                        if answered {
+                            late_kept.append(&mut late);
+                        }
+                        late.clear();
+                        answered = true;
                         latencies.push((at - sent).as_nanos() as u64);
                     }
                     pending.push(l);
@@ -1075,7 +1090,13 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         }
         if end_seen || done_since.is_some_and(|since| now - since > 60.0 * args.time_scale) {
             if let Some(p) = &args.latency {
-                let text: String = latencies.iter().map(|x| format!("{x}\n")).collect();
+                // One round trip (ns) per line; a late one (not back within the pose period,
+                // at the time waited) as `late NS`.
+                let text: String = latencies
+                    .iter()
+                    .map(|x| format!("{x}\n"))
+                    .chain(late_kept.iter().map(|x| format!("late {x}\n")))
+                    .collect();
                 std::fs::write(p, text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
             }
             return Ok(AgentReport {
@@ -1088,10 +1109,12 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
             });
         }
         next += period;
-        let wait = next.saturating_duration_since(Instant::now());
-        if wait.is_zero() {
-            next = tick_grid(period, slot, Instant::now());
+        let now_i = Instant::now();
+        if next + period <= now_i {
+            // A tick or more behind: tick at once, and from there on the grid again.
+            next = last_grid_tick(period, slot, now_i);
         }
+        let wait = next.saturating_duration_since(now_i);
         link.wait(wait).map_err(|e| {
             anyhow::anyhow!(
                 "{e} at {:.2} s of cell time, {welds} welds done: the robot stands",
@@ -1107,22 +1130,28 @@ mod tests {
 
     #[test]
     fn agents_of_one_host_tick_half_a_period_apart() {
-        let p = Duration::from_millis(2);
-        let now = Instant::now();
-        let t: Vec<Instant> = (0..2).map(|k| tick_grid(p, (k, 2), now)).collect();
-        for x in &t {
-            // The next tick of each slot, within one period from now.
-            assert!(*x >= now && *x < now + p + Duration::from_micros(50), "{x:?} vs {now:?}");
+        let p = 2_000_000u64;
+        // On the grid of slot 0 (multiples of p), slot 0 is at its tick and slot 1 half a
+        // period past its own.
+        assert_eq!(since_grid_tick(10 * p, p, (0, 2)), 0);
+        assert_eq!(since_grid_tick(10 * p, p, (1, 2)), p / 2);
+        // Half a period later it is the other way round.
+        assert_eq!(since_grid_tick(10 * p + p / 2, p, (0, 2)), p / 2);
+        assert_eq!(since_grid_tick(10 * p + p / 2, p, (1, 2)), 0);
+        // Always within one period back; a robot alone has no offset.
+        for t in [0, 1, p - 1, p, 123_456_789_012] {
+            for slot in [(0, 1), (0, 2), (1, 2), (2, 3)] {
+                assert!(since_grid_tick(t, p, slot) < p);
+            }
+            assert_eq!(since_grid_tick(t, p, (0, 1)), t % p);
         }
-        // Slot 1 is half a period after slot 0, modulo the period (the clock is read once per
-        // call, so allow for the time between the reads).
-        let d = (t[1].max(t[0]) - t[1].min(t[0])).as_nanos() as i64;
-        let off = if t[1] >= t[0] { d } else { p.as_nanos() as i64 - d };
-        assert!((off - 1_000_000).abs() < 50_000, "slot 1 is {off} ns after slot 0");
-        // One robot alone: no offset, the grid itself.
-        let a = tick_grid(p, (0, 1), now);
-        let b = tick_grid(p, (0, 2), now);
-        assert!((a.max(b) - a.min(b)) < Duration::from_micros(50));
+        // Three robots, a third of a period apart.
+        assert_eq!(since_grid_tick(0, 3_000, (1, 3)), 2_000);
+        assert_eq!(since_grid_tick(0, 3_000, (2, 3)), 1_000);
+        // The instant form: at or before now, by less than a period.
+        let now = Instant::now();
+        let t = last_grid_tick(Duration::from_nanos(p), (1, 2), now);
+        assert!(t <= now && now - t < Duration::from_nanos(p));
     }
 
     #[test]
