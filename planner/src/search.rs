@@ -282,20 +282,21 @@ pub fn astar(
 /// straight down a tie plateau instead of widening it (the same optimal length in steps).
 fn astar_box(grid: &VoxelGrid, bx: &SearchBox, s: Idx, g: Idx) -> Option<(Vec<Idx>, usize)> {
     let n = bx.len();
-    let mut gscore = vec![u32::MAX; n];
-    let mut parent = vec![u32::MAX; n];
+    // Per voxel (g, parent), side by side: a relaxation reads one and writes both, so one
+    // cache line instead of two.
+    let mut rec = vec![(u32::MAX, u32::MAX); n];
     let h = |i: Idx| ((i[0] - g[0]).abs() + (i[1] - g[1]).abs() + (i[2] - g[2]).abs()) as u32;
     let f0 = h(s);
     // buckets[k]: the open nodes with f = f0 + k, as (voxel, g) pairs.
     let mut buckets: Vec<Vec<(Idx, u32)>> = vec![vec![(s, 0)]];
-    gscore[bx.local(s)] = 0;
+    rec[bx.local(s)].0 = 0;
     let mut expanded = 0usize;
     let mut found = false;
     let mut k = 0usize;
     'search: while k < buckets.len() {
         while let Some((cur, gc)) = buckets[k].pop() {
             let ci = bx.local(cur);
-            if gc > gscore[ci] {
+            if gc > rec[ci].0 {
                 continue;
             }
             expanded += 1;
@@ -309,9 +310,8 @@ fn astar_box(grid: &VoxelGrid, bx: &SearchBox, s: Idx, g: Idx) -> Option<(Vec<Id
                     continue;
                 }
                 let ni = bx.local(nb);
-                if gc + 1 < gscore[ni] {
-                    gscore[ni] = gc + 1;
-                    parent[ni] = ci as u32;
+                if gc + 1 < rec[ni].0 {
+                    rec[ni] = (gc + 1, ci as u32);
                     let f = (gc + 1 + h(nb) - f0) as usize;
                     if f >= buckets.len() {
                         buckets.resize_with(f + 1, Vec::new);
@@ -327,8 +327,8 @@ fn astar_box(grid: &VoxelGrid, bx: &SearchBox, s: Idx, g: Idx) -> Option<(Vec<Id
     }
     let mut path = vec![g];
     let mut ci = bx.local(g);
-    while parent[ci] != u32::MAX {
-        ci = parent[ci] as usize;
+    while rec[ci].1 != u32::MAX {
+        ci = rec[ci].1 as usize;
         let x = (ci % bx.dims[0]) as i32 + bx.lo[0];
         let y = ((ci / bx.dims[0]) % bx.dims[1]) as i32 + bx.lo[1];
         let z = (ci / (bx.dims[0] * bx.dims[1])) as i32 + bx.lo[2];
