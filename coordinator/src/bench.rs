@@ -245,7 +245,9 @@ fn read_ns(p: &Path) -> anyhow::Result<(Vec<u64>, usize)> {
 
 /// One measured cell run: both agents' round trips pooled, and what its summary says.
 struct CellRun {
-    lat: Vec<u64>,
+    /// Round trips, and their p50 / p99 / p99.9 / max (µs).
+    samples: usize,
+    p: [f64; 4],
     /// Round trips not back within one pose period, recorded as the time waited.
     late: usize,
     summary: serde_json::Value,
@@ -278,10 +280,10 @@ fn measure_cell(
     let (mut lat, late1) = read_ns(&d.join("latency-r1.txt"))?;
     let (lat2, late2) = read_ns(&d.join("latency-r2.txt"))?;
     lat.extend(lat2);
-    let late = late1 + late2;
     Ok(CellRun {
-        lat,
-        late,
+        samples: lat.len(),
+        p: percentiles(&mut lat),
+        late: late1 + late2,
         summary,
         lost,
         realtime_applied: !String::from_utf8_lossy(&st.stderr).contains("--realtime not applied"),
@@ -324,58 +326,43 @@ pub fn runtime(exe: &Path, seconds: f64, rate: f64) -> anyhow::Result<String> {
     let zen_rt = measure_cell(exe, &dir, "zen_rt", true, true)?;
     let _ = std::fs::remove_dir_all(&dir);
 
-    let [fi50, fi99, fi999, fimax] = percentiles(&mut fi);
-    let [fz50, fz99, fz999, fzmax] = percentiles(&mut fz);
-    let [fl50, fl99, fl999, flmax] = percentiles(&mut fl);
+    let pfi = percentiles(&mut fi);
+    let pfz = percentiles(&mut fz);
+    let pfl = percentiles(&mut fl);
+    let (fi99, fz99, fl99) = (pfi[1], pfz[1], pfl[1]);
     let mut out = String::from(
         "| path (µs) | samples | late² | p50 | p99 | p99.9 | max | p99 / floor p99 |\n\
          |---|---:|---:|---:|---:|---:|---:|---:|\n",
     );
-    let mut row = |what: &str, n: usize, late: usize, p: [f64; 4], ratio: String| {
+    let row = |what: &str, n: usize, late: usize, p: [f64; 4], ratio: String| {
         let [a, b, c, d] = p;
-        out.push_str(&format!(
-            "| {what} | {n} | {late} | {a:.0} | {b:.0} | {c:.0} | {d:.0} | {ratio} |\n"
-        ));
+        format!("| {what} | {n} | {late} | {a:.0} | {b:.0} | {c:.0} | {d:.0} | {ratio} |\n")
     };
-    row(
-        "floor: iceoryx2 ping-pong (event + listener)",
-        fi.len(),
-        0,
-        [fi50, fi99, fi999, fimax],
-        "1".into(),
-    );
-    row(
-        "floor: the same, beside a running cell",
-        fl.len(),
-        0,
-        [fl50, fl99, fl999, flmax],
-        format!("{:.2}", fl99 / fi99),
-    );
-    let rt_note =
-        |r: &CellRun| if r.realtime_applied { "" } else { " (not applied: no permission)" };
-    for (label, r, floor99, loaded) in [
-        ("**pose → lease, iceoryx2 (r1 + r2)**", &ice, fi99, Some(fl99)),
-        ("pose → lease, iceoryx2, `--realtime`", &ice_rt, fi99, None),
-    ] {
-        let mut v = r.lat.clone();
-        let p = percentiles(&mut v);
+    // One of our cells: its ratio to the floor (and to the loaded floor where given).
+    let cell_row = |label: &str, r: &CellRun, floor99: f64, loaded: Option<f64>| {
         let ratio = match loaded {
-            Some(l) => format!("{:.2} ({:.2} × the loaded floor)", p[1] / floor99, p[1] / l),
-            None => format!("{:.2}", p[1] / floor99),
+            Some(l) => format!("{:.2} ({:.2} × the loaded floor)", r.p[1] / floor99, r.p[1] / l),
+            None => format!("{:.2}", r.p[1] / floor99),
         };
-        let label =
-            if loaded.is_none() { format!("{label}{}", rt_note(r)) } else { label.to_string() };
-        row(&label, v.len(), r.late, p, ratio);
-    }
-    row("floor: Zenoh TCP ping-pong", fz.len(), 0, [fz50, fz99, fz999, fzmax], "1".into());
-    for (label, r, rt) in [
-        ("**pose → lease, Zenoh TCP (r1 + r2)**", &zen, false),
-        ("pose → lease, Zenoh TCP, `--realtime`", &zen_rt, true),
+        let note = if r.realtime_applied { "" } else { " (not applied: no permission)" };
+        row(&format!("{label}{note}"), r.samples, r.late, r.p, ratio)
+    };
+    for line in [
+        row("floor: iceoryx2 ping-pong (event + listener)", fi.len(), 0, pfi, "1".into()),
+        row(
+            "floor: the same, beside a running cell",
+            fl.len(),
+            0,
+            pfl,
+            format!("{:.2}", fl99 / fi99),
+        ),
+        cell_row("**pose → lease, iceoryx2 (r1 + r2)**", &ice, fi99, Some(fl99)),
+        cell_row("pose → lease, iceoryx2, `--realtime`", &ice_rt, fi99, None),
+        row("floor: Zenoh TCP ping-pong", fz.len(), 0, pfz, "1".into()),
+        cell_row("**pose → lease, Zenoh TCP (r1 + r2)**", &zen, fz99, None),
+        cell_row("pose → lease, Zenoh TCP, `--realtime`", &zen_rt, fz99, None),
     ] {
-        let mut v = r.lat.clone();
-        let p = percentiles(&mut v);
-        let label = if rt { format!("{label}{}", rt_note(r)) } else { label.to_string() };
-        row(&label, v.len(), r.late, p, format!("{:.2}", p[1] / fz99));
+        out.push_str(&line);
     }
     out.push_str(
         "\n² round trips not back within one pose period (the agent's next tick), counted at the \
