@@ -329,6 +329,10 @@ enum Bench {
         /// Batches of the parts' timing (the median is reported).
         #[arg(long, default_value_t = 5)]
         rounds: usize,
+        /// Also replay with this many KiB written between two decisions (0: off), as the
+        /// cell's other processes evict the core's data between its poses.
+        #[arg(long, default_value_t = 4096)]
+        evict_kib: usize,
     },
     /// Cost of the clearance queries on the coordinator's hot path.
     Clearance {
@@ -895,11 +899,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             weldcell_coordinator::bench::echo(&transport, &at)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Bench { what: Bench::Core { plan, cell, rate, rounds } } => {
+        Command::Bench { what: Bench::Core { plan, cell, rate, rounds, evict_kib } } => {
             let Some((c, p)) = load_with_plan(cell, &plan, true) else {
                 return Ok(ExitCode::from(EXIT_BAD_INPUT));
             };
-            match weldcell_planner::bench_core::bench_core(&c, &p, rate, rounds) {
+            match weldcell_planner::bench_core::bench_core(&c, &p, rate, rounds, evict_kib * 1024) {
                 Ok(s) => {
                     print!("{s}");
                     Ok(ExitCode::SUCCESS)

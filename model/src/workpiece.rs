@@ -60,19 +60,50 @@ impl Mesh {
 struct Node {
     lo: [f64; 3],
     hi: [f64; 3],
-    /// Leaf: first triangle in `order`; inner: index of the left child (right = left + 1).
+    /// Leaf: first of its triangles in `Bvh::triangles`; inner: index of the left child (right = left + 1).
     start: u32,
     /// Leaf: number of triangles; inner: 0.
     count: u32,
 }
 
+/// A triangle as a leaf holds it: its corners, its bounding sphere (a cheap test before the
+/// exact one) and its index in the mesh, side by side.
+#[derive(Clone, Copy, Debug)]
+struct LeafTriangle {
+    corners: [P3; 3],
+    centre: P3,
+    radius: f64,
+    /// Unit normal and offset of the triangle's plane (zero for a triangle too thin to have
+    /// a trustworthy one: then the plane bound is 0 and prunes nothing).
+    normal: nalgebra::Vector3<f64>,
+    offset: f64,
+    index: u32,
+}
+
+impl LeafTriangle {
+    /// A lower bound on the distance from segment `a`–`b` to the triangle, from its bounding
+    /// sphere and its plane: the segment's distance to the plane is 0 where it crosses, else
+    /// that of its nearer end. The plane bound is what prunes the many flat triangles beneath
+    /// a gun that leans over a plate, whose spheres all pass.
+    #[inline]
+    fn lower(&self, a: &P3, b: &P3) -> f64 {
+        let sa = self.normal.dot(&a.coords) - self.offset;
+        let sb = self.normal.dot(&b.coords) - self.offset;
+        let plane = if sa * sb <= 0.0 { 0.0 } else { sa.abs().min(sb.abs()) };
+        plane.max(segment_point_distance(a, b, &self.centre) - self.radius)
+    }
+}
+
 /// An AABB tree over the triangles of a [`Mesh`], built by median splits.
+///
+/// The leaves' triangles are copied out of the mesh in leaf order, so that a leaf's few
+/// triangles are one contiguous run of memory instead of an index, a sphere, three vertex
+/// indices and three vertices each, all apart: the coordinator's queries run with caches
+/// that the cell's other processes have emptied, and there every separate line is a miss.
 #[derive(Clone, Debug)]
 pub struct Bvh {
     nodes: Vec<Node>,
-    order: Vec<u32>,
-    /// Bounding sphere (centre, radius) of each triangle: a cheap test before the exact one.
-    spheres: Vec<(P3, f64)>,
+    triangles: Vec<LeafTriangle>,
 }
 
 const LEAF_SIZE: usize = 4;
@@ -128,20 +159,28 @@ impl Bvh {
             stack.push((left, s, mid));
             stack.push((left + 1, mid, e));
         }
-        let spheres = (0..n)
-            .map(|i| {
-                let [a, b, c] = mesh.triangle(i);
-                let m = P3::from((a.coords + b.coords + c.coords) / 3.0);
-                let r = (a - m).norm().max((b - m).norm()).max((c - m).norm());
-                (m, r)
+        let triangles = order
+            .iter()
+            .map(|&i| {
+                let corners = mesh.triangle(i as usize);
+                let [a, b, c] = corners;
+                let centre = P3::from((a.coords + b.coords + c.coords) / 3.0);
+                let radius = (a - centre).norm().max((b - centre).norm()).max((c - centre).norm());
+                let n = (b - a).cross(&(c - a));
+                let len = n.norm();
+                // Below this the cross product is mostly rounding: no plane bound.
+                let thin = len <= 1e-9 * (b - a).norm_squared().max((c - a).norm_squared());
+                let normal = if thin || len == 0.0 { nalgebra::Vector3::zeros() } else { n / len };
+                let offset = normal.dot(&centre.coords);
+                LeafTriangle { corners, centre, radius, normal, offset, index: i }
             })
             .collect();
-        Bvh { nodes, order, spheres }
+        Bvh { nodes, triangles }
     }
 
     /// Whether some triangle is closer than `bound` to the segment `a`–`b` (the search of
     /// [`Bvh::segment_distance`] with a fixed bound, stopping at the first such triangle).
-    pub fn any_within(&self, mesh: &Mesh, a: &P3, b: &P3, bound: f64) -> bool {
+    pub fn any_within(&self, a: &P3, b: &P3, bound: f64) -> bool {
         let mid = nalgebra::center(a, b);
         let half = 0.5 * (b - a).norm();
         let lower = |n: &Node| lower_bound(&mid, half, n);
@@ -158,12 +197,11 @@ impl Bvh {
             }
             if node.count > 0 {
                 let s = node.start as usize;
-                for &t in &self.order[s..s + node.count as usize] {
-                    let (m, rad) = self.spheres[t as usize];
-                    if segment_point_distance(a, b, &m) - rad >= bound {
+                for t in &self.triangles[s..s + node.count as usize] {
+                    if t.lower(a, b) >= bound {
                         continue;
                     }
-                    if segment_triangle(a, b, &mesh.triangle(t as usize)).distance < bound {
+                    if segment_triangle(a, b, &t.corners).distance < bound {
                         return true;
                     }
                 }
@@ -183,13 +221,7 @@ impl Bvh {
     /// # Returns
     /// The closest points and the triangle index, or `None` if the mesh is empty or nothing is
     /// closer than `bound`.
-    pub fn segment_distance(
-        &self,
-        mesh: &Mesh,
-        a: &P3,
-        b: &P3,
-        mut bound: f64,
-    ) -> Option<(SegSeg, usize)> {
+    pub fn segment_distance(&self, a: &P3, b: &P3, mut bound: f64) -> Option<(SegSeg, usize)> {
         let mut best: Option<(SegSeg, usize)> = None;
         // Any point of the segment is within `half` of its midpoint, so
         // dist(segment, box) ≥ dist(midpoint, box) − half: a cheap lower bound to visit the
@@ -212,15 +244,15 @@ impl Bvh {
             }
             if node.count > 0 {
                 let s = node.start as usize;
-                for &t in &self.order[s..s + node.count as usize] {
-                    let (m, rad) = self.spheres[t as usize];
-                    if segment_point_distance(a, b, &m) - rad > bound {
+                for t in &self.triangles[s..s + node.count as usize] {
+                    // A triangle no nearer than the bound cannot improve on it.
+                    if t.lower(a, b) >= bound {
                         continue;
                     }
-                    let r = segment_triangle(a, b, &mesh.triangle(t as usize));
+                    let r = segment_triangle(a, b, &t.corners);
                     if r.distance < bound || best.is_none() && r.distance <= bound {
                         bound = r.distance;
-                        best = Some((r, t as usize));
+                        best = Some((r, t.index as usize));
                     }
                 }
             } else {
@@ -316,8 +348,9 @@ pub struct DistanceField {
     /// The mesh's bounds: outside the grid, the distance to them bounds the mesh's from below.
     mesh_lo: P3,
     mesh_hi: P3,
-    dist: Vec<f32>,
-    nearest: Vec<u32>,
+    /// Per cell: the centre's distance (rounded down) and its nearest triangle, side by side
+    /// (one cache line per lookup, not two).
+    cells: Vec<(f32, u32)>,
 }
 
 impl DistanceField {
@@ -328,8 +361,7 @@ impl DistanceField {
         let dims =
             [0, 1, 2].map(|k| (((hi[k] - lo[k]) + 2.0 * margin) / cell).ceil().max(1.0) as usize);
         let n = dims[0] * dims[1] * dims[2];
-        let mut dist = Vec::with_capacity(n);
-        let mut nearest = Vec::with_capacity(n);
+        let mut cells = Vec::with_capacity(n);
         let mut hint: Option<usize> = None;
         for iz in 0..dims[2] {
             for iy in 0..dims[1] {
@@ -341,7 +373,7 @@ impl DistanceField {
                     let bound = hint
                         .map(|t| segment_triangle(&c, &c, &mesh.triangle(t)).distance)
                         .unwrap_or(f64::INFINITY);
-                    let (d, t) = match bvh.segment_distance(mesh, &c, &c, bound) {
+                    let (d, t) = match bvh.segment_distance(&c, &c, bound) {
                         Some((s, t)) => (s.distance, t),
                         None => (bound, hint.unwrap_or(0)),
                     };
@@ -351,21 +383,11 @@ impl DistanceField {
                     if f64::from(df) > d {
                         df = f32::from_bits(df.to_bits().saturating_sub(1));
                     }
-                    dist.push(df);
-                    nearest.push(t as u32);
+                    cells.push((df, t as u32));
                 }
             }
         }
-        DistanceField {
-            origin,
-            cell,
-            inv_cell: 1.0 / cell,
-            dims,
-            mesh_lo: lo,
-            mesh_hi: hi,
-            dist,
-            nearest,
-        }
+        DistanceField { origin, cell, inv_cell: 1.0 / cell, dims, mesh_lo: lo, mesh_hi: hi, cells }
     }
 
     /// The cell containing `p` and its centre, if `p` is inside the grid (the hot path of
@@ -392,7 +414,7 @@ impl DistanceField {
     #[inline]
     fn point_lower(&self, p: &P3) -> f64 {
         match self.locate(p) {
-            Some((ci, c)) => f64::from(self.dist[ci]) - (p - c).norm(),
+            Some((ci, c)) => f64::from(self.cells[ci].0) - (p - c).norm(),
             None => {
                 let mut d2 = 0.0;
                 for k in 0..3 {
@@ -406,12 +428,12 @@ impl DistanceField {
 
     /// Number of cells.
     pub fn len(&self) -> usize {
-        self.dist.len()
+        self.cells.len()
     }
 
     /// Whether the grid has no cells.
     pub fn is_empty(&self) -> bool {
-        self.dist.is_empty()
+        self.cells.is_empty()
     }
 }
 
@@ -490,12 +512,11 @@ impl Workpiece {
             let p = a + (b - a) * (i as f64 / steps as f64);
             match f.locate(&p) {
                 Some((ci, centre)) => {
-                    let d = f.dist[ci];
+                    let (d, t) = f.cells[ci];
                     // The distance is 1-Lipschitz: points of the axis within step/2 of p are
                     // at least D(centre) − |p − centre| − step/2 from the mesh.
                     let off = (p - centre).norm();
                     scan.lower = scan.lower.min(f64::from(d) - off - 0.5 * step);
-                    let t = f.nearest[ci];
                     if d < scan.best[0].0 {
                         if scan.best[0].1 != t {
                             scan.best[1] = scan.best[0];
@@ -548,6 +569,7 @@ impl Workpiece {
         if scan.lower - radius > cutoff {
             return None;
         }
+
         // The field's best triangles give an upper bound, and a hit at that bound.
         let mut upper = None;
         for (_, t) in scan.best {
@@ -565,7 +587,7 @@ impl Workpiece {
         let bound = upper.as_ref().map_or(f64::INFINITY, |(u, _)| u.distance).min(cutoff + radius);
         let (s, t) = self
             .bvh
-            .segment_distance(&self.mesh, a, b, bound)
+            .segment_distance(a, b, bound)
             .or_else(|| upper.filter(|(u, _)| u.distance <= bound))?;
         let distance = s.distance - radius;
         if distance > cutoff {
@@ -592,7 +614,7 @@ impl Workpiece {
                 return false;
             }
         }
-        !self.bvh.any_within(&self.mesh, a, b, radius)
+        !self.bvh.any_within(a, b, radius)
     }
 
     /// Exact distance from a point to the workpiece.

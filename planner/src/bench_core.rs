@@ -47,12 +47,16 @@ fn median(v: &mut [f64]) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
-/// Runs the benchmark: `plan` on `cell`, poses every `1 / rate` s, parts timed `rounds` times.
+/// Runs the benchmark: `plan` on `cell`, poses every `1 / rate` s, parts timed `rounds` times;
+/// with `evict` > 0 the replay runs once more with a buffer of `evict` bytes written between
+/// two decisions, which pushes the core's data out of the caches as the other processes of a
+/// running cell do between its poses (the in-cell step is that cold replay, not the warm one).
 pub fn bench_core(
     cell: &Cell,
     plan: &Plan,
     rate: f64,
     rounds: usize,
+    evict: usize,
 ) -> Result<String, BenchCoreError> {
     let robots = plan_robots(cell, plan).map_err(BenchCoreError::UnknownRobot)?;
     if robots.len() != 2 {
@@ -89,6 +93,30 @@ pub fn bench_core(
         percentile(&ns, 0.999),
         ns.last().copied().unwrap_or(0)
     );
+    if evict > 0 {
+        let mut buf = vec![0u8; evict];
+        let mut cold: Vec<u64> = Vec::with_capacity(decisions.len());
+        let mut round = 0u8;
+        replay(cell, plan, &robots, &gates, cfg, dt, &mut |d| {
+            cold.push(d.ns);
+            // One write per cache line: every line of the buffer is owned by this core after.
+            round = round.wrapping_add(1);
+            for line in buf.chunks_mut(64) {
+                line[0] = round;
+            }
+            black_box(&buf);
+        });
+        cold.sort_unstable();
+        let _ = writeln!(
+            s,
+            "| Core::step on a pose, {} KiB written between decisions | {} | {} | {} | {} |",
+            evict / 1024,
+            percentile(&cold, 0.5),
+            percentile(&cold, 0.99),
+            percentile(&cold, 0.999),
+            cold.last().copied().unwrap_or(0)
+        );
+    }
     // The parts, each over every decision's pose in a batch.
     let posed: Vec<PosedRobot> =
         decisions.iter().map(|d| cell.robots[d.robot].posed(&d.pose.q)).collect();
@@ -150,13 +178,68 @@ pub fn bench_core(
         rows[2].1 = calls;
         rows[2].2.push(t.elapsed().as_nanos() as f64 / calls.max(1) as f64);
     }
+    // The same parts one call at a time on a sample of the poses, each after the eviction.
+    let mut cold_parts: [Vec<u64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+    if evict > 0 {
+        let mut buf = vec![0u8; evict];
+        let mut round = 0u8;
+        let mut sweep = || {
+            round = round.wrapping_add(1);
+            for line in buf.chunks_mut(64) {
+                line[0] = round;
+            }
+            black_box(&buf);
+        };
+        let stride = (decisions.len() / 400).max(1);
+        for (i, d) in decisions.iter().enumerate().step_by(stride) {
+            sweep();
+            let t = Instant::now();
+            cell.robots[d.robot].pose_capsules(&d.pose.q, &mut links, &mut out);
+            black_box(&out);
+            cold_parts[0].push(t.elapsed().as_nanos() as u64);
+            if let Some(o) = other[i] {
+                sweep();
+                let t = Instant::now();
+                let c = robot_robot(
+                    &cell.robots[d.robot],
+                    &posed[i],
+                    &cell.robots[decisions[o].robot],
+                    &posed[o],
+                );
+                black_box(c.robot.distance);
+                cold_parts[1].push(t.elapsed().as_nanos() as u64);
+            }
+            if d.pose.motion == Motion::Air {
+                sweep();
+                let t = Instant::now();
+                let c = robot_workpiece(
+                    &cell.robots[d.robot],
+                    &posed[i],
+                    &cell.workpiece,
+                    WorkpieceParts::All,
+                    cutoff,
+                );
+                black_box(c.map(|c| c.distance));
+                cold_parts[2].push(t.elapsed().as_nanos() as u64);
+            }
+        }
+        for v in &mut cold_parts {
+            v.sort_unstable();
+        }
+    }
     let _ = writeln!(
         s,
-        "\n| part of a decision | calls | mean ns per call (median of {rounds} batches) |"
+        "\n| part of a decision | calls | mean ns per call (median of {rounds} batches) |{}",
+        if evict > 0 { " cold calls | median ns, cold |" } else { "" }
     );
-    let _ = writeln!(s, "|---|---:|---:|");
-    for (name, calls, mut v) in rows {
-        let _ = writeln!(s, "| {name} | {calls} | {:.0} |", median(&mut v));
+    let _ = writeln!(s, "|---|---:|---:|{}", if evict > 0 { "---:|---:|" } else { "" });
+    for ((name, calls, mut v), cold) in rows.into_iter().zip(&cold_parts) {
+        let cold = if evict > 0 {
+            format!(" {} | {} |", cold.len(), percentile(cold, 0.5))
+        } else {
+            String::new()
+        };
+        let _ = writeln!(s, "| {name} | {calls} | {:.0} |{cold}", median(&mut v));
     }
     Ok(s)
 }
