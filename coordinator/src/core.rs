@@ -50,7 +50,7 @@
 //!   not displace a live agent.
 
 use weldcell_model::Cell;
-use weldcell_model::clearance::{WorkpieceParts, robot_robot, robot_workpiece};
+use weldcell_model::clearance::{RobotPair, WorkpieceParts, robot_robot, robot_workpiece};
 use weldcell_model::kinematics::Joints;
 use weldcell_model::robot::PosedRobot;
 
@@ -519,6 +519,15 @@ pub struct Core {
     /// Each robot's capsules at its previous pose, to tell who is closing in.
     prev_posed: Vec<PosedRobot>,
     links: Vec<nalgebra::Isometry3<f64>>,
+    /// The joint angles `posed` was computed from, per robot: a robot that stands still
+    /// (welding, held, waiting; two thirds of a cell's poses) reports the same angles again,
+    /// and its geometry is not computed twice.
+    posed_q: Vec<Option<Joints>>,
+    /// Per robot, its last arm-and-gun–workpiece clearance in an air move and the angles it
+    /// was computed for.
+    workpiece_memo: Vec<Option<(Joints, f64)>>,
+    /// Per robot pair `a * n + b` (`a < b`), its last clearances and the angles of both.
+    pair_memo: Vec<Option<(Joints, Joints, RobotPair)>>,
     /// Rejected poses, by reason.
     pub rejected: Rejected,
     /// Violations raised.
@@ -573,6 +582,9 @@ impl Core {
             posed: vec![PosedRobot::default(); n],
             prev_posed: vec![PosedRobot::default(); n],
             links: Vec::new(),
+            posed_q: vec![None; n],
+            workpiece_memo: vec![None; n],
+            pair_memo: vec![None; n * n],
             rejected: Rejected::default(),
             violations: 0,
             waits: 0,
@@ -870,8 +882,14 @@ impl Core {
                 }
                 self.last_progress[robot] = Some((pose.progress, pose.welds, pose.session));
                 let robot_ref = &cell.robots[robot];
-                std::mem::swap(&mut self.posed[robot], &mut self.prev_posed[robot]);
-                robot_ref.pose_capsules(&pose.q, &mut self.links, &mut self.posed[robot]);
+                if self.posed_q[robot] == Some(pose.q) {
+                    // Standing still: the same capsules, now also the previous pose's.
+                    self.prev_posed[robot].clone_from(&self.posed[robot]);
+                } else {
+                    std::mem::swap(&mut self.posed[robot], &mut self.prev_posed[robot]);
+                    robot_ref.pose_capsules(&pose.q, &mut self.links, &mut self.posed[robot]);
+                    self.posed_q[robot] = Some(pose.q);
+                }
                 // Speed: the fastest capsule end between the last two poses, on the agent's
                 // clock, held at its peak and decaying with a 1 s time constant, so that a
                 // robot that has just stopped (held) still counts at the speed it will resume.
@@ -892,14 +910,21 @@ impl Core {
                 let wd = if !self.cfg.judge_workpiece {
                     f64::INFINITY
                 } else if pose.motion == Motion::Air {
-                    robot_workpiece(
-                        robot_ref,
-                        &self.posed[robot],
-                        &cell.workpiece,
-                        WorkpieceParts::All,
-                        self.cfg.d_ws + 0.05,
-                    )
-                    .map_or(f64::INFINITY, |c| c.distance)
+                    match self.workpiece_memo[robot] {
+                        Some((q, wd)) if q == pose.q => wd,
+                        _ => {
+                            let wd = robot_workpiece(
+                                robot_ref,
+                                &self.posed[robot],
+                                &cell.workpiece,
+                                WorkpieceParts::All,
+                                self.cfg.d_ws + 0.05,
+                            )
+                            .map_or(f64::INFINITY, |c| c.distance);
+                            self.workpiece_memo[robot] = Some((pose.q, wd));
+                            wd
+                        }
+                    }
                 } else {
                     // At a joint the torch touches the part by design: no air-move episode.
                     f64::INFINITY
@@ -1065,8 +1090,23 @@ impl Core {
                     allowed[other] = false;
                     continue;
                 }
-                let c =
-                    robot_robot(&cell.robots[a], &self.posed[a], &cell.robots[b], &self.posed[b]);
+                // Keyed by the angles the capsules were computed from.
+                let (qa, qb) = (self.posed_q[a], self.posed_q[b]);
+                let c = match self.pair_memo[a * n + b] {
+                    Some((ma, mb, c)) if Some(ma) == qa && Some(mb) == qb => c,
+                    _ => {
+                        let c = robot_robot(
+                            &cell.robots[a],
+                            &self.posed[a],
+                            &cell.robots[b],
+                            &self.posed[b],
+                        );
+                        if let (Some(qa), Some(qb)) = (qa, qb) {
+                            self.pair_memo[a * n + b] = Some((qa, qb, c));
+                        }
+                        c
+                    }
+                };
                 self.min_robot_clearance = self.min_robot_clearance.min(c.robot.distance);
                 self.min_gun_clearance = self.min_gun_clearance.min(c.gun.distance);
                 let d = c.robot.distance;

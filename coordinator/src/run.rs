@@ -90,6 +90,9 @@ pub struct RunSummary {
     pub stopped_by_operator: bool,
     /// The core's time per pose decision (ns): median and 99th percentile.
     pub step_ns: (u64, u64),
+    /// The same over the poses whose joint angles changed since the robot's previous pose
+    /// (the decisions that compute geometry; a robot standing still reuses its last).
+    pub step_moved_ns: (u64, u64),
     /// CPU time of the coordinator process (s, user + system, every thread).
     pub cpu_s: f64,
 }
@@ -115,6 +118,8 @@ impl RunSummary {
             "stopped_by_operator": self.stopped_by_operator,
             "step_ns_p50": self.step_ns.0,
             "step_ns_p99": self.step_ns.1,
+            "step_moved_ns_p50": self.step_moved_ns.0,
+            "step_moved_ns_p99": self.step_moved_ns.1,
             "coordinator_cpu_s": self.cpu_s,
         });
         v.to_string()
@@ -776,6 +781,9 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
     let mut applied_ops: Vec<(u64, u64)> = Vec::new();
     // The safety core's cost per pose decision (ns), for the summary.
     let mut step_ns: Vec<u32> = Vec::with_capacity(1 << 16);
+    let mut step_moved_ns: Vec<u32> = Vec::with_capacity(1 << 16);
+    // Each robot's previous joint angles, to tell the poses that moved.
+    let mut last_q: Vec<Option<weldcell_model::kinematics::Joints>> = vec![None; robots.len()];
     let op_sub = ice::operator_service(&node, &cell.name)
         .map_err(|e| anyhow::anyhow!("operator service: {e}"))?
         .subscriber_builder()
@@ -896,7 +904,12 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
             let t_step = Instant::now();
             let before = core.rejected;
             let out = core.step(cell, Event::Pose { robot: robots[k], pose }, now);
-            step_ns.push(t_step.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32);
+            let ns = t_step.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
+            step_ns.push(ns);
+            if last_q[k] != Some(p.q) {
+                step_moved_ns.push(ns);
+            }
+            last_q[k] = Some(p.q);
             if core.rejected == before && core.session(robots[k]) == Some(p.session) {
                 // An accepted pose of the followed session: its agent listens there.
                 outbox.remote[k] = Some(via_zenoh);
@@ -1028,14 +1041,15 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         leases: outbox.leases_sent,
         interrupted,
         stopped_by_operator: core.operator_stopped(),
-        step_ns: {
-            step_ns.sort_unstable();
-            let q = |p: f64| {
-                step_ns
-                    .get(((step_ns.len() as f64 * p) as usize).min(step_ns.len().saturating_sub(1)))
-            };
-            (q(0.5).map_or(0, |&x| u64::from(x)), q(0.99).map_or(0, |&x| u64::from(x)))
-        },
+        step_ns: p50_p99(&mut step_ns),
+        step_moved_ns: p50_p99(&mut step_moved_ns),
         cpu_s: own_cpu_seconds(),
     })
+}
+
+/// Median and 99th percentile of `v` (0 for none).
+fn p50_p99(v: &mut [u32]) -> (u64, u64) {
+    v.sort_unstable();
+    let q = |p: f64| v.get(((v.len() as f64 * p) as usize).min(v.len().saturating_sub(1)));
+    (q(0.5).map_or(0, |&x| u64::from(x)), q(0.99).map_or(0, |&x| u64::from(x)))
 }

@@ -805,3 +805,53 @@ fn each_pose_sends_its_robots_lease_and_others_only_when_changed() {
     assert_eq!(sent(&out), vec![0, 1]);
     assert!(out.leases.iter().all(|(_, l)| *l == Lease::Hold));
 }
+
+/// A robot standing still reports the same angles again and the core reuses its geometry;
+/// the first pose that moves is judged afresh: the clearances always equal a direct
+/// computation on the reported angles, never a stale one.
+#[test]
+fn a_robot_standing_still_reuses_its_geometry_and_a_moved_one_is_judged_afresh() {
+    use weldcell_model::clearance::{WorkpieceParts, robot_robot, robot_workpiece};
+    let c = cell();
+    let cfg = Config::for_cell(c);
+    let direct = |qa: &Joints, qb: &Joints| {
+        let (pa, pb) = (c.robots[0].posed(qa), c.robots[1].posed(qb));
+        let rr = robot_robot(&c.robots[0], &pa, &c.robots[1], &pb).robot.distance;
+        let wp =
+            robot_workpiece(&c.robots[0], &pa, &c.workpiece, WorkpieceParts::All, cfg.d_ws + 0.05)
+                .map_or(f64::INFINITY, |h| h.distance);
+        (rr, wp)
+    };
+    let mut core = Core::new(cfg, 2);
+    joined(&mut core);
+    // r1 over its approach point of joint 3 (near the part: a finite workpiece clearance),
+    // r2 at its own, both in an air move.
+    let qa = c.reach[2][0].as_ref().unwrap().approach;
+    let qb = c.reach[2][1].as_ref().unwrap().approach;
+    let air = |seq: u64, q: Joints| Pose { motion: Motion::Air, ..pose(10, seq, q, 10.0, 0.0) };
+    core.step(
+        c,
+        Event::Pose { robot: 1, pose: Pose { motion: Motion::Air, ..pose(20, 1, qb, 10.0, 0.0) } },
+        0.001,
+    );
+    let mut t = 0.002;
+    let mut check = |core: &mut Core, seq: u64, q: Joints| {
+        core.step(c, Event::Pose { robot: 0, pose: air(seq, q) }, t);
+        t += 0.002;
+        let (rr, wp) = direct(&q, &qb);
+        assert_eq!(core.now().robot_clearance, rr, "robot–robot at pose {seq}");
+        assert_eq!(core.view(0).workpiece_clearance, wp, "workpiece at pose {seq}");
+        (rr, wp)
+    };
+    let first = check(&mut core, 1, qa);
+    assert!(first.1.is_finite(), "the approach point is within the report cut-off");
+    // Standing still: the same answer again.
+    assert_eq!(check(&mut core, 2, qa), first);
+    assert_eq!(check(&mut core, 3, qa), first);
+    // A small step (within the joint speed limits over 2 ms) away from the part and back.
+    let up = std::array::from_fn(|i| qa[i] + if i == 1 { -0.004 } else { 0.0 });
+    let moved = check(&mut core, 4, up);
+    assert_ne!(moved, first, "a moved robot is judged on its new pose");
+    assert_eq!(check(&mut core, 5, up), moved);
+    assert_eq!(check(&mut core, 6, qa), first);
+}

@@ -81,16 +81,21 @@ struct LeafTriangle {
 }
 
 impl LeafTriangle {
-    /// A lower bound on the distance from segment `a`–`b` to the triangle, from its bounding
-    /// sphere and its plane: the segment's distance to the plane is 0 where it crosses, else
+    /// A lower bound on the distance from a segment to the triangle, from its bounding sphere
+    /// and its plane: the segment's distance to the plane is 0 where it crosses, else
     /// that of its nearer end. The plane bound is what prunes the many flat triangles beneath
     /// a gun that leans over a plate, whose spheres all pass.
+    ///
+    /// Whether that bound is at least `bound` (the triangle cannot come nearer): the plane
+    /// first (two dot products), the sphere only when the plane does not decide.
     #[inline]
-    fn lower(&self, a: &P3, b: &P3) -> f64 {
-        let sa = self.normal.dot(&a.coords) - self.offset;
-        let sb = self.normal.dot(&b.coords) - self.offset;
-        let plane = if sa * sb <= 0.0 { 0.0 } else { sa.abs().min(sb.abs()) };
-        plane.max(segment_point_distance(a, b, &self.centre) - self.radius)
+    fn no_nearer(&self, seg: &Segment, bound: f64) -> bool {
+        let sa = self.normal.dot(&seg.a.coords) - self.offset;
+        let sb = self.normal.dot(&seg.b.coords) - self.offset;
+        if sa * sb > 0.0 && sa.abs().min(sb.abs()) >= bound {
+            return true;
+        }
+        seg.point_distance(&self.centre) - self.radius >= bound
     }
 }
 
@@ -184,6 +189,7 @@ impl Bvh {
         let mid = nalgebra::center(a, b);
         let half = 0.5 * (b - a).norm();
         let lower = |n: &Node| lower_bound(&mid, half, n);
+        let seg = Segment::new(a, b);
         let mut stack: [u32; 64] = [0; 64];
         let mut sp = 1usize;
         while sp > 0 {
@@ -198,7 +204,7 @@ impl Bvh {
             if node.count > 0 {
                 let s = node.start as usize;
                 for t in &self.triangles[s..s + node.count as usize] {
-                    if t.lower(a, b) >= bound {
+                    if t.no_nearer(&seg, bound) {
                         continue;
                     }
                     if segment_triangle(a, b, &t.corners).distance < bound {
@@ -229,6 +235,7 @@ impl Bvh {
         let mid = nalgebra::center(a, b);
         let half = 0.5 * (b - a).norm();
         let lower = |n: &Node| lower_bound(&mid, half, n);
+        let seg = Segment::new(a, b);
         let mut stack: [(u32, f64); 64] = [(0, 0.0); 64];
         let mut sp = 1usize;
         stack[0] = (0, lower(&self.nodes[0]));
@@ -246,7 +253,7 @@ impl Bvh {
                 let s = node.start as usize;
                 for t in &self.triangles[s..s + node.count as usize] {
                     // A triangle no nearer than the bound cannot improve on it.
-                    if t.lower(a, b) >= bound {
+                    if t.no_nearer(&seg, bound) {
                         continue;
                     }
                     let r = segment_triangle(a, b, &t.corners);
@@ -293,13 +300,28 @@ fn lower_bound(mid: &P3, half: f64, n: &Node) -> f64 {
     d2.sqrt() - half
 }
 
-/// Distance from point `p` to segment `a`–`b`.
-#[inline]
-fn segment_point_distance(a: &P3, b: &P3, p: &P3) -> f64 {
-    let ab = b - a;
-    let l2 = ab.norm_squared();
-    let t = if l2 > 0.0 { ((p - a).dot(&ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
-    (a + ab * t - p).norm()
+/// A query segment with what every point distance to it needs, computed once per query.
+struct Segment {
+    a: P3,
+    b: P3,
+    ab: nalgebra::Vector3<f64>,
+    /// 1 / |ab|², or 0 for a point.
+    inv_l2: f64,
+}
+
+impl Segment {
+    fn new(a: &P3, b: &P3) -> Self {
+        let ab = b - a;
+        let l2 = ab.norm_squared();
+        Segment { a: *a, b: *b, ab, inv_l2: if l2 > 0.0 { 1.0 / l2 } else { 0.0 } }
+    }
+
+    /// Distance from point `p` to the segment.
+    #[inline]
+    fn point_distance(&self, p: &P3) -> f64 {
+        let t = ((p - self.a).dot(&self.ab) * self.inv_l2).clamp(0.0, 1.0);
+        (self.a + self.ab * t - p).norm()
+    }
 }
 
 /// Whether segment `a`–`b` passes through the box `[lo, hi]` grown by `grow` on every side

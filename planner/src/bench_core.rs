@@ -4,7 +4,11 @@
 //! Both robots follow the plan file through the agents' own timelines at the agents' pose rate
 //! (default 500 Hz), every pose goes through [`weldcell_coordinator::core::Core::step`] as the
 //! coordinator would hand it over (the same gates, the same rules: [`crate::simulate::replay`]),
-//! and each step is timed. `bench runtime` measures the same step inside the running
+//! and each step is timed, over all poses and over the poses that moved (a robot standing
+//! still — welding, held, waiting, two thirds of the default cell's poses — reports the same
+//! angles again, and the core reuses the geometry of its last pose). A second replay writes a
+//! buffer between two decisions (`--evict-kib`), as the cell's other processes and this VM's
+//! neighbours empty the caches between the coordinator's poses. `bench runtime` measures the same step inside the running
 //! coordinator, with the transports, the agents and the monitor sharing the two cores; this
 //! one has the machine to itself, so the two medians bracket the core's cost. The table also
 //! times the step's parts on the same poses — forward kinematics, the robot–robot pair check,
@@ -69,8 +73,20 @@ pub fn bench_core(
     let cfg = Config::for_cell(cell);
     let pred = replay(cell, plan, &robots, &gates, cfg, dt, &mut |d| decisions.push(d));
     let wall = t0.elapsed().as_secs_f64();
+    // The poses whose angles changed since the robot's previous one: the decisions that
+    // compute geometry (a robot standing still, welding or held, reuses its last).
+    let mut moved: Vec<bool> = Vec::with_capacity(decisions.len());
+    let mut last_q: [Option<[f64; 6]>; 2] = [None, None];
+    for d in &decisions {
+        let k = usize::from(d.robot == robots[1]);
+        moved.push(last_q[k] != Some(d.pose.q));
+        last_q[k] = Some(d.pose.q);
+    }
     let mut ns: Vec<u64> = decisions.iter().map(|d| d.ns).collect();
+    let mut ns_moved: Vec<u64> =
+        decisions.iter().zip(&moved).filter(|(_, m)| **m).map(|(d, _)| d.ns).collect();
     ns.sort_unstable();
+    ns_moved.sort_unstable();
     let air = decisions.iter().filter(|d| d.pose.motion == Motion::Air).count();
     let mut s = String::new();
     let _ = writeln!(
@@ -93,12 +109,27 @@ pub fn bench_core(
         percentile(&ns, 0.999),
         ns.last().copied().unwrap_or(0)
     );
+    let _ = writeln!(
+        s,
+        "| Core::step on a pose that moved ({} of {}) | {} | {} | {} | {} |",
+        ns_moved.len(),
+        ns.len(),
+        percentile(&ns_moved, 0.5),
+        percentile(&ns_moved, 0.99),
+        percentile(&ns_moved, 0.999),
+        ns_moved.last().copied().unwrap_or(0)
+    );
     if evict > 0 {
         let mut buf = vec![0u8; evict];
         let mut cold: Vec<u64> = Vec::with_capacity(decisions.len());
         let mut round = 0u8;
+        let mut i = 0usize;
         replay(cell, plan, &robots, &gates, cfg, dt, &mut |d| {
-            cold.push(d.ns);
+            // The same replay, decision for decision: only the moved ones are kept.
+            if moved.get(i).copied().unwrap_or(true) {
+                cold.push(d.ns);
+            }
+            i += 1;
             // One write per cache line: every line of the buffer is owned by this core after.
             round = round.wrapping_add(1);
             for line in buf.chunks_mut(64) {
@@ -109,7 +140,7 @@ pub fn bench_core(
         cold.sort_unstable();
         let _ = writeln!(
             s,
-            "| Core::step on a pose, {} KiB written between decisions | {} | {} | {} | {} |",
+            "| Core::step on a pose that moved, {} KiB written between decisions | {} | {} | {} | {} |",
             evict / 1024,
             percentile(&cold, 0.5),
             percentile(&cold, 0.99),
