@@ -378,13 +378,15 @@ pub fn runtime(exe: &Path, seconds: f64, rate: f64) -> anyhow::Result<String> {
         let cpu = r.summary["coordinator_cpu_s"].as_f64().unwrap_or(f64::NAN);
         out.push_str(&format!(
             "- {what}: safety core per pose decision median {} ns, p99 {} ns (of the poses \
-             that moved: median {} ns, p99 {} ns); coordinator CPU {cpu:.2} s over {cell_s:.1} \
-             s of cell ({:.0} % of one core); robots judged lost (spurious stops): {}; \
-             violations: {}.\n",
+             that moved: median {} ns, p99 {} ns; of that, before the lease is sent: median {} \
+             ns, p99 {} ns); coordinator CPU {cpu:.2} s over {cell_s:.1} s of cell ({:.0} % of \
+             one core); robots judged lost (spurious stops): {}; violations: {}.\n",
             r.summary["step_ns_p50"],
             r.summary["step_ns_p99"],
             r.summary["step_moved_ns_p50"],
             r.summary["step_moved_ns_p99"],
+            r.summary["lease_moved_ns_p50"],
+            r.summary["lease_moved_ns_p99"],
             100.0 * cpu / cell_s,
             r.lost,
             r.summary["violations"],

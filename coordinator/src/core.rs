@@ -528,6 +528,9 @@ pub struct Core {
     workpiece_memo: Vec<Option<(Joints, f64)>>,
     /// Per robot pair `a * n + b` (`a < b`), its last clearances and the angles of both.
     pair_memo: Vec<Option<(Joints, Joints, RobotPair)>>,
+    /// The accepted pose whose workpiece judgement is still to be made (robot, angles,
+    /// motion): see [`Core::step_leases`].
+    deferred: Option<(usize, Joints, Motion)>,
     /// Rejected poses, by reason.
     pub rejected: Rejected,
     /// Violations raised.
@@ -585,6 +588,7 @@ impl Core {
             posed_q: vec![None; n],
             workpiece_memo: vec![None; n],
             pair_memo: vec![None; n * n],
+            deferred: None,
             rejected: Rejected::default(),
             violations: 0,
             waits: 0,
@@ -667,6 +671,44 @@ impl Core {
 
     /// Records distance `d` of pair `key` against `limit`: opens an episode (a `Violation`
     /// event) when it falls under, closes it (`ViolationEnd`) when it is back above.
+    /// The workpiece judgement of the last accepted pose, if [`Core::step_leases`] left one:
+    /// the arm-and-gun clearance to the part in an air move against `d_ws` (violation events
+    /// only, never a lease).
+    pub fn judge_deferred(&mut self, cell: &Cell, now: f64) -> Output {
+        let mut out = Output::default();
+        let Some((robot, q, motion)) = self.deferred.take() else {
+            return out;
+        };
+        let wd = if !self.cfg.judge_workpiece {
+            f64::INFINITY
+        } else if motion == Motion::Air {
+            match self.workpiece_memo[robot] {
+                Some((m, wd)) if m == q => wd,
+                _ => {
+                    // `posed` is still this pose's: only an accepted pose changes it, and a
+                    // new event judges what is pending first.
+                    let wd = robot_workpiece(
+                        &cell.robots[robot],
+                        &self.posed[robot],
+                        &cell.workpiece,
+                        WorkpieceParts::All,
+                        self.cfg.d_ws + 0.05,
+                    )
+                    .map_or(f64::INFINITY, |c| c.distance);
+                    self.workpiece_memo[robot] = Some((q, wd));
+                    wd
+                }
+            }
+        } else {
+            // At a joint the torch touches the part by design: no air-move episode.
+            f64::INFINITY
+        };
+        self.min_workpiece_clearance = self.min_workpiece_clearance.min(wd);
+        self.robots[robot].workpiece = Some(wd);
+        self.judge((robot, None), wd, self.cfg.d_ws, now, &mut out);
+        out
+    }
+
     fn judge(
         &mut self,
         key: (usize, Option<usize>),
@@ -765,7 +807,21 @@ impl Core {
 
     /// Processes one event at time `now` (coordinator clock, s) and returns the commands.
     pub fn step(&mut self, cell: &Cell, event: Event, now: f64) -> Output {
-        let mut out = Output::default();
+        let mut out = self.step_leases(cell, event, now);
+        let judged = self.judge_deferred(cell, now);
+        out.events.extend(judged.events);
+        out
+    }
+
+    /// The part of [`Core::step`] that every lease depends on — the pose's checks, the
+    /// robot–robot rules, the leases — leaving the judgement of the pose's clearance to the
+    /// workpiece to [`Core::judge_deferred`]. That rule raises violation events and never
+    /// changes a lease (the plan's paths are proven clear of the part; see
+    /// [`Config::judge_workpiece`]), so the coordinator sends the leases first and judges the
+    /// workpiece after: the largest part of a decision is off the pose → lease path. A
+    /// judgement still pending when the next event comes is made first.
+    pub fn step_leases(&mut self, cell: &Cell, event: Event, now: f64) -> Output {
+        let mut out = self.judge_deferred(cell, now);
         match event {
             Event::Joined { robot, session } => {
                 let live = self.robots[robot].session.is_some()
@@ -907,31 +963,9 @@ impl Core {
                     }
                 }
                 s.speed = s.speed.max(pose.v_plan);
-                let wd = if !self.cfg.judge_workpiece {
-                    f64::INFINITY
-                } else if pose.motion == Motion::Air {
-                    match self.workpiece_memo[robot] {
-                        Some((q, wd)) if q == pose.q => wd,
-                        _ => {
-                            let wd = robot_workpiece(
-                                robot_ref,
-                                &self.posed[robot],
-                                &cell.workpiece,
-                                WorkpieceParts::All,
-                                self.cfg.d_ws + 0.05,
-                            )
-                            .map_or(f64::INFINITY, |c| c.distance);
-                            self.workpiece_memo[robot] = Some((pose.q, wd));
-                            wd
-                        }
-                    }
-                } else {
-                    // At a joint the torch touches the part by design: no air-move episode.
-                    f64::INFINITY
-                };
-                self.min_workpiece_clearance = self.min_workpiece_clearance.min(wd);
-                self.robots[robot].workpiece = Some(wd);
-                self.judge((robot, None), wd, self.cfg.d_ws, now, &mut out);
+                // Judged after the leases (`step_leases` + `judge_deferred`): no lease depends
+                // on it.
+                self.deferred = Some((robot, pose.q, pose.motion));
             }
             Event::Tick => {}
             Event::Operator { command, seq } => {

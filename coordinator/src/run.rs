@@ -93,6 +93,9 @@ pub struct RunSummary {
     /// The same over the poses whose joint angles changed since the robot's previous pose
     /// (the decisions that compute geometry; a robot standing still reuses its last).
     pub step_moved_ns: (u64, u64),
+    /// Of those, the part before the leases are sent ([`crate::core::Core::step_leases`]; the
+    /// workpiece judgement follows them).
+    pub lease_moved_ns: (u64, u64),
     /// CPU time of the coordinator process (s, user + system, every thread).
     pub cpu_s: f64,
 }
@@ -120,6 +123,8 @@ impl RunSummary {
             "step_ns_p99": self.step_ns.1,
             "step_moved_ns_p50": self.step_moved_ns.0,
             "step_moved_ns_p99": self.step_moved_ns.1,
+            "lease_moved_ns_p50": self.lease_moved_ns.0,
+            "lease_moved_ns_p99": self.lease_moved_ns.1,
             "coordinator_cpu_s": self.cpu_s,
         });
         v.to_string()
@@ -782,6 +787,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
     // The safety core's cost per pose decision (ns), for the summary.
     let mut step_ns: Vec<u32> = Vec::with_capacity(1 << 16);
     let mut step_moved_ns: Vec<u32> = Vec::with_capacity(1 << 16);
+    let mut lease_moved_ns: Vec<u32> = Vec::with_capacity(1 << 16);
     // Each robot's previous joint angles, to tell the poses that moved.
     let mut last_q: Vec<Option<weldcell_model::kinematics::Joints>> = vec![None; robots.len()];
     let op_sub = ice::operator_service(&node, &cell.name)
@@ -903,19 +909,26 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
             };
             let t_step = Instant::now();
             let before = core.rejected;
-            let out = core.step(cell, Event::Pose { robot: robots[k], pose }, now);
-            let ns = t_step.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
-            step_ns.push(ns);
-            if last_q[k] != Some(p.q) {
-                step_moved_ns.push(ns);
-            }
-            last_q[k] = Some(p.q);
+            let out = core.step_leases(cell, Event::Pose { robot: robots[k], pose }, now);
+            let lease_ns = t_step.elapsed();
             if core.rejected == before && core.session(robots[k]) == Some(p.session) {
                 // An accepted pose of the followed session: its agent listens there.
                 outbox.remote[k] = Some(via_zenoh);
             }
             events |= !out.events.is_empty();
+            // The leases go out first; the workpiece judgement (events only) follows.
             outbox.apply(out, core.violations, Some((robots[k], p.t_ns)))?;
+            let t_judge = Instant::now();
+            let judged = core.judge_deferred(cell, now);
+            let ns = (lease_ns + t_judge.elapsed()).as_nanos().min(u128::from(u32::MAX)) as u32;
+            step_ns.push(ns);
+            if last_q[k] != Some(p.q) {
+                step_moved_ns.push(ns);
+                lease_moved_ns.push(lease_ns.as_nanos().min(u128::from(u32::MAX)) as u32);
+            }
+            last_q[k] = Some(p.q);
+            events |= !judged.events.is_empty();
+            outbox.apply(judged, core.violations, None)?;
             if p.progress > last_progress.1 + 1e-9 {
                 last_progress = (Instant::now(), p.progress);
             }
@@ -1043,6 +1056,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         stopped_by_operator: core.operator_stopped(),
         step_ns: p50_p99(&mut step_ns),
         step_moved_ns: p50_p99(&mut step_moved_ns),
+        lease_moved_ns: p50_p99(&mut lease_moved_ns),
         cpu_s: own_cpu_seconds(),
     })
 }

@@ -855,3 +855,49 @@ fn a_robot_standing_still_reuses_its_geometry_and_a_moved_one_is_judged_afresh()
     assert_eq!(check(&mut core, 5, up), moved);
     assert_eq!(check(&mut core, 6, qa), first);
 }
+
+/// The workpiece rule never changes a lease, so the coordinator sends the leases first
+/// (`step_leases`) and judges the pose against the part after (`judge_deferred`): the
+/// violation is still raised for that pose, at the same time, and a judgement the caller
+/// left pending is made before the next event's rules.
+#[test]
+fn the_workpiece_judgement_follows_the_leases_and_is_never_lost() {
+    let c = cell();
+    let is_wp_violation = |e: &CellEvent| matches!(e, CellEvent::Violation { a: 0, b: None, .. });
+    // r1 with its torch on joint 3 but reporting an air move: under d_ws.
+    let q = weld_q(2, 0);
+    let air = |seq: u64| Pose { motion: Motion::Air, ..pose(10, seq, q, 10.0, 0.0) };
+    let start = || {
+        let mut core = Core::new(Config::for_cell(c), 2);
+        joined(&mut core);
+        core.step(
+            c,
+            Event::Pose { robot: 1, pose: pose(20, 1, c.robots[1].home, 10.0, 0.0) },
+            0.001,
+        );
+        core
+    };
+    // Split: the leases come without the workpiece event, the judgement brings it.
+    let mut core = start();
+    let out = core.step_leases(c, Event::Pose { robot: 0, pose: air(1) }, 0.002);
+    assert!(out.leases.iter().any(|(r, _)| *r == 0), "the pose's lease is decided");
+    assert!(!out.events.iter().any(is_wp_violation));
+    let judged = core.judge_deferred(c, 0.002);
+    assert!(judged.leases.is_empty(), "the workpiece judgement sends no lease");
+    let v: Vec<_> = judged.events.iter().filter(|e| is_wp_violation(e)).collect();
+    assert_eq!(v.len(), 1, "{:?}", judged.events);
+    assert!(matches!(v[0], CellEvent::Violation { t, .. } if *t == 0.002));
+    assert!(core.in_violation(0, None));
+    assert!(core.judge_deferred(c, 0.003).events.is_empty(), "judged once");
+    // `step` is both halves: the same event in one output.
+    let mut core = start();
+    let out = core.step(c, Event::Pose { robot: 0, pose: air(1) }, 0.002);
+    assert_eq!(out.events.iter().filter(|e| is_wp_violation(e)).count(), 1);
+    // A judgement left pending is made first at the next event.
+    let mut core = start();
+    let out = core.step_leases(c, Event::Pose { robot: 0, pose: air(1) }, 0.002);
+    assert!(!out.events.iter().any(is_wp_violation));
+    let next = core.step_leases(c, Event::Tick, 0.003);
+    assert_eq!(next.events.iter().filter(|e| is_wp_violation(e)).count(), 1);
+    assert!(core.in_violation(0, None));
+}
