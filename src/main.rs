@@ -41,7 +41,9 @@ enum Command {
         /// A cell.toml, or a directory holding one.
         cell: Option<PathBuf>,
     },
-    /// Plan the cell (today: `--paths-only`, the gun paths and the cost model).
+    /// Plan the cell: the grid, the gun paths and the cost model, the split and the order of
+    /// the welds (GC-PSO), the simulated run; writes the plan file (`--paths-only`: the paths
+    /// and the cost model only).
     Plan {
         /// A cell.toml, or a directory holding one (default: the embedded cell).
         cell: Option<PathBuf>,
