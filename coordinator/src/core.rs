@@ -529,8 +529,8 @@ pub struct Core {
     /// Per robot pair `a * n + b` (`a < b`), its last clearances and the angles of both.
     pair_memo: Vec<Option<(Joints, Joints, RobotPair)>>,
     /// The accepted pose whose workpiece judgement is still to be made (robot, angles,
-    /// motion): see [`Core::step_leases`].
-    deferred: Option<(usize, Joints, Motion)>,
+    /// motion, the time it was accepted at): see [`Core::step_leases`].
+    deferred: Option<(usize, Joints, Motion, f64)>,
     /// Rejected poses, by reason.
     pub rejected: Rejected,
     /// Violations raised.
@@ -669,14 +669,13 @@ impl Core {
         self.now
     }
 
-    /// Records distance `d` of pair `key` against `limit`: opens an episode (a `Violation`
-    /// event) when it falls under, closes it (`ViolationEnd`) when it is back above.
     /// The workpiece judgement of the last accepted pose, if [`Core::step_leases`] left one:
     /// the arm-and-gun clearance to the part in an air move against `d_ws` (violation events
     /// only, never a lease).
-    pub fn judge_deferred(&mut self, cell: &Cell, now: f64) -> Output {
+    pub fn judge_deferred(&mut self, cell: &Cell) -> Output {
         let mut out = Output::default();
-        let Some((robot, q, motion)) = self.deferred.take() else {
+        // Judged at the time the pose was accepted, however late the caller asks.
+        let Some((robot, q, motion, now)) = self.deferred.take() else {
             return out;
         };
         let wd = if !self.cfg.judge_workpiece {
@@ -709,6 +708,8 @@ impl Core {
         out
     }
 
+    /// Records distance `d` of pair `key` against `limit`: opens an episode (a `Violation`
+    /// event) when it falls under, closes it (`ViolationEnd`) when it is back above.
     fn judge(
         &mut self,
         key: (usize, Option<usize>),
@@ -808,7 +809,7 @@ impl Core {
     /// Processes one event at time `now` (coordinator clock, s) and returns the commands.
     pub fn step(&mut self, cell: &Cell, event: Event, now: f64) -> Output {
         let mut out = self.step_leases(cell, event, now);
-        let judged = self.judge_deferred(cell, now);
+        let judged = self.judge_deferred(cell);
         out.events.extend(judged.events);
         out
     }
@@ -821,7 +822,7 @@ impl Core {
     /// workpiece after: the largest part of a decision is off the pose → lease path. A
     /// judgement still pending when the next event comes is made first.
     pub fn step_leases(&mut self, cell: &Cell, event: Event, now: f64) -> Output {
-        let mut out = self.judge_deferred(cell, now);
+        let mut out = self.judge_deferred(cell);
         match event {
             Event::Joined { robot, session } => {
                 let live = self.robots[robot].session.is_some()
@@ -965,7 +966,7 @@ impl Core {
                 s.speed = s.speed.max(pose.v_plan);
                 // Judged after the leases (`step_leases` + `judge_deferred`): no lease depends
                 // on it.
-                self.deferred = Some((robot, pose.q, pose.motion));
+                self.deferred = Some((robot, pose.q, pose.motion, now));
             }
             Event::Tick => {}
             Event::Operator { command, seq } => {

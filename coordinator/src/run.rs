@@ -919,7 +919,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
             // The leases go out first; the workpiece judgement (events only) follows.
             outbox.apply(out, core.violations, Some((robots[k], p.t_ns)))?;
             let t_judge = Instant::now();
-            let judged = core.judge_deferred(cell, now);
+            let judged = core.judge_deferred(cell);
             let ns = (lease_ns + t_judge.elapsed()).as_nanos().min(u128::from(u32::MAX)) as u32;
             step_ns.push(ns);
             if last_q[k] != Some(p.q) {

@@ -882,13 +882,13 @@ fn the_workpiece_judgement_follows_the_leases_and_is_never_lost() {
     let out = core.step_leases(c, Event::Pose { robot: 0, pose: air(1) }, 0.002);
     assert!(out.leases.iter().any(|(r, _)| *r == 0), "the pose's lease is decided");
     assert!(!out.events.iter().any(is_wp_violation));
-    let judged = core.judge_deferred(c, 0.002);
+    let judged = core.judge_deferred(c);
     assert!(judged.leases.is_empty(), "the workpiece judgement sends no lease");
     let v: Vec<_> = judged.events.iter().filter(|e| is_wp_violation(e)).collect();
     assert_eq!(v.len(), 1, "{:?}", judged.events);
     assert!(matches!(v[0], CellEvent::Violation { t, .. } if *t == 0.002));
     assert!(core.in_violation(0, None));
-    assert!(core.judge_deferred(c, 0.003).events.is_empty(), "judged once");
+    assert!(core.judge_deferred(c).events.is_empty(), "judged once");
     // `step` is both halves: the same event in one output.
     let mut core = start();
     let out = core.step(c, Event::Pose { robot: 0, pose: air(1) }, 0.002);
@@ -898,6 +898,8 @@ fn the_workpiece_judgement_follows_the_leases_and_is_never_lost() {
     let out = core.step_leases(c, Event::Pose { robot: 0, pose: air(1) }, 0.002);
     assert!(!out.events.iter().any(is_wp_violation));
     let next = core.step_leases(c, Event::Tick, 0.003);
-    assert_eq!(next.events.iter().filter(|e| is_wp_violation(e)).count(), 1);
+    let v: Vec<_> = next.events.iter().filter(|e| is_wp_violation(e)).collect();
+    assert_eq!(v.len(), 1);
+    assert!(matches!(v[0], CellEvent::Violation { t, .. } if *t == 0.002), "the pose's time");
     assert!(core.in_violation(0, None));
 }

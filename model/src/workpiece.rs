@@ -73,10 +73,13 @@ struct LeafTriangle {
     corners: [P3; 3],
     centre: P3,
     radius: f64,
-    /// Unit normal and offset of the triangle's plane (zero for a triangle too thin to have
-    /// a trustworthy one: then the plane bound is 0 and prunes nothing).
+    /// A direction of norm at most 1, the triangle's normal as well as rounding computes it
+    /// (zero for a degenerate triangle), and the slab `[lo, hi]` of the corners' projections
+    /// on it: the triangle lies inside the slab whatever the normal's accuracy, so the
+    /// distance to the slab bounds the distance to the triangle from below rigorously (a
+    /// sliver's rounded normal only makes the slab thicker).
     normal: nalgebra::Vector3<f64>,
-    offset: f64,
+    slab: (f64, f64),
     index: u32,
 }
 
@@ -90,14 +93,21 @@ impl LeafTriangle {
     /// first (two dot products), the sphere only when the plane does not decide.
     #[inline]
     fn no_nearer(&self, seg: &Segment, bound: f64) -> bool {
-        let sa = self.normal.dot(&seg.a.coords) - self.offset;
-        let sb = self.normal.dot(&seg.b.coords) - self.offset;
-        if sa * sb > 0.0 && sa.abs().min(sb.abs()) >= bound {
+        let sa = self.normal.dot(&seg.a.coords);
+        let sb = self.normal.dot(&seg.b.coords);
+        // The segment's projection is [min, max] of its ends'; the gap to the slab, less what
+        // the dot products may have rounded, bounds every point pair's distance from below.
+        let gap = (self.slab.0 - sa.max(sb)).max(sa.min(sb) - self.slab.1);
+        if gap - SLAB_ROUNDING >= bound {
             return true;
         }
         seg.point_distance(&self.centre) - self.radius >= bound
     }
 }
+
+/// What the plane bound's dot products may round (m): far above their error for
+/// coordinates within kilometres, far below anything the bound decides.
+const SLAB_ROUNDING: f64 = 1e-9;
 
 /// An AABB tree over the triangles of a [`Mesh`], built by median splits.
 ///
@@ -173,11 +183,13 @@ impl Bvh {
                 let radius = (a - centre).norm().max((b - centre).norm()).max((c - centre).norm());
                 let n = (b - a).cross(&(c - a));
                 let len = n.norm();
-                // Below this the cross product is mostly rounding: no plane bound.
-                let thin = len <= 1e-9 * (b - a).norm_squared().max((c - a).norm_squared());
-                let normal = if thin || len == 0.0 { nalgebra::Vector3::zeros() } else { n / len };
-                let offset = normal.dot(&centre.coords);
-                LeafTriangle { corners, centre, radius, normal, offset, index: i }
+                // Scaled a hair short of unit length, so that rounding cannot make it longer
+                // (a longer direction would stretch the projections).
+                let normal =
+                    if len > 0.0 { n * ((1.0 - 1e-12) / len) } else { nalgebra::Vector3::zeros() };
+                let p = corners.map(|x| normal.dot(&x.coords));
+                let slab = (p[0].min(p[1]).min(p[2]), p[0].max(p[1]).max(p[2]));
+                LeafTriangle { corners, centre, radius, normal, slab, index: i }
             })
             .collect();
         Bvh { nodes, triangles }

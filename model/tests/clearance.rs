@@ -170,3 +170,36 @@ fn points_outside_the_field_are_exact_too() {
     let want = c.workpiece.mesh.segment_distance_brute(&a, &b).unwrap().0.distance;
     assert!((got - want).abs() < 1e-12, "{got} vs {want}");
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(16))]
+
+    /// Slivers — triangles whose corners are nearly collinear, so that the cross product and
+    /// the normal are mostly rounding — against every triangle: the tree's plane bound must
+    /// stay a lower bound however inaccurate the normal, and the answer exact.
+    #[test]
+    fn slivers_are_measured_exactly(
+        seed in prop::collection::vec((-0.5f64..0.5, -0.5f64..0.5, -0.5f64..0.5), 40),
+        thin in prop::collection::vec(-1e-9f64..1e-9, 40),
+        seg in ((-0.6f64..0.6, -0.6f64..0.6, -0.6f64..0.6), (-0.6f64..0.6, -0.6f64..0.6, -0.6f64..0.6)),
+    ) {
+        use weldcell_model::workpiece::{Mesh, Workpiece};
+        // Each sliver: a segment of random direction and a third corner a hair off its middle.
+        let mut vertices = Vec::new();
+        let mut triangles = Vec::new();
+        for (i, (x, y, z)) in seed.iter().enumerate() {
+            let a = P3::new(*x, *y, *z);
+            let d = nalgebra::Vector3::new(*y - *z, *z - *x + 0.1, *x + *y + 0.2).normalize() * 0.1;
+            let off = nalgebra::Vector3::new(1.0, -2.0, 0.5) * thin[i];
+            let k = vertices.len() as u32;
+            vertices.extend([a, a + d, a + d * 0.5 + off]);
+            triangles.push([k, k + 1, k + 2]);
+        }
+        let mesh = Mesh { vertices, triangles };
+        let wp = Workpiece::new(mesh.clone());
+        let (a, b) = (P3::new(seg.0.0, seg.0.1, seg.0.2), P3::new(seg.1.0, seg.1.1, seg.1.2));
+        let want = mesh.segment_distance_brute(&a, &b).unwrap().0.distance;
+        let got = wp.capsule_distance(&a, &b, 0.0, f64::INFINITY).unwrap().distance;
+        prop_assert!((got - want).abs() < 1e-12, "ours {} brute {}", got, want);
+    }
+}
