@@ -220,6 +220,12 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         eprintln!("[run] remote agents {:?} over Zenoh at {ep}", args.remote);
     }
     let t0 = Instant::now();
+    // On a terminal: a line per robot, welds done as a bar, its state and the live clearances.
+    let mut live = if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        LiveView::new(&prefix, &args.cell_name, &args.robots)
+    } else {
+        None
+    };
     let mut failed = Vec::new();
     let mut interrupted = false;
     let mut stop_deadline: Option<Instant> = None;
@@ -298,9 +304,17 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
             }
             stop_deadline = Some(Instant::now() + Duration::from_secs(2));
         }
+        if let Some(l) = &mut live {
+            l.update();
+        }
         // Supervision poll of the children (std has no wait-for-any-child).
         std::thread::sleep(Duration::from_millis(20));
     }
+    if let Some(l) = &mut live {
+        l.update();
+    }
+    // Its iceoryx2 node goes before the cleanup below.
+    drop(live);
     drop(kids);
     for p in std::iter::once(&prefix).chain(&remote_prefixes) {
         match weldcell_proto::ice::cleanup(p) {
@@ -330,6 +344,7 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     }
     let s = std::fs::read_to_string(&summary)?;
     println!("{s}");
+    eprint!("{}", human_summary(&s, &std::fs::read_to_string(&log).unwrap_or_default()));
     if let (Some(mut out), Some(f)) = (recorder_out, &args.record) {
         let mut rest = String::new();
         use std::io::Read;
@@ -352,4 +367,167 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         log.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The run's summary for a person: cell time against the plan's prediction, welds, waits
+/// (count and total time, from the event log's `wait_start`/`wait_end`; a wait still open
+/// counts until the log's `end`), violations, the smallest clearances against their limits.
+/// `summary` is `summary.json`, `log` the event log's text.
+pub fn human_summary(summary: &str, log: &str) -> String {
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(summary) else {
+        return String::new();
+    };
+    let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    let (measured, predicted) = (f("cell_time_s"), f("predicted_cell_time_s"));
+    let welds: Vec<u64> = v["welds"]
+        .as_array()
+        .map(|w| w.iter().filter_map(|x| x.as_u64()).collect())
+        .unwrap_or_default();
+    // Wait time per robot: from each wait_start to its robot's next wait_end (or the end).
+    let mut open: Vec<(String, f64)> = Vec::new();
+    let mut waited = 0.0;
+    let mut end_t = None;
+    for line in log.lines() {
+        let Ok(e) = serde_json::from_str::<serde_json::Value>(line) else { continue };
+        let (Some(kind), t) = (e["event"].as_str(), e["t"].as_f64().unwrap_or(f64::NAN)) else {
+            continue;
+        };
+        let robot = e["robot"].as_str().unwrap_or("").to_string();
+        match kind {
+            "wait_start" => open.push((robot, t)),
+            "wait_end" => {
+                if let Some(i) = open.iter().position(|(r, _)| *r == robot) {
+                    waited += t - open.swap_remove(i).1;
+                }
+            }
+            "end" => end_t = Some(t),
+            _ => {}
+        }
+    }
+    if let Some(t) = end_t {
+        waited += open.iter().map(|(_, s)| t - s).sum::<f64>();
+    }
+    let mm = |k: &str| f(k) * 1000.0;
+    format!(
+        "[run] cell time {measured:.2} s (plan {predicted:.2} s, {:+.1} %); welds {} = {}, {} interrupted\n\
+         [run] waits {}, {waited:.2} s in total; violations {}\n\
+         [run] smallest clearance: robot–robot {:.0} mm, gun–gun {:.0} mm (d_safe {:.0} mm); \
+         arm and gun to the workpiece in air moves {:.1} mm (d_ws {:.0} mm)\n",
+        100.0 * (measured - predicted) / predicted,
+        welds.iter().map(u64::to_string).collect::<Vec<_>>().join(" + "),
+        welds.iter().sum::<u64>(),
+        v["welds_interrupted"].as_u64().unwrap_or(0),
+        v["waits"].as_u64().unwrap_or(0),
+        v["violations"].as_u64().unwrap_or(0),
+        mm("min_robot_clearance_m"),
+        mm("min_gun_clearance_m"),
+        mm("d_safe_m"),
+        mm("min_workpiece_clearance_m"),
+        mm("d_ws_m"),
+    )
+}
+
+/// The launcher's live view: the coordinator's status over iceoryx2, drawn as one line per
+/// robot (indicatif; only on a terminal, so logs and tests see none of it). Read only, and
+/// lossy: it draws the latest status of each poll.
+struct LiveView {
+    sub: iceoryx2::port::subscriber::Subscriber<
+        iceoryx2::service::ipc::Service,
+        weldcell_proto::status::StatusSample,
+        (),
+    >,
+    bars: Vec<indicatif::ProgressBar>,
+    // Kept for the bars' lifetime; after `sub` so that the port goes before its node.
+    _node: iceoryx2::node::Node<iceoryx2::service::ipc::Service>,
+    _multi: indicatif::MultiProgress,
+}
+
+impl LiveView {
+    fn new(prefix: &str, cell: &str, robots: &[String]) -> Option<LiveView> {
+        let node = weldcell_proto::ice::node("launcher", prefix).ok()?;
+        let sub = weldcell_proto::ice::status_service(&node, cell)
+            .ok()?
+            .subscriber_builder()
+            .create()
+            .ok()?;
+        let multi = indicatif::MultiProgress::new();
+        let style = indicatif::ProgressStyle::with_template(
+            "{prefix:>4} [{bar:24}] {pos}/{len} welds  {msg}",
+        )
+        .ok()?
+        .progress_chars("=> ");
+        let bars = robots
+            .iter()
+            .map(|id| {
+                let b = multi.add(indicatif::ProgressBar::new(0));
+                b.set_style(style.clone());
+                b.set_prefix(id.clone());
+                b.set_message("waiting for the coordinator");
+                b
+            })
+            .collect();
+        Some(LiveView { sub, bars, _node: node, _multi: multi })
+    }
+
+    fn update(&mut self) {
+        let mut latest = None;
+        while let Ok(Some(s)) = self.sub.receive() {
+            let st: weldcell_proto::status::StatusSample = *s;
+            if st.verify().is_ok() {
+                latest = Some(st);
+            }
+        }
+        let Some(st) = latest else { return };
+        let m = |x: f64| if x.is_finite() { format!("{:.0} mm", x * 1000.0) } else { "–".into() };
+        for (k, b) in self.bars.iter().enumerate().take(st.n_robots as usize) {
+            let r = &st.robots[k];
+            b.set_length(u64::from(r.tasks));
+            b.set_position(u64::from(r.welds));
+            let state =
+                weldcell_proto::status::RobotState::from_u8(r.state).map_or("?", |s| s.name());
+            b.set_message(format!(
+                "{state:<8} clearance {} (min {})  workpiece {}",
+                m(st.robot_clearance),
+                m(st.min_robot_clearance),
+                m(r.workpiece_clearance),
+            ));
+        }
+    }
+}
+
+impl Drop for LiveView {
+    fn drop(&mut self) {
+        for b in &self.bars {
+            b.abandon();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::human_summary;
+
+    #[test]
+    fn the_summary_adds_up_the_waits_an_open_one_until_the_end() {
+        let summary = r#"{"cell_time_s":21.7,"predicted_cell_time_s":21.5,"welds":[17,14],
+            "welds_interrupted":0,"waits":3,"violations":0,"min_robot_clearance_m":0.302,
+            "min_gun_clearance_m":0.362,"d_safe_m":0.15,"min_workpiece_clearance_m":0.013,"d_ws_m":0.01}"#;
+        let log = [
+            r#"{"event":"wait_start","t":1.0,"robot":"r1","for":"r2"}"#,
+            r#"{"event":"wait_start","t":1.5,"robot":"r2","for":"r1"}"#,
+            r#"{"event":"wait_end","t":2.5,"robot":"r1"}"#,
+            r#"{"event":"wait_end","t":2.0,"robot":"r2"}"#,
+            "not json",
+            r#"{"event":"wait_start","t":3.0,"robot":"r1","for":"r2"}"#,
+            r#"{"event":"end","t":4.0}"#,
+        ]
+        .join("\n");
+        let s = human_summary(summary, &log);
+        // 1.5 (r1) + 0.5 (r2) + 1.0 (r1, open until the end).
+        assert!(s.contains("waits 3, 3.00 s in total; violations 0"), "{s}");
+        assert!(s.contains("cell time 21.70 s (plan 21.50 s, +0.9 %); welds 17 + 14 = 31"), "{s}");
+        assert!(s.contains("robot–robot 302 mm, gun–gun 362 mm (d_safe 150 mm)"), "{s}");
+        assert!(s.contains("air moves 13.0 mm (d_ws 10 mm)"), "{s}");
+        assert_eq!(human_summary("{", &log), "");
+    }
 }

@@ -64,6 +64,11 @@ pub struct RunSummary {
     pub welds: Vec<u32>,
     /// Cell time when every robot was done (s).
     pub cell_time: f64,
+    /// The limits the run was judged against (m): robot–robot, and arm and gun to the
+    /// workpiece in air moves.
+    pub d_safe: f64,
+    /// See `d_safe`.
+    pub d_ws: f64,
     /// Waits started.
     pub waits: u64,
     /// Welds reported interrupted (cut off mid-dwell).
@@ -105,6 +110,8 @@ impl RunSummary {
     pub fn to_json(&self, predicted_cell_time: f64) -> String {
         let v = serde_json::json!({
             "cell_time_s": self.cell_time,
+            "d_safe_m": self.d_safe,
+            "d_ws_m": self.d_ws,
             "predicted_cell_time_s": predicted_cell_time,
             "welds": self.welds,
             "waits": self.waits,
@@ -1039,6 +1046,8 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
     Ok(RunSummary {
         welds,
         cell_time: finished_at.unwrap_or(now),
+        d_safe: cell.process.d_safe,
+        d_ws: cell.process.d_ws,
         waits: core.waits,
         welds_interrupted: core.interrupted,
         violations: core.violations,
