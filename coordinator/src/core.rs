@@ -537,6 +537,9 @@ pub struct Core {
     pub violations: u64,
     /// Waits started.
     pub waits: u64,
+    /// Waits still open (robot, start) and the time of the ended ones (s): [`Core::wait_time`].
+    open_waits: Vec<(usize, f64)>,
+    waited: f64,
     /// Smallest robot–robot clearance seen (m).
     pub min_robot_clearance: f64,
     /// Smallest gun–gun clearance seen (m).
@@ -592,6 +595,8 @@ impl Core {
             rejected: Rejected::default(),
             violations: 0,
             waits: 0,
+            open_waits: Vec::new(),
+            waited: 0.0,
             min_robot_clearance: f64::INFINITY,
             min_gun_clearance: f64::INFINITY,
             min_workpiece_clearance: f64::INFINITY,
@@ -822,6 +827,36 @@ impl Core {
     /// workpiece after: the largest part of a decision is off the pose → lease path. A
     /// judgement still pending when the next event comes is made first.
     pub fn step_leases(&mut self, cell: &Cell, event: Event, now: f64) -> Output {
+        let out = self.step_rules(cell, event, now);
+        // Wait time, from the events themselves: each start to its robot's next end.
+        for e in &out.events {
+            match *e {
+                CellEvent::WaitStart { robot, t, .. } => self.open_waits.push((robot, t)),
+                CellEvent::WaitEnd { robot, t } => {
+                    if let Some(i) = self.open_waits.iter().position(|(r, _)| *r == robot) {
+                        self.waited += t - self.open_waits.swap_remove(i).1;
+                    }
+                }
+                _ => {}
+            }
+        }
+        out
+    }
+
+    /// Whether robot `r`'s geometry was last computed for angles `q`: a pose with them reuses
+    /// it (a robot standing still), any other accepted pose computes it afresh.
+    pub fn has_angles(&self, r: usize, q: &Joints) -> bool {
+        self.posed_q[r] == Some(*q)
+    }
+
+    /// Total time robots spent waiting up to `now` (s, cell time; the waits of both robots
+    /// add up, and a wait still open counts until `now`).
+    pub fn wait_time(&self, now: f64) -> f64 {
+        self.waited + self.open_waits.iter().map(|(_, t)| now - t).sum::<f64>()
+    }
+
+    /// [`Core::step_leases`] without the wait accounting.
+    fn step_rules(&mut self, cell: &Cell, event: Event, now: f64) -> Output {
         let mut out = self.judge_deferred(cell);
         match event {
             Event::Joined { robot, session } => {

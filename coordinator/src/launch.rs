@@ -344,7 +344,7 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     }
     let s = std::fs::read_to_string(&summary)?;
     println!("{s}");
-    eprint!("{}", human_summary(&s, &std::fs::read_to_string(&log).unwrap_or_default()));
+    eprint!("{}", human_summary(&s));
     if let (Some(mut out), Some(f)) = (recorder_out, &args.record) {
         let mut rest = String::new();
         use std::io::Read;
@@ -369,44 +369,20 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The run's summary for a person: cell time against the plan's prediction, welds, waits
-/// (count and total time, from the event log's `wait_start`/`wait_end`; a wait still open
-/// counts until the log's `end`), violations, the smallest clearances against their limits.
-/// `summary` is `summary.json`, `log` the event log's text.
-pub fn human_summary(summary: &str, log: &str) -> String {
+/// The run's summary for a person, from `summary.json`: cell time against the plan's
+/// prediction, welds, waits (count and total time), violations, the smallest clearances
+/// against their limits.
+pub fn human_summary(summary: &str) -> String {
     let Ok(v) = serde_json::from_str::<serde_json::Value>(summary) else {
         return String::new();
     };
     let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
     let (measured, predicted) = (f("cell_time_s"), f("predicted_cell_time_s"));
+    let waited = f("wait_s");
     let welds: Vec<u64> = v["welds"]
         .as_array()
         .map(|w| w.iter().filter_map(|x| x.as_u64()).collect())
         .unwrap_or_default();
-    // Wait time per robot: from each wait_start to its robot's next wait_end (or the end).
-    let mut open: Vec<(String, f64)> = Vec::new();
-    let mut waited = 0.0;
-    let mut end_t = None;
-    for line in log.lines() {
-        let Ok(e) = serde_json::from_str::<serde_json::Value>(line) else { continue };
-        let (Some(kind), t) = (e["event"].as_str(), e["t"].as_f64().unwrap_or(f64::NAN)) else {
-            continue;
-        };
-        let robot = e["robot"].as_str().unwrap_or("").to_string();
-        match kind {
-            "wait_start" => open.push((robot, t)),
-            "wait_end" => {
-                if let Some(i) = open.iter().position(|(r, _)| *r == robot) {
-                    waited += t - open.swap_remove(i).1;
-                }
-            }
-            "end" => end_t = Some(t),
-            _ => {}
-        }
-    }
-    if let Some(t) = end_t {
-        waited += open.iter().map(|(_, s)| t - s).sum::<f64>();
-    }
     let mm = |k: &str| f(k) * 1000.0;
     format!(
         "[run] cell time {measured:.2} s (plan {predicted:.2} s, {:+.1} %); welds {} = {}, {} interrupted\n\
@@ -508,26 +484,15 @@ mod tests {
     use super::human_summary;
 
     #[test]
-    fn the_summary_adds_up_the_waits_an_open_one_until_the_end() {
+    fn the_summary_reads_the_run_for_a_person() {
         let summary = r#"{"cell_time_s":21.7,"predicted_cell_time_s":21.5,"welds":[17,14],
-            "welds_interrupted":0,"waits":3,"violations":0,"min_robot_clearance_m":0.302,
+            "welds_interrupted":0,"waits":3,"wait_s":3.0,"violations":0,"min_robot_clearance_m":0.302,
             "min_gun_clearance_m":0.362,"d_safe_m":0.15,"min_workpiece_clearance_m":0.013,"d_ws_m":0.01}"#;
-        let log = [
-            r#"{"event":"wait_start","t":1.0,"robot":"r1","for":"r2"}"#,
-            r#"{"event":"wait_start","t":1.5,"robot":"r2","for":"r1"}"#,
-            r#"{"event":"wait_end","t":2.5,"robot":"r1"}"#,
-            r#"{"event":"wait_end","t":2.0,"robot":"r2"}"#,
-            "not json",
-            r#"{"event":"wait_start","t":3.0,"robot":"r1","for":"r2"}"#,
-            r#"{"event":"end","t":4.0}"#,
-        ]
-        .join("\n");
-        let s = human_summary(summary, &log);
-        // 1.5 (r1) + 0.5 (r2) + 1.0 (r1, open until the end).
+        let s = human_summary(summary);
         assert!(s.contains("waits 3, 3.00 s in total; violations 0"), "{s}");
         assert!(s.contains("cell time 21.70 s (plan 21.50 s, +0.9 %); welds 17 + 14 = 31"), "{s}");
         assert!(s.contains("robot–robot 302 mm, gun–gun 362 mm (d_safe 150 mm)"), "{s}");
         assert!(s.contains("air moves 13.0 mm (d_ws 10 mm)"), "{s}");
-        assert_eq!(human_summary("{", &log), "");
+        assert_eq!(human_summary("{"), "");
     }
 }

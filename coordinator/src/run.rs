@@ -71,6 +71,8 @@ pub struct RunSummary {
     pub d_ws: f64,
     /// Waits started.
     pub waits: u64,
+    /// Time spent waiting, both robots' added (s, cell time).
+    pub wait_s: f64,
     /// Welds reported interrupted (cut off mid-dwell).
     pub welds_interrupted: u64,
     /// Violations.
@@ -115,6 +117,7 @@ impl RunSummary {
             "predicted_cell_time_s": predicted_cell_time,
             "welds": self.welds,
             "waits": self.waits,
+            "wait_s": self.wait_s,
             "welds_interrupted": self.welds_interrupted,
             "violations": self.violations,
             "min_robot_clearance_m": self.min_robot_clearance,
@@ -795,8 +798,6 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
     let mut step_ns: Vec<u32> = Vec::with_capacity(1 << 16);
     let mut step_moved_ns: Vec<u32> = Vec::with_capacity(1 << 16);
     let mut lease_moved_ns: Vec<u32> = Vec::with_capacity(1 << 16);
-    // Each robot's previous joint angles, to tell the poses that moved.
-    let mut last_q: Vec<Option<weldcell_model::kinematics::Joints>> = vec![None; robots.len()];
     let op_sub = ice::operator_service(&node, &cell.name)
         .map_err(|e| anyhow::anyhow!("operator service: {e}"))?
         .subscriber_builder()
@@ -914,6 +915,8 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
                 v_plan: bounds[k].at(p.progress),
                 welds: p.welds_done,
             };
+            // A pose that moved: the core computes its geometry (else it reuses the last).
+            let moved = !core.has_angles(robots[k], &p.q);
             let t_step = Instant::now();
             let before = core.rejected;
             let out = core.step_leases(cell, Event::Pose { robot: robots[k], pose }, now);
@@ -927,13 +930,13 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
             outbox.apply(out, core.violations, Some((robots[k], p.t_ns)))?;
             let t_judge = Instant::now();
             let judged = core.judge_deferred(cell);
-            let ns = (lease_ns + t_judge.elapsed()).as_nanos().min(u128::from(u32::MAX)) as u32;
-            step_ns.push(ns);
-            if last_q[k] != Some(p.q) {
-                step_moved_ns.push(ns);
-                lease_moved_ns.push(lease_ns.as_nanos().min(u128::from(u32::MAX)) as u32);
+            let ns = |d: Duration| d.as_nanos().min(u128::from(u32::MAX)) as u32;
+            let step = ns(lease_ns + t_judge.elapsed());
+            step_ns.push(step);
+            if moved {
+                step_moved_ns.push(step);
+                lease_moved_ns.push(ns(lease_ns));
             }
-            last_q[k] = Some(p.q);
             events |= !judged.events.is_empty();
             outbox.apply(judged, core.violations, None)?;
             if p.progress > last_progress.1 + 1e-9 {
@@ -1049,6 +1052,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         d_safe: cell.process.d_safe,
         d_ws: cell.process.d_ws,
         waits: core.waits,
+        wait_s: core.wait_time(finished_at.unwrap_or(now)),
         welds_interrupted: core.interrupted,
         violations: core.violations,
         min_robot_clearance: core.min_robot_clearance,

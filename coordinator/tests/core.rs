@@ -158,7 +158,9 @@ fn the_robot_closing_in_with_less_remaining_work_waits_and_resumes_when_clear() 
     let t_in = t_with_clearance(cfg.d_safe + 0.03);
     let mut now = 0.0;
     let mut seq = 0;
-    let mut out = Default::default();
+    let mut out: weldcell_coordinator::core::Output = Default::default();
+    // Every event, for the wait time's independent count.
+    let mut seen: Vec<CellEvent> = Vec::new();
     // Poses 10 ms apart on the agents' clocks.
     let paced = |session, seq: u64, q, remaining, progress| Pose {
         t: seq as f64 * 0.01,
@@ -168,12 +170,15 @@ fn the_robot_closing_in_with_less_remaining_work_waits_and_resumes_when_clear() 
         now += 0.002;
         seq += 1;
         let t = t_in * k as f64 / 20.0;
-        core.step(c, Event::Pose { robot: 0, pose: paced(10, seq, q0, 20.0, 1.0) }, now);
+        seen.extend(
+            core.step(c, Event::Pose { robot: 0, pose: paced(10, seq, q0, 20.0, 1.0) }, now).events,
+        );
         out = core.step(
             c,
             Event::Pose { robot: 1, pose: paced(20, seq, lerp(&home1, &goal1, t), 5.0, t) },
             now + 0.0005,
         );
+        seen.extend(out.events.iter().cloned());
     }
     assert!(core.is_waiting(1) && !core.is_waiting(0));
     assert_eq!(lease_of(&core, &out, 1), Some(Lease::Hold));
@@ -183,6 +188,14 @@ fn the_robot_closing_in_with_less_remaining_work_waits_and_resumes_when_clear() 
         "the standing robot is not the one to hold"
     );
     assert_eq!(core.waits, 1);
+    let started = seen
+        .iter()
+        .find_map(|e| match e {
+            CellEvent::WaitStart { robot: 1, t, .. } => Some(*t),
+            _ => None,
+        })
+        .expect("a wait started");
+    assert_eq!(core.wait_time(now + 0.0005), now + 0.0005 - started, "an open wait counts to now");
     assert_eq!(core.violations, 0, "held before d_safe");
     // Robot 1 backs off to its home at a walking pace and stays there: far beyond margin +
     // hysteresis (the peak-held speed has decayed), it resumes.
@@ -194,7 +207,9 @@ fn the_robot_closing_in_with_less_remaining_work_waits_and_resumes_when_clear() 
         now += 0.002;
         seq += 1;
         let t = t_in * (1.0 - (k as f64 / 10.0).min(1.0));
-        core.step(c, Event::Pose { robot: 0, pose: paced(10, seq, q0, 20.0, 1.0) }, now);
+        seen.extend(
+            core.step(c, Event::Pose { robot: 0, pose: paced(10, seq, q0, 20.0, 1.0) }, now).events,
+        );
         out = core.step(
             c,
             Event::Pose {
@@ -203,12 +218,22 @@ fn the_robot_closing_in_with_less_remaining_work_waits_and_resumes_when_clear() 
             },
             now + 0.0005,
         );
+        seen.extend(out.events.iter().cloned());
     }
     assert!(!core.is_waiting(1));
     assert_eq!(
         lease_of(&core, &out, 1),
         Some(Lease::Go { duration: cfg.lease, basis: 0.0, speed: 1.0 })
     );
+    let ended = seen
+        .iter()
+        .find_map(|e| match e {
+            CellEvent::WaitEnd { robot: 1, t } => Some(*t),
+            _ => None,
+        })
+        .expect("the wait ended");
+    assert!(ended > started);
+    assert_eq!(core.wait_time(now + 10.0), ended - started, "an ended wait stops counting");
 }
 
 #[test]

@@ -60,7 +60,8 @@ impl Mesh {
 struct Node {
     lo: [f64; 3],
     hi: [f64; 3],
-    /// Leaf: first of its triangles in `Bvh::triangles`; inner: index of the left child (right = left + 1).
+    /// Leaf: first of its triangles in `Bvh::triangles`; inner: index of the left child
+    /// (right = left + 1).
     start: u32,
     /// Leaf: number of triangles; inner: 0.
     count: u32,
@@ -73,24 +74,22 @@ struct LeafTriangle {
     corners: [P3; 3],
     centre: P3,
     radius: f64,
-    /// A direction of norm at most 1, the triangle's normal as well as rounding computes it
-    /// (zero for a degenerate triangle), and the slab `[lo, hi]` of the corners' projections
-    /// on it: the triangle lies inside the slab whatever the normal's accuracy, so the
-    /// distance to the slab bounds the distance to the triangle from below rigorously (a
-    /// sliver's rounded normal only makes the slab thicker).
+    /// A direction of norm at most 1: the triangle's normal as well as rounding computes it
+    /// (zero for a degenerate triangle).
     normal: nalgebra::Vector3<f64>,
+    /// The range `[lo, hi]` of the corners' projections on `normal`: the triangle lies inside
+    /// this slab whatever the normal's accuracy, so the distance to the slab bounds the
+    /// distance to the triangle from below rigorously (a sliver's rounded normal only makes
+    /// the slab thicker).
     slab: (f64, f64),
     index: u32,
 }
 
 impl LeafTriangle {
-    /// A lower bound on the distance from a segment to the triangle, from its bounding sphere
-    /// and its plane: the segment's distance to the plane is 0 where it crosses, else
-    /// that of its nearer end. The plane bound is what prunes the many flat triangles beneath
-    /// a gun that leans over a plate, whose spheres all pass.
-    ///
-    /// Whether that bound is at least `bound` (the triangle cannot come nearer): the plane
-    /// first (two dot products), the sphere only when the plane does not decide.
+    /// Whether a lower bound on the segment's distance to the triangle is at least `bound`
+    /// (the triangle cannot come nearer). The slab first (two dot products: it prunes the
+    /// many flat triangles beneath a gun that leans over a plate, whose spheres all pass),
+    /// the bounding sphere only when the slab does not decide.
     #[inline]
     fn no_nearer(&self, seg: &Segment, bound: f64) -> bool {
         let sa = self.normal.dot(&seg.a.coords);

@@ -46,6 +46,39 @@ fn percentile(sorted: &[u64], q: f64) -> u64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
+/// A table row of `sorted` (ns): p50, p99, p99.9, max.
+fn timing_row(s: &mut String, label: &str, sorted: &[u64]) {
+    let _ = writeln!(
+        s,
+        "| {label} | {} | {} | {} | {} |",
+        percentile(sorted, 0.5),
+        percentile(sorted, 0.99),
+        percentile(sorted, 0.999),
+        sorted.last().copied().unwrap_or(0)
+    );
+}
+
+/// Writes one byte per cache line of a buffer of `bytes`, so that the caches hold the buffer
+/// afterwards instead of what ran before.
+struct Evictor {
+    buf: Vec<u8>,
+    round: u8,
+}
+
+impl Evictor {
+    fn new(bytes: usize) -> Self {
+        Evictor { buf: vec![0u8; bytes], round: 0 }
+    }
+
+    fn sweep(&mut self) {
+        self.round = self.round.wrapping_add(1);
+        for line in self.buf.chunks_mut(64) {
+            line[0] = self.round;
+        }
+        black_box(&self.buf);
+    }
+}
+
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
@@ -101,28 +134,15 @@ pub fn bench_core(
     );
     let _ = writeln!(s, "| decision | p50 ns | p99 ns | p99.9 ns | max ns |");
     let _ = writeln!(s, "|---|---:|---:|---:|---:|");
-    let _ = writeln!(
-        s,
-        "| Core::step on a pose | {} | {} | {} | {} |",
-        percentile(&ns, 0.5),
-        percentile(&ns, 0.99),
-        percentile(&ns, 0.999),
-        ns.last().copied().unwrap_or(0)
-    );
-    let _ = writeln!(
-        s,
-        "| Core::step on a pose that moved ({} of {}) | {} | {} | {} | {} |",
-        ns_moved.len(),
-        ns.len(),
-        percentile(&ns_moved, 0.5),
-        percentile(&ns_moved, 0.99),
-        percentile(&ns_moved, 0.999),
-        ns_moved.last().copied().unwrap_or(0)
+    timing_row(&mut s, "Core::step on a pose", &ns);
+    timing_row(
+        &mut s,
+        &format!("Core::step on a pose that moved ({} of {})", ns_moved.len(), ns.len()),
+        &ns_moved,
     );
     if evict > 0 {
-        let mut buf = vec![0u8; evict];
+        let mut evictor = Evictor::new(evict);
         let mut cold: Vec<u64> = Vec::with_capacity(decisions.len());
-        let mut round = 0u8;
         let mut i = 0usize;
         replay(cell, plan, &robots, &gates, cfg, dt, &mut |d| {
             // The same replay, decision for decision: only the moved ones are kept.
@@ -130,22 +150,16 @@ pub fn bench_core(
                 cold.push(d.ns);
             }
             i += 1;
-            // One write per cache line: every line of the buffer is owned by this core after.
-            round = round.wrapping_add(1);
-            for line in buf.chunks_mut(64) {
-                line[0] = round;
-            }
-            black_box(&buf);
+            evictor.sweep();
         });
         cold.sort_unstable();
-        let _ = writeln!(
-            s,
-            "| Core::step on a pose that moved, {} KiB written between decisions | {} | {} | {} | {} |",
-            evict / 1024,
-            percentile(&cold, 0.5),
-            percentile(&cold, 0.99),
-            percentile(&cold, 0.999),
-            cold.last().copied().unwrap_or(0)
+        timing_row(
+            &mut s,
+            &format!(
+                "Core::step on a pose that moved, {} KiB written between decisions",
+                evict / 1024
+            ),
+            &cold,
         );
     }
     // The parts, each over every decision's pose in a batch.
@@ -167,91 +181,51 @@ pub fn bench_core(
     ];
     let mut links = Vec::new();
     let mut out = PosedRobot::default();
-    for _ in 0..rounds.max(1) {
-        let t = Instant::now();
-        for d in &decisions {
-            cell.robots[d.robot].pose_capsules(&d.pose.q, &mut links, &mut out);
-            black_box(&out);
-        }
-        rows[0].1 = decisions.len();
-        rows[0].2.push(t.elapsed().as_nanos() as f64 / decisions.len().max(1) as f64);
-        let t = Instant::now();
-        let mut calls = 0usize;
-        for (i, d) in decisions.iter().enumerate() {
-            if let Some(o) = other[i] {
-                let c = robot_robot(
-                    &cell.robots[d.robot],
-                    &posed[i],
-                    &cell.robots[decisions[o].robot],
-                    &posed[o],
-                );
+    // Part `k` on decision `i`, if it applies there (the pair needs the other robot's pose,
+    // the workpiece check an air move).
+    let mut part = |k: usize, i: usize| -> bool {
+        let d = &decisions[i];
+        let r = &cell.robots[d.robot];
+        match k {
+            0 => {
+                r.pose_capsules(&d.pose.q, &mut links, &mut out);
+                black_box(&out);
+            }
+            1 => {
+                let Some(o) = other[i] else { return false };
+                let c = robot_robot(r, &posed[i], &cell.robots[decisions[o].robot], &posed[o]);
                 black_box(c.robot.distance);
-                calls += 1;
             }
-        }
-        rows[1].1 = calls;
-        rows[1].2.push(t.elapsed().as_nanos() as f64 / calls.max(1) as f64);
-        let t = Instant::now();
-        let mut calls = 0usize;
-        for (i, d) in decisions.iter().enumerate() {
-            if d.pose.motion == Motion::Air {
-                let c = robot_workpiece(
-                    &cell.robots[d.robot],
-                    &posed[i],
-                    &cell.workpiece,
-                    WorkpieceParts::All,
-                    cutoff,
-                );
+            _ => {
+                if d.pose.motion != Motion::Air {
+                    return false;
+                }
+                let c = robot_workpiece(r, &posed[i], &cell.workpiece, WorkpieceParts::All, cutoff);
                 black_box(c.map(|c| c.distance));
-                calls += 1;
             }
         }
-        rows[2].1 = calls;
-        rows[2].2.push(t.elapsed().as_nanos() as f64 / calls.max(1) as f64);
+        true
+    };
+    for _ in 0..rounds.max(1) {
+        for (k, row) in rows.iter_mut().enumerate() {
+            let t = Instant::now();
+            let calls = (0..decisions.len()).filter(|&i| part(k, i)).count();
+            row.1 = calls;
+            row.2.push(t.elapsed().as_nanos() as f64 / calls.max(1) as f64);
+        }
     }
     // The same parts one call at a time on a sample of the poses, each after the eviction.
     let mut cold_parts: [Vec<u64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
     if evict > 0 {
-        let mut buf = vec![0u8; evict];
-        let mut round = 0u8;
-        let mut sweep = || {
-            round = round.wrapping_add(1);
-            for line in buf.chunks_mut(64) {
-                line[0] = round;
-            }
-            black_box(&buf);
-        };
+        let mut evictor = Evictor::new(evict);
         let stride = (decisions.len() / 400).max(1);
-        for (i, d) in decisions.iter().enumerate().step_by(stride) {
-            sweep();
-            let t = Instant::now();
-            cell.robots[d.robot].pose_capsules(&d.pose.q, &mut links, &mut out);
-            black_box(&out);
-            cold_parts[0].push(t.elapsed().as_nanos() as u64);
-            if let Some(o) = other[i] {
-                sweep();
+        for i in (0..decisions.len()).step_by(stride) {
+            for (k, v) in cold_parts.iter_mut().enumerate() {
+                evictor.sweep();
                 let t = Instant::now();
-                let c = robot_robot(
-                    &cell.robots[d.robot],
-                    &posed[i],
-                    &cell.robots[decisions[o].robot],
-                    &posed[o],
-                );
-                black_box(c.robot.distance);
-                cold_parts[1].push(t.elapsed().as_nanos() as u64);
-            }
-            if d.pose.motion == Motion::Air {
-                sweep();
-                let t = Instant::now();
-                let c = robot_workpiece(
-                    &cell.robots[d.robot],
-                    &posed[i],
-                    &cell.workpiece,
-                    WorkpieceParts::All,
-                    cutoff,
-                );
-                black_box(c.map(|c| c.distance));
-                cold_parts[2].push(t.elapsed().as_nanos() as u64);
+                if part(k, i) {
+                    v.push(t.elapsed().as_nanos() as u64);
+                }
             }
         }
         for v in &mut cold_parts {
