@@ -3,7 +3,8 @@
 //!
 //! # How a query works
 //! The distance field stores, for the centre of every cell of a regular grid around the part,
-//! the exact distance to the mesh and the index of the nearest triangle. A capsule query
+//! the exact distance to the mesh and the nearest triangle (its place in the tree's leaf
+//! order, where its corners are). A capsule query
 //!
 //! 1. walks the cells along the capsule's axis; the field gives a lower bound on the axis's
 //!    distance (Lipschitz: a point within `r` of a cell centre is at least `D(c) − r` from the
@@ -56,51 +57,103 @@ impl Mesh {
     }
 }
 
-#[derive(Clone, Copy, Debug)]
+/// A tree node: its box in f32, rounded outward (it contains the exact box, so every bound
+/// taken from it stays a lower bound), 32 bytes, so that two siblings share one cache line.
+#[derive(Clone, Copy, Debug, Default)]
 struct Node {
-    lo: [f64; 3],
-    hi: [f64; 3],
-    /// Leaf: first of its triangles in `Bvh::triangles`; inner: index of the left child
-    /// (right = left + 1).
+    lo: [f32; 3],
+    hi: [f32; 3],
+    /// Leaf: first of its triangles in leaf order; inner: index of the left child (right =
+    /// left + 1).
     start: u32,
     /// Leaf: number of triangles; inner: 0.
     count: u32,
 }
 
-/// A triangle as a leaf holds it: its corners, its bounding sphere (a cheap test before the
-/// exact one) and its index in the mesh, side by side.
+/// Two sibling nodes in one 64-byte line: a walk reads both children of a node to order them,
+/// and on the coordinator's hot path, with caches the cell's other processes have emptied,
+/// every separate line is a miss.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(64))]
+struct NodePair([Node; 2]);
+
+/// What prunes a leaf's triangle before the exact test, in f32 rounded so that every bound it
+/// gives stays a lower bound: 36 bytes, a leaf's four in a little over two cache lines (the
+/// corners, in f64 for the exact test, are apart and read only for the triangles that pass).
 #[derive(Clone, Copy, Debug)]
-struct LeafTriangle {
-    corners: [P3; 3],
-    centre: P3,
-    radius: f64,
-    /// A direction of norm at most 1: the triangle's normal as well as rounding computes it
+struct TriBound {
+    /// A direction of norm below 1: the triangle's normal as well as rounding computes it
     /// (zero for a degenerate triangle).
-    normal: nalgebra::Vector3<f64>,
-    /// The range `[lo, hi]` of the corners' projections on `normal`: the triangle lies inside
-    /// this slab whatever the normal's accuracy, so the distance to the slab bounds the
-    /// distance to the triangle from below rigorously (a sliver's rounded normal only makes
-    /// the slab thicker).
-    slab: (f64, f64),
-    index: u32,
+    normal: [f32; 3],
+    /// `[lo, hi]` holding the corners' projections on `normal`: the triangle lies inside this
+    /// slab whatever the normal's accuracy, so the distance to the slab bounds the distance to
+    /// the triangle from below rigorously (a sliver's rounded normal only makes it thicker).
+    slab: [f32; 2],
+    /// A sphere holding the triangle: centre and radius (rounded up).
+    centre: [f32; 3],
+    radius: f32,
 }
 
-impl LeafTriangle {
+/// `x` rounded to an f32 no greater than it.
+fn f32_down(x: f64) -> f32 {
+    let y = x as f32;
+    if f64::from(y) <= x {
+        y
+    } else if y == 0.0 {
+        -f32::from_bits(1)
+    } else if y > 0.0 {
+        f32::from_bits(y.to_bits() - 1)
+    } else {
+        f32::from_bits(y.to_bits() + 1)
+    }
+}
+
+/// `x` rounded to an f32 no smaller than it.
+fn f32_up(x: f64) -> f32 {
+    -f32_down(-x)
+}
+
+fn widen(v: [f32; 3]) -> [f64; 3] {
+    v.map(f64::from)
+}
+
+impl TriBound {
+    fn new(corners: &[P3; 3]) -> Self {
+        let [a, b, c] = corners;
+        let n = (b - a).cross(&(c - a));
+        let len = n.norm();
+        // Scaled short of unit length by far more than f32's rounding (6e-8 per component),
+        // so that the rounded direction cannot be longer than 1 (which would stretch the
+        // projections).
+        let normal =
+            if len > 0.0 { (n * ((1.0 - 1e-6) / len)).map(|x| x as f32).into() } else { [0.0; 3] };
+        let n64 = nalgebra::Vector3::from(widen(normal));
+        debug_assert!(n64.norm() < 1.0);
+        let p = corners.map(|x| n64.dot(&x.coords));
+        let slab = [f32_down(p[0].min(p[1]).min(p[2])), f32_up(p[0].max(p[1]).max(p[2]))];
+        let centroid = (a.coords + b.coords + c.coords) / 3.0;
+        let centre: [f32; 3] = centroid.map(|x| x as f32).into();
+        let c64 = P3::from(widen(centre));
+        let radius = f32_up(corners.iter().map(|x| (x - c64).norm()).fold(0.0, f64::max));
+        TriBound { normal, slab, centre, radius }
+    }
+
     /// Whether a lower bound on the segment's distance to the triangle is at least `bound`
     /// (the triangle cannot come nearer). The slab first (two dot products: it prunes the
     /// many flat triangles beneath a gun that leans over a plate, whose spheres all pass),
     /// the bounding sphere only when the slab does not decide.
     #[inline]
     fn no_nearer(&self, seg: &Segment, bound: f64) -> bool {
-        let sa = self.normal.dot(&seg.a.coords);
-        let sb = self.normal.dot(&seg.b.coords);
+        let n = nalgebra::Vector3::from(widen(self.normal));
+        let sa = n.dot(&seg.a.coords);
+        let sb = n.dot(&seg.b.coords);
         // The segment's projection is [min, max] of its ends'; the gap to the slab, less what
         // the dot products may have rounded, bounds every point pair's distance from below.
-        let gap = (self.slab.0 - sa.max(sb)).max(sa.min(sb) - self.slab.1);
+        let gap = (f64::from(self.slab[0]) - sa.max(sb)).max(sa.min(sb) - f64::from(self.slab[1]));
         if gap - SLAB_ROUNDING >= bound {
             return true;
         }
-        seg.point_distance(&self.centre) - self.radius >= bound
+        seg.point_distance(&P3::from(widen(self.centre))) - f64::from(self.radius) >= bound
     }
 }
 
@@ -110,17 +163,29 @@ const SLAB_ROUNDING: f64 = 1e-9;
 
 /// An AABB tree over the triangles of a [`Mesh`], built by median splits.
 ///
-/// The leaves' triangles are copied out of the mesh in leaf order, so that a leaf's few
-/// triangles are one contiguous run of memory instead of an index, a sphere, three vertex
-/// indices and three vertices each, all apart: the coordinator's queries run with caches
-/// that the cell's other processes have emptied, and there every separate line is a miss.
+/// Laid out for queries that run with cold caches (the coordinator's, between the cell's
+/// other processes): sibling nodes share a cache line, and the leaves' triangles are copied
+/// out of the mesh in leaf order — their f32 bounds in one array, their f64 corners in
+/// another, their mesh indices in a third — so that a leaf's pre-tests read one contiguous
+/// run of memory and only the triangles that pass them read their corners.
 #[derive(Clone, Debug)]
 pub struct Bvh {
-    nodes: Vec<Node>,
-    triangles: Vec<LeafTriangle>,
+    /// Node `i` is `pairs[(i + 1) / 2].0[(i + 1) % 2]`: the root alone in the second slot of
+    /// the first pair, and every left child (odd `i`) in the first slot of its pair.
+    pairs: Vec<NodePair>,
+    bounds: Vec<TriBound>,
+    corners: Vec<[P3; 3]>,
+    index: Vec<u32>,
 }
 
 const LEAF_SIZE: usize = 4;
+
+/// Where node `i` lives: pair and slot (see [`Bvh::pairs`]).
+#[inline]
+fn slot(i: usize) -> (usize, usize) {
+    let j = i + 1;
+    (j / 2, j % 2)
+}
 
 impl Bvh {
     /// Builds the tree.
@@ -141,8 +206,8 @@ impl Bvh {
                 (lo, hi)
             })
             .collect();
-        let mut nodes = Vec::with_capacity(2 * n / LEAF_SIZE + 1);
-        nodes.push(Node { lo: [0.0; 3], hi: [0.0; 3], start: 0, count: 0 });
+        let mut nodes: Vec<Node> = Vec::with_capacity(2 * n / LEAF_SIZE + 1);
+        nodes.push(Node::default());
         let mut stack = vec![(0usize, 0usize, n)];
         while let Some((ni, s, e)) = stack.pop() {
             let mut lo = [f64::INFINITY; 3];
@@ -154,8 +219,9 @@ impl Bvh {
                     hi[k] = hi[k].max(b[k]);
                 }
             }
+            let (lo32, hi32) = (lo.map(f32_down), hi.map(f32_up));
             if e - s <= LEAF_SIZE {
-                nodes[ni] = Node { lo, hi, start: s as u32, count: (e - s) as u32 };
+                nodes[ni] = Node { lo: lo32, hi: hi32, start: s as u32, count: (e - s) as u32 };
                 continue;
             }
             let axis =
@@ -166,32 +232,27 @@ impl Bvh {
                 let cy = boxes[y as usize].0[axis] + boxes[y as usize].1[axis];
                 cx.total_cmp(&cy)
             });
+            // Children are pushed two at a time after the root, so every left child is odd.
             let left = nodes.len();
-            nodes.push(Node { lo: [0.0; 3], hi: [0.0; 3], start: 0, count: 0 });
-            nodes.push(Node { lo: [0.0; 3], hi: [0.0; 3], start: 0, count: 0 });
-            nodes[ni] = Node { lo, hi, start: left as u32, count: 0 };
+            nodes.push(Node::default());
+            nodes.push(Node::default());
+            nodes[ni] = Node { lo: lo32, hi: hi32, start: left as u32, count: 0 };
             stack.push((left, s, mid));
             stack.push((left + 1, mid, e));
         }
-        let triangles = order
-            .iter()
-            .map(|&i| {
-                let corners = mesh.triangle(i as usize);
-                let [a, b, c] = corners;
-                let centre = P3::from((a.coords + b.coords + c.coords) / 3.0);
-                let radius = (a - centre).norm().max((b - centre).norm()).max((c - centre).norm());
-                let n = (b - a).cross(&(c - a));
-                let len = n.norm();
-                // Scaled a hair short of unit length, so that rounding cannot make it longer
-                // (a longer direction would stretch the projections).
-                let normal =
-                    if len > 0.0 { n * ((1.0 - 1e-12) / len) } else { nalgebra::Vector3::zeros() };
-                let p = corners.map(|x| normal.dot(&x.coords));
-                let slab = (p[0].min(p[1]).min(p[2]), p[0].max(p[1]).max(p[2]));
-                LeafTriangle { corners, centre, radius, normal, slab, index: i }
-            })
-            .collect();
-        Bvh { nodes, triangles }
+        let mut pairs = vec![NodePair::default(); nodes.len().div_ceil(2) + 1];
+        for (i, node) in nodes.into_iter().enumerate() {
+            let (p, k) = slot(i);
+            pairs[p].0[k] = node;
+        }
+        let corners: Vec<[P3; 3]> = order.iter().map(|&i| mesh.triangle(i as usize)).collect();
+        Bvh { pairs, bounds: corners.iter().map(TriBound::new).collect(), corners, index: order }
+    }
+
+    #[inline]
+    fn node(&self, i: u32) -> &Node {
+        let (p, k) = slot(i as usize);
+        &self.pairs[p].0[k]
     }
 
     /// Whether some triangle is closer than `bound` to the segment `a`–`b` (the search of
@@ -205,20 +266,20 @@ impl Bvh {
         let mut sp = 1usize;
         while sp > 0 {
             sp -= 1;
-            let node = self.nodes[stack[sp] as usize];
+            let node = *self.node(stack[sp]);
             if lower(&node) >= bound {
                 continue;
             }
-            if half > 0.0 && !segment_hits_box(a, b, &node.lo, &node.hi, bound) {
+            if half > 0.0 && !segment_hits_box(a, b, &node, bound) {
                 continue;
             }
             if node.count > 0 {
                 let s = node.start as usize;
-                for t in &self.triangles[s..s + node.count as usize] {
-                    if t.no_nearer(&seg, bound) {
+                for t in s..s + node.count as usize {
+                    if self.bounds[t].no_nearer(&seg, bound) {
                         continue;
                     }
-                    if segment_triangle(a, b, &t.corners).distance < bound {
+                    if segment_triangle(a, b, &self.corners[t]).distance < bound {
                         return true;
                     }
                 }
@@ -238,8 +299,13 @@ impl Bvh {
     /// # Returns
     /// The closest points and the triangle index, or `None` if the mesh is empty or nothing is
     /// closer than `bound`.
-    pub fn segment_distance(&self, a: &P3, b: &P3, mut bound: f64) -> Option<(SegSeg, usize)> {
-        let mut best: Option<(SegSeg, usize)> = None;
+    pub fn segment_distance(&self, a: &P3, b: &P3, bound: f64) -> Option<(SegSeg, usize)> {
+        self.nearest(a, b, bound).map(|(s, t)| (s, self.index[t as usize] as usize))
+    }
+
+    /// [`Bvh::segment_distance`] with the triangle named by its place in leaf order.
+    fn nearest(&self, a: &P3, b: &P3, mut bound: f64) -> Option<(SegSeg, u32)> {
+        let mut best: Option<(SegSeg, u32)> = None;
         // Any point of the segment is within `half` of its midpoint, so
         // dist(segment, box) ≥ dist(midpoint, box) − half: a cheap lower bound to visit the
         // nearer child first and to prune (exact for a point).
@@ -249,35 +315,35 @@ impl Bvh {
         let seg = Segment::new(a, b);
         let mut stack: [(u32, f64); 64] = [(0, 0.0); 64];
         let mut sp = 1usize;
-        stack[0] = (0, lower(&self.nodes[0]));
+        stack[0] = (0, lower(self.node(0)));
         while sp > 0 {
             sp -= 1;
             let (ni, lb) = stack[sp];
             if lb > bound {
                 continue;
             }
-            let node = self.nodes[ni as usize];
-            if half > 0.0 && !segment_hits_box(a, b, &node.lo, &node.hi, bound) {
+            let node = *self.node(ni);
+            if half > 0.0 && !segment_hits_box(a, b, &node, bound) {
                 continue;
             }
             if node.count > 0 {
                 let s = node.start as usize;
-                for t in &self.triangles[s..s + node.count as usize] {
+                for t in s..s + node.count as usize {
                     // A triangle no nearer than the bound cannot improve on it.
-                    if t.no_nearer(&seg, bound) {
+                    if self.bounds[t].no_nearer(&seg, bound) {
                         continue;
                     }
-                    let r = segment_triangle(a, b, &t.corners);
+                    let r = segment_triangle(a, b, &self.corners[t]);
                     if r.distance < bound || best.is_none() && r.distance <= bound {
                         bound = r.distance;
-                        best = Some((r, t.index as usize));
+                        best = Some((r, t as u32));
                     }
                 }
             } else {
                 // The tree of a median split is ~log2(n/4) deep; 64 levels is unreachable.
                 assert!(sp + 2 <= stack.len(), "AABB tree deeper than 64 levels");
                 let (l, r) = (node.start, node.start + 1);
-                let (ll, lr) = (lower(&self.nodes[l as usize]), lower(&self.nodes[r as usize]));
+                let (ll, lr) = (lower(self.node(l)), lower(self.node(r)));
                 // Push the farther child first so the nearer one is visited first.
                 if ll <= lr {
                     stack[sp] = (r, lr);
@@ -299,10 +365,11 @@ impl Bvh {
 fn lower_bound(mid: &P3, half: f64, n: &Node) -> f64 {
     let mut d2 = 0.0;
     for k in 0..3 {
-        let v = if mid[k] < n.lo[k] {
-            n.lo[k] - mid[k]
-        } else if mid[k] > n.hi[k] {
-            mid[k] - n.hi[k]
+        let (lo, hi) = (f64::from(n.lo[k]), f64::from(n.hi[k]));
+        let v = if mid[k] < lo {
+            lo - mid[k]
+        } else if mid[k] > hi {
+            mid[k] - hi
         } else {
             0.0
         };
@@ -335,19 +402,19 @@ impl Segment {
     }
 }
 
-/// Whether segment `a`–`b` passes through the box `[lo, hi]` grown by `grow` on every side
+/// Whether segment `a`–`b` passes through node `n`'s box grown by `grow` on every side
 /// (slab test). The grown box contains every point within `grow` of the box, so `false` proves
 /// that the segment is farther than `grow` from everything inside.
 #[inline]
-fn segment_hits_box(a: &P3, b: &P3, lo: &[f64; 3], hi: &[f64; 3], grow: f64) -> bool {
+fn segment_hits_box(a: &P3, b: &P3, n: &Node, grow: f64) -> bool {
     if grow.is_infinite() {
         return true;
     }
     let mut t0 = 0.0f64;
     let mut t1 = 1.0f64;
     for k in 0..3 {
-        let l = lo[k] - grow;
-        let h = hi[k] + grow;
+        let l = f64::from(n.lo[k]) - grow;
+        let h = f64::from(n.hi[k]) + grow;
         let d = b[k] - a[k];
         if d.abs() < 1e-300 {
             if a[k] < l || a[k] > h {
@@ -381,8 +448,8 @@ pub struct DistanceField {
     /// The mesh's bounds: outside the grid, the distance to them bounds the mesh's from below.
     mesh_lo: P3,
     mesh_hi: P3,
-    /// Per cell: the centre's distance (rounded down) and its nearest triangle, side by side
-    /// (one cache line per lookup, not two).
+    /// Per cell: the centre's distance (rounded down) and its nearest triangle (in the tree's
+    /// leaf order), side by side (one cache line per lookup, not two).
     cells: Vec<(f32, u32)>,
 }
 
@@ -395,7 +462,7 @@ impl DistanceField {
             [0, 1, 2].map(|k| (((hi[k] - lo[k]) + 2.0 * margin) / cell).ceil().max(1.0) as usize);
         let n = dims[0] * dims[1] * dims[2];
         let mut cells = Vec::with_capacity(n);
-        let mut hint: Option<usize> = None;
+        let mut hint: Option<u32> = None;
         for iz in 0..dims[2] {
             for iy in 0..dims[1] {
                 for ix in 0..dims[0] {
@@ -404,19 +471,15 @@ impl DistanceField {
                             * cell;
                     // The previous cell's nearest triangle is a good first bound.
                     let bound = hint
-                        .map(|t| segment_triangle(&c, &c, &mesh.triangle(t)).distance)
+                        .map(|t| segment_triangle(&c, &c, &bvh.corners[t as usize]).distance)
                         .unwrap_or(f64::INFINITY);
-                    let (d, t) = match bvh.segment_distance(&c, &c, bound) {
+                    let (d, t) = match bvh.nearest(&c, &c, bound) {
                         Some((s, t)) => (s.distance, t),
                         None => (bound, hint.unwrap_or(0)),
                     };
                     hint = Some(t);
-                    // Round down so that the stored value stays a lower bound in f32.
-                    let mut df = d as f32;
-                    if f64::from(df) > d {
-                        df = f32::from_bits(df.to_bits().saturating_sub(1));
-                    }
-                    cells.push((df, t as u32));
+                    // Rounded down so that the stored value stays a lower bound in f32.
+                    cells.push((f32_down(d), t));
                 }
             }
         }
@@ -487,6 +550,7 @@ pub struct FieldScan {
     pub lower: f64,
     /// The segment leaves the grid somewhere.
     pub outside: bool,
+    /// The two nearest triangles (in the tree's leaf order) and their cells' distances.
     best: [(f32, u32); 2],
 }
 
@@ -607,9 +671,9 @@ impl Workpiece {
         let mut upper = None;
         for (_, t) in scan.best {
             if t != u32::MAX {
-                let r = segment_triangle(a, b, &self.mesh.triangle(t as usize));
+                let r = segment_triangle(a, b, &self.bvh.corners[t as usize]);
                 if upper.as_ref().is_none_or(|(u, _): &(SegSeg, usize)| r.distance < u.distance) {
-                    upper = Some((r, t as usize));
+                    upper = Some((r, self.bvh.index[t as usize] as usize));
                 }
             }
         }
@@ -642,7 +706,7 @@ impl Workpiece {
         }
         for (_, t) in scan.best {
             if t != u32::MAX
-                && segment_triangle(a, b, &self.mesh.triangle(t as usize)).distance < radius
+                && segment_triangle(a, b, &self.bvh.corners[t as usize]).distance < radius
             {
                 return false;
             }
@@ -653,5 +717,119 @@ impl Workpiece {
     /// Exact distance from a point to the workpiece.
     pub fn point_distance(&self, p: &P3) -> Option<WorkpieceHit> {
         self.capsule_distance(p, p, 0.0, f64::INFINITY)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A small soup of triangles, slivers included.
+    fn soup() -> Mesh {
+        let mut vertices = Vec::new();
+        let mut triangles = Vec::new();
+        let mut s = 12345u64;
+        let mut r = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for i in 0..300u32 {
+            let a = P3::new(r(), r(), 0.7 + r());
+            let b = a + nalgebra::Vector3::new(r(), r(), r()) * 0.1;
+            // Every third triangle a sliver: its third corner a hair off the first edge.
+            let c = if i % 3 == 0 {
+                a + (b - a) * 0.5 + nalgebra::Vector3::new(1e-9, -1e-9, 1e-9)
+            } else {
+                a + nalgebra::Vector3::new(r(), r(), r()) * 0.1
+            };
+            vertices.extend([a, b, c]);
+            triangles.push([3 * i, 3 * i + 1, 3 * i + 2]);
+        }
+        Mesh { vertices, triangles }
+    }
+
+    proptest! {
+        #[test]
+        fn f32_rounding_brackets_the_value(x in -1e6f64..1e6, tiny in -1e-40f64..1e-40) {
+            for v in [x, tiny, 0.0, -0.0] {
+                let (lo, hi) = (f32_down(v), f32_up(v));
+                prop_assert!(f64::from(lo) <= v && v <= f64::from(hi), "{v}: [{lo}, {hi}]");
+                // At most one step apart: nothing looser than the rounding needs.
+                let step = 2.0 * f64::from(f32::EPSILON) * v.abs() + 2e-45;
+                prop_assert!(f64::from(hi) - f64::from(lo) <= step);
+            }
+        }
+    }
+
+    #[test]
+    fn every_node_box_and_every_triangle_bound_holds_its_triangles() {
+        let mesh = soup();
+        let bvh = Bvh::build(&mesh);
+        // Walk the tree: each node's box holds every corner of every triangle below it.
+        let below = |i: u32| {
+            let (mut v, mut s) = (Vec::new(), vec![i]);
+            while let Some(j) = s.pop() {
+                let m = *bvh.node(j);
+                if m.count > 0 {
+                    v.extend(m.start as usize..(m.start + m.count) as usize);
+                } else {
+                    s.extend([m.start, m.start + 1]);
+                }
+            }
+            v
+        };
+        let (mut stack, mut seen) = (vec![0u32], 0);
+        while let Some(i) = stack.pop() {
+            let n = *bvh.node(i);
+            for t in below(i) {
+                for p in &bvh.corners[t] {
+                    for k in 0..3 {
+                        assert!(f64::from(n.lo[k]) <= p[k] && p[k] <= f64::from(n.hi[k]));
+                    }
+                }
+            }
+            if n.count > 0 {
+                seen += n.count as usize;
+            } else {
+                stack.extend([n.start, n.start + 1]);
+            }
+        }
+        assert_eq!(seen, mesh.triangles.len());
+        // Each triangle's f32 slab and sphere hold its f64 corners, and its leaf-order copy is
+        // the mesh's triangle it names.
+        for (t, b) in bvh.bounds.iter().enumerate() {
+            assert_eq!(bvh.corners[t], mesh.triangle(bvh.index[t] as usize));
+            let n = nalgebra::Vector3::from(widen(b.normal));
+            assert!(n.norm() < 1.0);
+            let c = P3::from(widen(b.centre));
+            for p in &bvh.corners[t] {
+                let d = n.dot(&p.coords);
+                assert!(f64::from(b.slab[0]) <= d && d <= f64::from(b.slab[1]));
+                assert!((p - c).norm() <= f64::from(b.radius));
+            }
+        }
+    }
+
+    #[test]
+    fn the_tree_finds_what_brute_force_finds() {
+        let mesh = soup();
+        let bvh = Bvh::build(&mesh);
+        let mut s = 99u64;
+        let mut r = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..300 {
+            let a = P3::new(r(), r(), 0.7 + r()) * 1.2;
+            let b = a + nalgebra::Vector3::new(r(), r(), r()) * 0.3;
+            let (want, _) = mesh.segment_distance_brute(&a, &b).unwrap();
+            let (got, t) = bvh.segment_distance(&a, &b, f64::INFINITY).unwrap();
+            assert!((got.distance - want.distance).abs() <= 1e-12, "{got:?} vs {want:?}");
+            let again = segment_triangle(&a, &b, &mesh.triangle(t));
+            assert!((again.distance - got.distance).abs() <= 1e-15);
+            assert!(bvh.any_within(&a, &b, want.distance + 1e-9));
+            assert!(!bvh.any_within(&a, &b, want.distance - 1e-9));
+        }
     }
 }
