@@ -335,6 +335,12 @@ enum Bench {
         /// cell's other processes evict the core's data between its poses.
         #[arg(long, default_value_t = 4096)]
         evict_kib: usize,
+        /// Also replay with the thread asleep this many µs between two decisions, once per
+        /// value (comma-separated; none by default): the coordinator blocks between its
+        /// poses, and on a shared machine the time that passes cools the caches, so this
+        /// reproduces the running cell's step in one process.
+        #[arg(long, value_delimiter = ',')]
+        idle_us: Vec<u64>,
     },
     /// Cost of the clearance queries on the coordinator's hot path.
     Clearance {
@@ -901,11 +907,15 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             weldcell_coordinator::bench::echo(&transport, &at)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Bench { what: Bench::Core { plan, cell, rate, rounds, evict_kib } } => {
+        Command::Bench { what: Bench::Core { plan, cell, rate, rounds, evict_kib, idle_us } } => {
             let Some((c, p)) = load_with_plan(cell, &plan, true) else {
                 return Ok(ExitCode::from(EXIT_BAD_INPUT));
             };
-            match weldcell_planner::bench_core::bench_core(&c, &p, rate, rounds, evict_kib * 1024) {
+            let between = weldcell_planner::bench_core::Between {
+                evict: evict_kib * 1024,
+                idle: idle_us.iter().map(|&us| std::time::Duration::from_micros(us)).collect(),
+            };
+            match weldcell_planner::bench_core::bench_core(&c, &p, rate, rounds, &between) {
                 Ok(s) => {
                     print!("{s}");
                     Ok(ExitCode::SUCCESS)

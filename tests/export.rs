@@ -461,7 +461,7 @@ fn bench_core_replays_the_plan_through_the_safety_core() {
     let o = Command::new(BIN)
         .args(["bench", "core"])
         .arg(&plan_file)
-        .args(["--rounds", "1", "--rate", "200"])
+        .args(["--rounds", "1", "--rate", "200", "--idle-us", "0,50"])
         .output()
         .unwrap();
     ok(&o);
@@ -480,7 +480,13 @@ fn bench_core_replays_the_plan_through_the_safety_core() {
     assert!(steps >= cell_time * 200.0 - 1.0 && steps <= cell_time * 200.0 + 2.0, "{head}");
     assert!(air > 0.0 && air < decisions, "{head}");
     assert!(head.contains(" 0 violations"), "{head}");
-    for row in ["| Core::step on a pose |", "| forward kinematics + capsules |"] {
+    for row in [
+        "| Core::step on a pose |",
+        "| Core::step on a pose that moved, 4096 KiB written between decisions |",
+        "| Core::step on a pose that moved, asleep 0 µs between decisions |",
+        "| Core::step on a pose that moved, asleep 50 µs between decisions |",
+        "| forward kinematics + capsules |",
+    ] {
         assert!(text.contains(row), "{text}");
     }
     // A missing plan is bad input, named.

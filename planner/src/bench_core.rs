@@ -7,10 +7,12 @@
 //! and each step is timed, over all poses and over the poses that moved (a robot standing
 //! still — welding, held, waiting, two thirds of the default cell's poses — reports the same
 //! angles again, and the core reuses the geometry of its last pose). A second replay writes a
-//! buffer between two decisions (`--evict-kib`), as the cell's other processes and this VM's
-//! neighbours empty the caches between the coordinator's poses. `bench runtime` measures the same step inside the running
-//! coordinator, with the transports, the agents and the monitor sharing the two cores; this
-//! one has the machine to itself, so the two medians bracket the core's cost. The table also
+//! buffer between two decisions (`--evict-kib`), as the cell's other processes empty the
+//! caches between the coordinator's poses, and further replays sleep between two decisions
+//! (`--idle-us`), as the coordinator blocks between its poses: on a shared machine the time
+//! that passes cools the caches too, and a sleep of one pose period reproduces the running
+//! cell's step. `bench runtime` measures the same step inside the running coordinator, with
+//! the transports, the agents and the monitor sharing the two cores. The table also
 //! times the step's parts on the same poses — forward kinematics, the robot–robot pair check,
 //! the arm-and-gun–workpiece check of an air move — each over all poses in a batch (the mean
 //! per call, the median of `rounds` batches).
@@ -84,16 +86,27 @@ fn median(v: &mut [f64]) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
-/// Runs the benchmark: `plan` on `cell`, poses every `1 / rate` s, parts timed `rounds` times;
-/// with `evict` > 0 the replay runs once more with a buffer of `evict` bytes written between
-/// two decisions, which pushes the core's data out of the caches as the other processes of a
-/// running cell do between its poses (the in-cell step is that cold replay, not the warm one).
+/// What runs between two decisions in the replays after the first, each one a row of moved
+/// poses: the in-cell step is a replay with cold caches, not the warm one.
+#[derive(Clone, Debug, Default)]
+pub struct Between {
+    /// Bytes written between two decisions (0: no such replay), as the other processes of a
+    /// running cell push the core's data out of the caches between its poses.
+    pub evict: usize,
+    /// One replay per value, the thread asleep that long between two decisions, as the
+    /// coordinator blocks between its poses (on a shared machine the time that passes cools
+    /// the caches, whatever our own processes do).
+    pub idle: Vec<std::time::Duration>,
+}
+
+/// Runs the benchmark: `plan` on `cell`, poses every `1 / rate` s, parts timed `rounds` times,
+/// the moved poses replayed again with `between` between their decisions.
 pub fn bench_core(
     cell: &Cell,
     plan: &Plan,
     rate: f64,
     rounds: usize,
-    evict: usize,
+    between: &Between,
 ) -> Result<String, BenchCoreError> {
     let robots = plan_robots(cell, plan).map_err(BenchCoreError::UnknownRobot)?;
     if robots.len() != 2 {
@@ -140,24 +153,41 @@ pub fn bench_core(
         &format!("Core::step on a pose that moved ({} of {})", ns_moved.len(), ns.len()),
         &ns_moved,
     );
-    if evict > 0 {
-        let mut evictor = Evictor::new(evict);
+    // The same replay, decision for decision, with `gap` run between two decisions: only the
+    // moved ones are kept.
+    let cold_replay = |gap: &mut dyn FnMut()| {
         let mut cold: Vec<u64> = Vec::with_capacity(decisions.len());
         let mut i = 0usize;
         replay(cell, plan, &robots, &gates, cfg, dt, &mut |d| {
-            // The same replay, decision for decision: only the moved ones are kept.
             if moved.get(i).copied().unwrap_or(true) {
                 cold.push(d.ns);
             }
             i += 1;
-            evictor.sweep();
+            gap();
         });
         cold.sort_unstable();
+        cold
+    };
+    let evict = between.evict;
+    if evict > 0 {
+        let mut evictor = Evictor::new(evict);
+        let cold = cold_replay(&mut || evictor.sweep());
         timing_row(
             &mut s,
             &format!(
                 "Core::step on a pose that moved, {} KiB written between decisions",
                 evict / 1024
+            ),
+            &cold,
+        );
+    }
+    for &idle in &between.idle {
+        let cold = cold_replay(&mut || std::thread::sleep(idle));
+        timing_row(
+            &mut s,
+            &format!(
+                "Core::step on a pose that moved, asleep {} µs between decisions",
+                idle.as_micros()
             ),
             &cold,
         );
