@@ -113,6 +113,11 @@ enum Command {
         /// root or CAP_SYS_NICE; without, each warns and runs at normal priority).
         #[arg(long)]
         realtime: bool,
+        /// The coordinator spins on its wake-up event instead of blocking: lower latency and
+        /// warm caches for one core kept busy the whole run (not for a 2-core machine that
+        /// runs anything else).
+        #[arg(long)]
+        busy_poll: bool,
         /// Zenoh over TLS with mutual authentication and access control, with the
         /// certificates `weldcell certs DIR` made (endpoints must then be quic/HOST:PORT).
         #[arg(long, value_name = "DIR")]
@@ -121,7 +126,7 @@ enum Command {
     /// The far side of `bench runtime`'s floor measurement.
     #[command(hide = true)]
     BenchEcho {
-        /// `ice` or `zenoh`.
+        /// `ice`, `ice-spin` (spinning on the listener) or `zenoh`.
         transport: String,
         /// The iceoryx2 prefix, or the Zenoh endpoint to listen on.
         at: String,
@@ -218,6 +223,9 @@ enum Command {
         /// Run the decision loop on the real-time FIFO scheduler (root or CAP_SYS_NICE).
         #[arg(long)]
         realtime: bool,
+        /// Spin on the wake-up event instead of blocking (one core kept busy the whole run).
+        #[arg(long)]
+        busy_poll: bool,
     },
     /// A simulated robot agent (started by `run`).
     Agent {
@@ -534,6 +542,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             inject,
             latency_dir,
             realtime,
+            busy_poll,
             tls,
         } => {
             let c = match load(cell.clone()) {
@@ -582,6 +591,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 tls,
                 latency_dir,
                 realtime,
+                busy_poll,
             })
         }
         Command::Pause(t) => operator(t, weldcell_coordinator::core::OperatorCommand::Pause),
@@ -695,6 +705,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             listen,
             tls,
             realtime,
+            busy_poll,
         } => {
             if realtime {
                 set_realtime("coordinator", weldcell_proto::ice::PRIORITY_COORDINATOR);
@@ -710,6 +721,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 session: session_id(),
                 listen,
                 tls,
+                busy_poll,
             };
             let s = weldcell_coordinator::run::run(&c, &p, &args)?;
             let code = if s.interrupted { ExitCode::from(130) } else { ExitCode::SUCCESS };

@@ -46,6 +46,14 @@ fn the_default_cell_runs_with_one_agent_over_zenoh() {
     run_default_cell(&["--remote", "r2"]);
 }
 
+/// The same with the coordinator spinning on its wake-up event (`--busy-poll`) instead of
+/// blocking: the other loop path, the same outcome.
+#[test]
+fn the_default_cell_runs_with_the_coordinator_busy_polling() {
+    let _serial = serial();
+    run_default_cell(&["--busy-poll"]);
+}
+
 fn run_default_cell(extra: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("wce2e{}_{}_", std::process::id(), extra.len());
@@ -127,7 +135,7 @@ fn run_default_cell(extra: &[&str]) {
     // No stale shared memory of this run.
     assert!(shm_files(&prefix).is_empty(), "left in /dev/shm: {:?}", shm_files(&prefix));
     let _ = Path::new(BIN);
-    if !extra.is_empty() {
+    if extra.contains(&"--remote") {
         // The remote agent really went over Zenoh: the launcher says so.
         assert!(stderr.contains("over Zenoh"), "{stderr}");
     }

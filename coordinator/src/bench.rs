@@ -7,7 +7,9 @@
 //!   with the cell's own sample types (a pose up, a lease down) at the cell's pose rate.
 //! - **Ours**: `weldcell run` of the default cell at time scale 1, both agents at 500 Hz, a
 //!   recorder attached: once with both agents over iceoryx2, once with both remote over Zenoh
-//!   on loopback (each under its own iceoryx2 prefix), and both again with `--realtime`. Each
+//!   on loopback (each under its own iceoryx2 prefix), both again with `--realtime`, and the
+//!   iceoryx2 cell with the coordinator busy-polling (`--busy-poll`, one core kept busy),
+//!   beside a floor whose echo side spins on its listener the same way. Each
 //!   agent measures every pose's round trip to the lease decided on it (`--latency`: from
 //!   before the send, it waits event-driven for that lease, Go or Hold); a lease not back
 //!   within the pose period is recorded as the time waited and counted as late. Also the
@@ -73,11 +75,13 @@ fn ice_services(
 }
 
 /// The far side of a floor measurement (`weldcell bench-echo`): answers every pose with a
-/// lease at once, woken like the coordinator (iceoryx2 listener / Zenoh channel), until it
-/// has been idle for 5 s.
+/// lease at once, woken like the coordinator (iceoryx2 listener / Zenoh channel; `ice-spin`:
+/// spinning on the listener like a coordinator with `--busy-poll`), until it has been idle for
+/// 5 s.
 pub fn echo(transport: &str, where_: &str) -> anyhow::Result<()> {
     let idle = Duration::from_secs(5);
-    if transport == "ice" {
+    if transport == "ice" || transport == "ice-spin" {
+        let spin = transport == "ice-spin";
         let n = node(where_, "bench_echo")?;
         let (up, down, up_ev, down_ev) = ice_services(&n)?;
         let sub = up.subscriber_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
@@ -87,9 +91,17 @@ pub fn echo(transport: &str, where_: &str) -> anyhow::Result<()> {
         println!("ready");
         let mut last = Instant::now();
         while last.elapsed() < idle {
-            listener
-                .timed_wait(|_| {}, Duration::from_millis(100))
-                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            if spin {
+                while listener.try_wait(|_| {}).map_err(|e| anyhow::anyhow!("{e:?}"))? == 0
+                    && last.elapsed() < idle
+                {
+                    std::hint::spin_loop();
+                }
+            } else {
+                listener
+                    .timed_wait(|_| {}, Duration::from_millis(100))
+                    .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            }
             while let Some(s) = sub.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
                 let l =
                     LeaseSample { seq: s.seq, basis_t_ns: s.t_ns, ..Default::default() }.sealed();
@@ -135,10 +147,11 @@ fn start_echo(exe: &Path, transport: &str, where_: &str) -> anyhow::Result<std::
     Ok(c)
 }
 
-/// Round trips (ns) of `n` poses at `rate` Hz over iceoryx2 (publish + notify, listener wait).
-pub fn floor_ice(exe: &Path, n: usize, rate: f64) -> anyhow::Result<Vec<u64>> {
+/// Round trips (ns) of `n` poses at `rate` Hz over iceoryx2 (publish + notify, listener wait;
+/// the echo side spinning on its listener when `spin`).
+pub fn floor_ice(exe: &Path, n: usize, rate: f64, spin: bool) -> anyhow::Result<Vec<u64>> {
     let prefix = format!("wcbench{}_", std::process::id());
-    let mut child = start_echo(exe, "ice", &prefix)?;
+    let mut child = start_echo(exe, if spin { "ice-spin" } else { "ice" }, &prefix)?;
     let out = ping_ice(&prefix, n, rate);
     let _ = child.wait();
     // Every node of the prefix gone (ours with its ports and factories, the echo's): its
@@ -262,14 +275,12 @@ fn measure_cell(
     dir: &Path,
     name: &str,
     zenoh: bool,
-    realtime: bool,
+    flags: &[&str],
 ) -> anyhow::Result<CellRun> {
     let d = dir.join(name);
     std::fs::create_dir_all(&d)?;
     let mut c = cell(exe, name, &d, "run", zenoh);
-    if realtime {
-        c.arg("--realtime");
-    }
+    c.args(flags);
     let st =
         c.arg("--latency-dir").arg(&d).stdout(Stdio::null()).stderr(Stdio::piped()).output()?;
     anyhow::ensure!(st.status.success(), "the benchmark cell {name} failed ({})", st.status);
@@ -294,14 +305,14 @@ fn measure_cell(
 pub fn runtime(exe: &Path, seconds: f64, rate: f64) -> anyhow::Result<String> {
     let n = (seconds * rate) as usize;
     eprintln!("[bench] floor: iceoryx2 ping-pong, {n} round trips at {rate} Hz");
-    let mut fi = floor_ice(exe, n, rate)?;
+    let mut fi = floor_ice(exe, n, rate, false)?;
     eprintln!("[bench] floor: Zenoh TCP ping-pong, {n} round trips at {rate} Hz");
     let mut fz = floor_zenoh(exe, n, rate)?;
     let dir = tempfile_dir()?;
     eprintln!("[bench] the cell over iceoryx2: weldcell run, both agents local, recorder attached");
-    let ice = measure_cell(exe, &dir, "ice", false, false)?;
+    let ice = measure_cell(exe, &dir, "ice", false, &[])?;
     eprintln!("[bench] the cell over Zenoh: both agents remote on loopback, recorder attached");
-    let zen = measure_cell(exe, &dir, "zen", true, false)?;
+    let zen = measure_cell(exe, &dir, "zen", true, &[])?;
     // The floor again, beside a running cell (a second one, not measured): the same
     // ping-pong with the cell's processes competing for the two cores, as ours do.
     eprintln!("[bench] floor: iceoryx2 ping-pong beside a second running cell");
@@ -318,18 +329,22 @@ pub fn runtime(exe: &Path, seconds: f64, rate: f64) -> anyhow::Result<String> {
         anyhow::ensure!(t0.elapsed() < Duration::from_secs(60), "the load cell did not start");
         std::thread::sleep(Duration::from_millis(20));
     }
-    let fl = floor_ice(exe, n.min((15.0 * rate) as usize), rate);
+    let fl = floor_ice(exe, n.min((15.0 * rate) as usize), rate, false);
     let _ = busy.wait();
     let mut fl = fl?;
     eprintln!("[bench] both cells again with --realtime (SCHED_FIFO loops)");
-    let ice_rt = measure_cell(exe, &dir, "ice_rt", false, true)?;
-    let zen_rt = measure_cell(exe, &dir, "zen_rt", true, true)?;
+    let ice_rt = measure_cell(exe, &dir, "ice_rt", false, &["--realtime"])?;
+    let zen_rt = measure_cell(exe, &dir, "zen_rt", true, &["--realtime"])?;
+    eprintln!("[bench] iceoryx2 once more with the coordinator busy-polling, and its floor");
+    let mut fs = floor_ice(exe, n, rate, true)?;
+    let ice_bp = measure_cell(exe, &dir, "ice_bp", false, &["--busy-poll"])?;
     let _ = std::fs::remove_dir_all(&dir);
 
     let pfi = percentiles(&mut fi);
     let pfz = percentiles(&mut fz);
     let pfl = percentiles(&mut fl);
-    let (fi99, fz99, fl99) = (pfi[1], pfz[1], pfl[1]);
+    let pfs = percentiles(&mut fs);
+    let (fi99, fz99, fl99, fs99) = (pfi[1], pfz[1], pfl[1], pfs[1]);
     let mut out = String::from(
         "| path (µs) | samples | late² | p50 | p99 | p99.9 | max | p99 / floor p99 |\n\
          |---|---:|---:|---:|---:|---:|---:|---:|\n",
@@ -361,6 +376,14 @@ pub fn runtime(exe: &Path, seconds: f64, rate: f64) -> anyhow::Result<String> {
         row("floor: Zenoh TCP ping-pong", fz.len(), 0, pfz, "1".into()),
         cell_row("**pose → lease, Zenoh TCP (r1 + r2)**", &zen, fz99, None),
         cell_row("pose → lease, Zenoh TCP, `--realtime`", &zen_rt, fz99, None),
+        row(
+            "floor: iceoryx2 ping-pong, the echo side spinning on its listener",
+            fs.len(),
+            0,
+            pfs,
+            "1".into(),
+        ),
+        cell_row("pose → lease, iceoryx2, coordinator `--busy-poll`", &ice_bp, fs99, None),
     ] {
         out.push_str(&line);
     }
@@ -373,6 +396,7 @@ pub fn runtime(exe: &Path, seconds: f64, rate: f64) -> anyhow::Result<String> {
         ("Zenoh", &zen),
         ("iceoryx2 --realtime", &ice_rt),
         ("Zenoh --realtime", &zen_rt),
+        ("iceoryx2 --busy-poll", &ice_bp),
     ] {
         let cell_s = r.summary["cell_time_s"].as_f64().unwrap_or(f64::NAN);
         let cpu = r.summary["coordinator_cpu_s"].as_f64().unwrap_or(f64::NAN);

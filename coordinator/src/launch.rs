@@ -44,6 +44,8 @@ pub struct LaunchArgs {
     pub latency_dir: Option<PathBuf>,
     /// The coordinator's and agents' loops on the real-time FIFO scheduler.
     pub realtime: bool,
+    /// The coordinator spins on its wake-up event instead of blocking (one core kept busy).
+    pub busy_poll: bool,
 }
 
 /// How long (ms, wall) the launcher lets the cell run on after a child failed, before it ends
@@ -167,6 +169,9 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     }
     if args.realtime {
         coord_cmd.arg("--realtime");
+    }
+    if args.busy_poll {
+        coord_cmd.arg("--busy-poll");
     }
     let coord = coord_cmd
         .args(["--plan"])

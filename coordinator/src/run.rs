@@ -31,6 +31,9 @@ pub const SPEED_STEP: f64 = 0.002;
 /// default), so 100 ms of its plan ahead bound what it can do before it stands.
 pub const SPEED_HORIZON: f64 = 0.1;
 
+/// The deadline tick: the loop's longest wait for a pose before it judges silence.
+pub const TICK: Duration = Duration::from_millis(1);
+
 /// Most pose samples taken from one source (a robot's iceoryx2 service, or per robot from
 /// the Zenoh subscriber) in one pass of the loop (~1 ms): 64 000 per second, over 100 × what
 /// an agent at 500 Hz sends, so it binds only on a flood — which then cannot keep the loop
@@ -55,6 +58,11 @@ pub struct CoordArgs {
     /// TLS material (`weldcell certs`): with it, Zenoh runs TLS with mutual authentication and
     /// the coordinator routes under access control ([`weldcell_proto::zen::access_control`]).
     pub tls: Option<PathBuf>,
+    /// Spin on the wake-up event instead of blocking in the WaitSet: a pose is taken the moment
+    /// it lands and the loop's caches stay warm, at the price of one core kept busy the whole
+    /// run. The deadline tick stays 1 ms. An option for a machine with a core to spare, never
+    /// the default.
+    pub busy_poll: bool,
 }
 
 /// What the run did.
@@ -816,18 +824,30 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
     }
     // The key prefix of remote poses, formatted once.
     let pose_prefix = format!("weldcell/{}/robot/", cell.name);
+    let mut last_pass = Instant::now();
     loop {
-        let woke = waitset.wait_and_process_once_with_timeout(
-            |_| {
-                let _ = listener.try_wait(|_| {});
-                CallbackProgression::Continue
-            },
-            Duration::from_millis(1),
-        );
+        let terminated = if args.busy_poll {
+            // Until a wake-up (an agent's pose, the Zenoh waker's poke) or the tick is due.
+            while listener.try_wait(|_| {}).map_err(|e| anyhow::anyhow!("wake-up: {e:?}"))? == 0
+                && last_pass.elapsed() < TICK
+                && !iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
+            {
+                std::hint::spin_loop();
+            }
+            false
+        } else {
+            let woke = waitset.wait_and_process_once_with_timeout(
+                |_| {
+                    let _ = listener.try_wait(|_| {});
+                    CallbackProgression::Continue
+                },
+                TICK,
+            );
+            matches!(woke, Ok(WaitSetRunResult::TerminationRequest))
+        };
+        last_pass = Instant::now();
         // An interrupted wait alone (SIGSTOP/SIGCONT) is no reason to stop: Ctrl-C and SIGTERM are.
-        if matches!(woke, Ok(WaitSetRunResult::TerminationRequest))
-            || iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
-        {
+        if terminated || iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
             interrupted = true;
             break;
         }
