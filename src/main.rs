@@ -552,6 +552,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     return Ok(ExitCode::from(EXIT_BAD_INPUT));
                 }
             };
+            if realtime && busy_poll {
+                eprintln!("error: {BUSY_POLL_REALTIME}");
+                return Ok(ExitCode::from(EXIT_BAD_INPUT));
+            }
             if !(time_scale.is_finite() && time_scale > 0.0) {
                 eprintln!("error: --time-scale must be a positive number, got {time_scale}");
                 return Ok(ExitCode::from(EXIT_BAD_INPUT));
@@ -707,6 +711,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             realtime,
             busy_poll,
         } => {
+            if realtime && busy_poll {
+                eprintln!("error: {BUSY_POLL_REALTIME}");
+                return Ok(ExitCode::from(EXIT_BAD_INPUT));
+            }
             if realtime {
                 set_realtime("coordinator", weldcell_proto::ice::PRIORITY_COORDINATOR);
             }
@@ -972,6 +980,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
 }
 
 /// The real-time scheduler for this role's loop, or a warning that it runs without.
+/// Why `--busy-poll` and `--realtime` are refused together.
+const BUSY_POLL_REALTIME: &str = "--busy-poll with --realtime would spin at real-time priority, \
+     a loop that never yields its core to the agents; choose one";
+
 fn set_realtime(role: &str, priority: u8) {
     if let Err(e) = weldcell_proto::ice::realtime(priority) {
         eprintln!("[{role}] warning: --realtime not applied ({e}); running at normal priority");

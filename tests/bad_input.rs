@@ -472,3 +472,29 @@ fn a_corrupted_arm_state_is_refused_and_left_alone() {
         assert!(left.is_empty(), "{bad}: left in /dev/shm: {left:?}");
     }
 }
+
+/// `--busy-poll` with `--realtime` would spin at real-time priority: refused before anything
+/// starts (exit 2, both flags named, no run directory), for `run` and for the coordinator alone.
+#[test]
+fn busy_poll_with_realtime_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("run");
+    let log = dir.path().join("events.jsonl");
+    for args in [
+        vec!["run", "--busy-poll", "--realtime", "--dir", run_dir.to_str().unwrap()],
+        vec!["coordinator", "--busy-poll", "--realtime", "--plan", "none.json", "--log"],
+    ] {
+        let args: Vec<&str> = if args[0] == "coordinator" {
+            [&args[..], &[log.to_str().unwrap()]].concat()
+        } else {
+            args
+        };
+        let out = Command::new(BIN).args(&args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains("--busy-poll") && stderr.contains("--realtime"), "{stderr}");
+        assert!(out.stdout.is_empty(), "{args:?}");
+        assert!(!run_dir.exists(), "{args:?}: a run directory was made");
+        assert!(!log.exists(), "{args:?}: an event log was made");
+    }
+}

@@ -101,6 +101,8 @@ fn run_default_cell(extra: &[&str]) {
     assert_eq!(field(&summary, "violations").as_u64().unwrap(), 0, "{summary}");
     assert!(field(&summary, "min_robot_clearance_m").as_f64().unwrap() >= 0.15);
     assert_eq!(field(&summary, "corrupt").as_u64().unwrap(), 0);
+    // The loop the coordinator ran is the one asked for.
+    assert_eq!(field(&summary, "busy_poll"), extra.contains(&"--busy-poll"), "{summary}");
     // The event log agrees: wait starts logged, no violation logged, every line JSON.
     let log = std::fs::read_to_string(dir.path().join("events.jsonl")).unwrap();
     let events: Vec<serde_json::Value> =
@@ -172,11 +174,25 @@ fn a_plan_for_another_cell_is_refused_and_no_robot_moves() {
 #[test]
 fn ctrl_c_stops_every_robot_and_process_cleanly() {
     let _serial = serial();
+    ctrl_c_case(&[]);
+}
+
+/// The same with the coordinator spinning (`--busy-poll`): its loop reads the signal once per
+/// pass, as the blocking loop does, and ends the cell as that one does.
+#[test]
+fn ctrl_c_stops_a_busy_polling_coordinator_cleanly() {
+    let _serial = serial();
+    ctrl_c_case(&["--busy-poll"]);
+}
+
+fn ctrl_c_case(extra: &[&str]) {
     use std::os::unix::process::CommandExt;
     let dir = tempfile::tempdir().unwrap();
-    let prefix = format!("wcint{}_", std::process::id());
+    let prefix = format!("wcint{}_{}_", std::process::id(), extra.len());
     let mut child = Command::new(BIN)
-        .args(["run", "--time-scale", "1", "--prefix", &prefix, "--dir"])
+        .args(["run", "--time-scale", "1", "--prefix", &prefix])
+        .args(extra)
+        .arg("--dir")
         .arg(dir.path())
         .env("WELDCELL_CACHE", dir.path().join("cache"))
         .stdout(std::process::Stdio::null())
@@ -209,6 +225,7 @@ fn ctrl_c_stops_every_robot_and_process_cleanly() {
     )
     .unwrap();
     assert_eq!(summary["interrupted"], true);
+    assert_eq!(summary["busy_poll"], extra.contains(&"--busy-poll"), "{summary}");
     // No process of the group is left, nor any shared memory of the cell.
     let left = Command::new("pgrep").args(["-g", &pgid.to_string()]).output().unwrap();
     assert!(left.stdout.is_empty(), "processes left: {}", String::from_utf8_lossy(&left.stdout));

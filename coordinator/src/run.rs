@@ -2,8 +2,9 @@
 //! an append-only JSON-lines log (flushed before anything else happens).
 //!
 //! The loop waits on the wake event the agents notify after each pose, with a 1 ms timeout
-//! that is the deadline tick: each pass drains every robot's pose service, verifies each sample
-//! (version, padding, CRC-32), feeds the core, and publishes the leases it returns.
+//! that is the deadline tick (with `--busy-poll` it spins on that event instead, the same
+//! tick): each pass drains every robot's pose service, verifies each sample (version,
+//! padding, CRC-32), feeds the core, and publishes the leases it returns.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -101,6 +102,8 @@ pub struct RunSummary {
     pub leases: u64,
     /// The run was interrupted (SIGINT/SIGTERM): every robot was sent Stop.
     pub interrupted: bool,
+    /// The loop spun on its wake-up event (`--busy-poll`) instead of blocking.
+    pub busy_poll: bool,
     /// An operator stopped the cell (`weldcell stop`): every robot was sent Stop, then End.
     pub stopped_by_operator: bool,
     /// The core's time per pose decision (ns): median and 99th percentile.
@@ -136,6 +139,7 @@ impl RunSummary {
             "poses": self.poses,
             "leases": self.leases,
             "interrupted": self.interrupted,
+            "busy_poll": self.busy_poll,
             "stopped_by_operator": self.stopped_by_operator,
             "step_ns_p50": self.step_ns.0,
             "step_ns_p99": self.step_ns.1,
@@ -827,11 +831,11 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
     let mut last_pass = Instant::now();
     loop {
         let terminated = if args.busy_poll {
-            // Until a wake-up (an agent's pose, the Zenoh waker's poke) or the tick is due.
-            while listener.try_wait(|_| {}).map_err(|e| anyhow::anyhow!("wake-up: {e:?}"))? == 0
-                && last_pass.elapsed() < TICK
-                && !iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
-            {
+            // Until a wake-up (an agent's pose, the Zenoh waker's poke) or the tick is due. A
+            // failed or interrupted try is no reason to stop, as a failed wait is not below;
+            // Ctrl-C and SIGTERM are read once, after the spin (reading clears them), so the
+            // tick bounds how long they wait.
+            while listener.try_wait(|_| {}).unwrap_or(0) == 0 && last_pass.elapsed() < TICK {
                 std::hint::spin_loop();
             }
             false
@@ -1086,6 +1090,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         poses: counters.poses,
         leases: outbox.leases_sent,
         interrupted,
+        busy_poll: args.busy_poll,
         stopped_by_operator: core.operator_stopped(),
         step_ns: p50_p99(&mut step_ns),
         step_moved_ns: p50_p99(&mut step_moved_ns),

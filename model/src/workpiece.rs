@@ -78,8 +78,9 @@ struct Node {
 struct NodePair([Node; 2]);
 
 /// What prunes a leaf's triangle before the exact test, in f32 rounded so that every bound it
-/// gives stays a lower bound: 36 bytes, a leaf's four in a little over two cache lines (the
-/// corners, in f64 for the exact test, are apart and read only for the triangles that pass).
+/// gives stays a lower bound: 36 bytes, a leaf's (at most four) in two or three cache lines
+/// instead of six (the corners, in f64 for the exact test, are apart and read only for the
+/// triangles that pass).
 #[derive(Clone, Copy, Debug)]
 struct TriBound {
     /// A direction of norm below 1: the triangle's normal as well as rounding computes it
@@ -94,10 +95,10 @@ struct TriBound {
     radius: f32,
 }
 
-/// `x` rounded to an f32 no greater than it.
+/// `x` rounded to an f32 no greater than it (NaN stays NaN).
 fn f32_down(x: f64) -> f32 {
     let y = x as f32;
-    if f64::from(y) <= x {
+    if x.is_nan() || f64::from(y) <= x {
         y
     } else if y == 0.0 {
         -f32::from_bits(1)
@@ -240,7 +241,8 @@ impl Bvh {
             stack.push((left, s, mid));
             stack.push((left + 1, mid, e));
         }
-        let mut pairs = vec![NodePair::default(); nodes.len().div_ceil(2) + 1];
+        // `nodes` is the root and whole sibling pairs: 2k + 1 nodes in k + 1 pairs.
+        let mut pairs = vec![NodePair::default(); nodes.len() / 2 + 1];
         for (i, node) in nodes.into_iter().enumerate() {
             let (p, k) = slot(i);
             pairs[p].0[k] = node;
@@ -294,7 +296,7 @@ impl Bvh {
     }
 
     /// Exact closest points of segment `a`–`b` and the mesh, given an upper bound `bound`
-    /// (pass `f64::INFINITY` for none) and, optionally, the triangle that achieves it.
+    /// (pass `f64::INFINITY` for none).
     ///
     /// # Returns
     /// The closest points and the triangle index, or `None` if the mesh is empty or nothing is
@@ -763,6 +765,23 @@ mod tests {
     }
 
     #[test]
+    fn f32_rounding_at_the_edges() {
+        let big = f64::from(f32::MAX);
+        for v in [1e-50, -1e-50, f64::MIN_POSITIVE, -f64::MIN_POSITIVE, big * (1.0 + 1e-9), 1e39]
+            .into_iter()
+            .flat_map(|v| [v, -v])
+            .chain([f64::INFINITY, f64::NEG_INFINITY])
+        {
+            let (lo, hi) = (f32_down(v), f32_up(v));
+            assert!(f64::from(lo) <= v && v <= f64::from(hi), "{v}: [{lo}, {hi}]");
+        }
+        assert!(f32_down(f64::NAN).is_nan() && f32_up(f64::NAN).is_nan());
+        assert_eq!(f32_down(1e-50), 0.0);
+        assert!(f32_down(-1e-50) < 0.0 && f32_up(1e-50) > 0.0);
+        assert_eq!(f32_down(1e39), f32::MAX);
+    }
+
+    #[test]
     fn every_node_box_and_every_triangle_bound_holds_its_triangles() {
         let mesh = soup();
         let bvh = Bvh::build(&mesh);
@@ -820,9 +839,10 @@ mod tests {
             s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
         };
-        for _ in 0..300 {
+        for i in 0..300 {
             let a = P3::new(r(), r(), 0.7 + r()) * 1.2;
-            let b = a + nalgebra::Vector3::new(r(), r(), r()) * 0.3;
+            // Every fifth query a point.
+            let b = if i % 5 == 0 { a } else { a + nalgebra::Vector3::new(r(), r(), r()) * 0.3 };
             let (want, _) = mesh.segment_distance_brute(&a, &b).unwrap();
             let (got, t) = bvh.segment_distance(&a, &b, f64::INFINITY).unwrap();
             assert!((got.distance - want.distance).abs() <= 1e-12, "{got:?} vs {want:?}");
@@ -830,6 +850,28 @@ mod tests {
             assert!((again.distance - got.distance).abs() <= 1e-15);
             assert!(bvh.any_within(&a, &b, want.distance + 1e-9));
             assert!(!bvh.any_within(&a, &b, want.distance - 1e-9));
+        }
+    }
+
+    #[test]
+    fn a_workpiece_hit_names_the_mesh_triangle() {
+        let mesh = soup();
+        let wp = Workpiece::new(mesh.clone());
+        let mut s = 7u64;
+        let mut r = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for i in 0..200 {
+            let a = P3::new(r(), r(), 0.7 + r());
+            let b = if i % 4 == 0 { a } else { a + nalgebra::Vector3::new(r(), r(), r()) * 0.2 };
+            let radius = 0.01;
+            let (want, _) = mesh.segment_distance_brute(&a, &b).unwrap();
+            let hit = wp.capsule_distance(&a, &b, radius, f64::INFINITY).unwrap();
+            assert!((hit.distance - (want.distance - radius)).abs() <= 1e-12);
+            // The triangle it names, in the mesh's numbering, is at that distance.
+            let again = segment_triangle(&a, &b, &mesh.triangle(hit.triangle));
+            assert!((again.distance - radius - hit.distance).abs() <= 1e-12, "{i}");
         }
     }
 }
