@@ -260,6 +260,11 @@ impl Bvh {
     /// Whether some triangle is closer than `bound` to the segment `a`–`b` (the search of
     /// [`Bvh::segment_distance`] with a fixed bound, stopping at the first such triangle).
     pub fn any_within(&self, a: &P3, b: &P3, bound: f64) -> bool {
+        if self.index.is_empty() {
+            // The root of an empty tree is a leaf without triangles, which the walk would
+            // take for an inner node.
+            return false;
+        }
         let mid = nalgebra::center(a, b);
         let half = 0.5 * (b - a).norm();
         let lower = |n: &Node| lower_bound(&mid, half, n);
@@ -307,6 +312,10 @@ impl Bvh {
 
     /// [`Bvh::segment_distance`] with the triangle named by its place in leaf order.
     fn nearest(&self, a: &P3, b: &P3, mut bound: f64) -> Option<(SegSeg, u32)> {
+        if self.index.is_empty() {
+            // As in `any_within`: nothing to walk.
+            return None;
+        }
         let mut best: Option<(SegSeg, u32)> = None;
         // Any point of the segment is within `half` of its midpoint, so
         // dist(segment, box) ≥ dist(midpoint, box) − half: a cheap lower bound to visit the
@@ -851,6 +860,15 @@ mod tests {
             assert!(bvh.any_within(&a, &b, want.distance + 1e-9));
             assert!(!bvh.any_within(&a, &b, want.distance - 1e-9));
         }
+    }
+
+    #[test]
+    fn an_empty_tree_finds_nothing() {
+        let bvh = Bvh::build(&Mesh { vertices: Vec::new(), triangles: Vec::new() });
+        let (a, b) = (P3::new(0.0, 0.0, 0.0), P3::new(1.0, 0.0, 0.0));
+        assert!(bvh.segment_distance(&a, &b, f64::INFINITY).is_none());
+        assert!(bvh.segment_distance(&a, &a, f64::INFINITY).is_none());
+        assert!(!bvh.any_within(&a, &b, f64::INFINITY));
     }
 
     #[test]
