@@ -115,8 +115,9 @@ enum Command {
         realtime: bool,
         /// The coordinator spins on its wake-up event instead of blocking: lower latency and
         /// warm caches for one core kept busy the whole run (not for a 2-core machine that
-        /// runs anything else).
-        #[arg(long)]
+        /// runs anything else). Not with --realtime: a loop at real-time priority that never
+        /// blocks would keep the agents off its core.
+        #[arg(long, conflicts_with = "realtime")]
         busy_poll: bool,
         /// Zenoh over TLS with mutual authentication and access control, with the
         /// certificates `weldcell certs DIR` made (endpoints must then be quic/HOST:PORT).
@@ -224,7 +225,8 @@ enum Command {
         #[arg(long)]
         realtime: bool,
         /// Spin on the wake-up event instead of blocking (one core kept busy the whole run).
-        #[arg(long)]
+        /// Not with --realtime (a real-time loop that never blocks).
+        #[arg(long, conflicts_with = "realtime")]
         busy_poll: bool,
     },
     /// A simulated robot agent (started by `run`).
@@ -552,10 +554,6 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     return Ok(ExitCode::from(EXIT_BAD_INPUT));
                 }
             };
-            if realtime && busy_poll {
-                eprintln!("error: {BUSY_POLL_REALTIME}");
-                return Ok(ExitCode::from(EXIT_BAD_INPUT));
-            }
             if !(time_scale.is_finite() && time_scale > 0.0) {
                 eprintln!("error: --time-scale must be a positive number, got {time_scale}");
                 return Ok(ExitCode::from(EXIT_BAD_INPUT));
@@ -711,10 +709,6 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             realtime,
             busy_poll,
         } => {
-            if realtime && busy_poll {
-                eprintln!("error: {BUSY_POLL_REALTIME}");
-                return Ok(ExitCode::from(EXIT_BAD_INPUT));
-            }
             if realtime {
                 set_realtime("coordinator", weldcell_proto::ice::PRIORITY_COORDINATOR);
             }
@@ -980,10 +974,6 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
 }
 
 /// The real-time scheduler for this role's loop, or a warning that it runs without.
-/// Why `--busy-poll` and `--realtime` are refused together.
-const BUSY_POLL_REALTIME: &str = "--busy-poll with --realtime would spin at real-time priority, \
-     a loop that never yields its core to the agents; choose one";
-
 fn set_realtime(role: &str, priority: u8) {
     if let Err(e) = weldcell_proto::ice::realtime(priority) {
         eprintln!("[{role}] warning: --realtime not applied ({e}); running at normal priority");

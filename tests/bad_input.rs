@@ -473,22 +473,19 @@ fn a_corrupted_arm_state_is_refused_and_left_alone() {
     }
 }
 
-/// `--busy-poll` with `--realtime` would spin at real-time priority: refused before anything
-/// starts (exit 2, both flags named, no run directory), for `run` and for the coordinator alone.
+/// `--busy-poll` with `--realtime` would spin at real-time priority: refused by the argument
+/// parser before anything starts (exit 2, both flags named, no run directory, no event log),
+/// for `run` and for the coordinator alone.
 #[test]
 fn busy_poll_with_realtime_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let run_dir = dir.path().join("run");
     let log = dir.path().join("events.jsonl");
+    let (run_s, log_s) = (run_dir.to_str().unwrap(), log.to_str().unwrap());
     for args in [
-        vec!["run", "--busy-poll", "--realtime", "--dir", run_dir.to_str().unwrap()],
-        vec!["coordinator", "--busy-poll", "--realtime", "--plan", "none.json", "--log"],
+        vec!["run", "--busy-poll", "--realtime", "--dir", run_s],
+        vec!["coordinator", "--busy-poll", "--realtime", "--plan", "none.json", "--log", log_s],
     ] {
-        let args: Vec<&str> = if args[0] == "coordinator" {
-            [&args[..], &[log.to_str().unwrap()]].concat()
-        } else {
-            args
-        };
         let out = Command::new(BIN).args(&args).output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
