@@ -168,7 +168,7 @@ fn sequence(rc: &RobotCosts, joints: &[usize], params: &Params) -> (Vec<usize>, 
             elites: vec![(t, f)],
         }
     } else {
-        Algorithm::GcPso.run(&problem, params)
+        Algorithm::GcPsoSwaps.run(&problem, params)
     };
     // The tour is canonical (home first).
     let order = out.tour.iter().skip(1).map(|&k| joints[k as usize - 1]).collect();
@@ -289,7 +289,7 @@ fn coordinate(
                 other: &other,
             };
             let seed = pso.seed.wrapping_add((round * 2 + k) as u64 * 104_729);
-            let out = Algorithm::GcPso.run(&problem, &Params { seed, ..*pso });
+            let out = Algorithm::GcPsoSwaps.run(&problem, &Params { seed, ..*pso });
             orders[k] = problem.order(&out.tour);
             elites[k] = out.elites.iter().skip(1).map(|(t, _)| problem.order(t)).collect();
         }

@@ -42,6 +42,9 @@ fn parse(text: &str) -> Result<Instance, InstanceError> {
     Instance::parse(text, "test.tsp", "test")
 }
 
+/// GC-PSO in both readings of the paper's operators.
+const GCPSO: [Algorithm; 2] = [Algorithm::GcPso, Algorithm::GcPsoSwaps];
+
 fn params(seed: u64, local_search: bool) -> Params {
     Params { pop: 100, iters: 500, seed, local_search }
 }
@@ -62,10 +65,18 @@ fn gcpso_with_local_search_reaches_the_circle_optimum() {
         .sum();
     assert_eq!(optimum, expected);
     let p = TourProblem::new(m);
-    let o = Algorithm::GcPso.run(&p, &params(7, true));
-    assert!(is_permutation(&o.tour, n));
-    assert_eq!(o.fitness, optimum, "GC-PSO + LS on the circle: {} vs {optimum}", o.fitness);
-    assert_eq!(p.fitness(&o.tour), o.fitness);
+    for alg in GCPSO {
+        let o = alg.run(&p, &params(7, true));
+        assert!(is_permutation(&o.tour, n));
+        assert_eq!(
+            o.fitness,
+            optimum,
+            "{} + LS on the circle: {} vs {optimum}",
+            alg.name(),
+            o.fitness
+        );
+        assert_eq!(p.fitness(&o.tour), o.fitness);
+    }
 }
 
 /// A 6 × 6 grid with spacing 10 and real distances: every edge is at least 10 and a 36-edge
@@ -76,9 +87,11 @@ fn gcpso_with_local_search_reaches_the_grid_optimum() {
         (0..36).map(|k| ((k % 6) as f64 * 10.0, (k / 6) as f64 * 10.0)).collect();
     let inst = parse(&tsplib("grid6", "EUC_2D", &pts)).unwrap();
     let p = TourProblem::new(inst.real_matrix());
-    let o = Algorithm::GcPso.run(&p, &params(3, true));
-    assert!(is_permutation(&o.tour, 36));
-    assert!((o.fitness - 360.0).abs() < 1e-9, "grid: {}", o.fitness);
+    for alg in GCPSO {
+        let o = alg.run(&p, &params(3, true));
+        assert!(is_permutation(&o.tour, 36));
+        assert!((o.fitness - 360.0).abs() < 1e-9, "{} grid: {}", alg.name(), o.fitness);
+    }
 }
 
 /// Open paths: ten points on a line, the path starting at one end. The optimum is the line.
@@ -209,13 +222,15 @@ fn asymmetric_instances_match_brute_force() {
             }
             best = best.min(p.fitness(&t));
         });
-        let o =
-            Algorithm::GcPso.run(&p, &Params { pop: 30, iters: 100, seed: 1, local_search: true });
-        assert!(
-            (o.fitness - best).abs() < 1e-9,
-            "start {start:?}: {} vs brute force {best}",
-            o.fitness
-        );
+        for alg in GCPSO {
+            let o = alg.run(&p, &Params { pop: 30, iters: 100, seed: 1, local_search: true });
+            assert!(
+                (o.fitness - best).abs() < 1e-9,
+                "{} start {start:?}: {} vs brute force {best}",
+                alg.name(),
+                o.fitness
+            );
+        }
     }
 }
 
@@ -226,8 +241,15 @@ fn minmax_matches_brute_force_on_a_small_asymmetric_instance() {
     let mm = MinMax2::new(asymmetric(8, 31), 0);
     let mut best = f64::INFINITY;
     each_canonical_tour(8, |t| best = best.min(mm.fitness(t)));
-    let o = Algorithm::GcPso.run(&mm, &Params { pop: 30, iters: 60, seed: 4, local_search: true });
-    assert!((o.fitness - best).abs() < 1e-9, "{} vs brute force {best}", o.fitness);
+    for alg in GCPSO {
+        let o = alg.run(&mm, &Params { pop: 30, iters: 60, seed: 4, local_search: true });
+        assert!(
+            (o.fitness - best).abs() < 1e-9,
+            "{}: {} vs brute force {best}",
+            alg.name(),
+            o.fitness
+        );
+    }
 }
 
 /// Two 12-point circles (radius 20) centred 100 either side of the depot. A salesman who
@@ -251,12 +273,12 @@ fn two_salesmen_on_two_circles() {
     let perimeter = 12.0 * chord;
     assert!((expected - (perimeter - chord + d(0, 1) + d(0, 12))).abs() < 1e-9);
     let mm = MinMax2::new(m, 0);
-    for seed in [1, 2, 3] {
-        let o =
-            Algorithm::GcPso.run(&mm, &Params { pop: 50, iters: 100, seed, local_search: true });
+    for (seed, alg) in [1, 2, 3].into_iter().flat_map(|s| GCPSO.map(|a| (s, a))) {
+        let o = alg.run(&mm, &Params { pop: 50, iters: 100, seed, local_search: true });
         assert!(
             (o.fitness - expected).abs() < 1e-6 * expected,
-            "seed {seed}: {} vs {expected}",
+            "{} seed {seed}: {} vs {expected}",
+            alg.name(),
             o.fitness
         );
         let tt = mm.split(&o.tour);
@@ -454,5 +476,25 @@ fn tiny_instances_do_not_panic() {
                 assert!(is_permutation(&o.tour, n), "{} min-max n {n}", alg.name());
             }
         }
+    }
+}
+
+/// The paper's setting (no local search, population 100, 500 iterations): GC-PSO with the
+/// operators on edge sets finds a 20-point circle's polygon from random tours, where the swap
+/// reading ends 29–101 % above it (seeds 1–5 when this was written) — the edge reading
+/// optimises by itself, without the switch. The polygon is the optimum for the reason given
+/// for the 40-point circle (points in convex position; rounding moves each of the 20 edges by
+/// at most 0.5, far less than any other tour's excess).
+#[test]
+fn gcpso_on_edge_sets_reaches_a_small_circle_without_local_search() {
+    let n = 20;
+    let inst = parse(&tsplib("circle20", "EUC_2D", &circle(n, 1000.0, 0.0, 0.0, 0.3))).unwrap();
+    let m = inst.matrix();
+    let optimum = closed_length(&m, &(0..n as u32).collect::<Vec<_>>());
+    let p = TourProblem::new(m);
+    for seed in 1..=3 {
+        let o = Algorithm::GcPso.run(&p, &params(seed, false));
+        assert!(is_permutation(&o.tour, n));
+        assert_eq!(o.fitness, optimum, "seed {seed}: {} vs {optimum}", o.fitness);
     }
 }

@@ -195,7 +195,7 @@ fn thread_cpu_ns() -> Option<u64> {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Task {
     Tsp { ls: bool, alg: Algorithm },
-    MinMax,
+    MinMax { alg: Algorithm },
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -285,8 +285,10 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
     }
     if modes.contains(&true) {
         for inst in 0..loaded.len() {
-            for run in 0..opts.runs {
-                jobs.push(Job { inst, task: Task::MinMax, run });
+            for alg in [Algorithm::GcPso, Algorithm::GcPsoSwaps] {
+                for run in 0..opts.runs {
+                    jobs.push(Job { inst, task: Task::MinMax { alg }, run });
+                }
             }
         }
     }
@@ -327,7 +329,9 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
                                 if ls { "on" } else { "off" }
                             )
                         }
-                        Task::MinMax => format!("{} two salesmen", l.inst.name),
+                        Task::MinMax { alg } => {
+                            format!("{} two salesmen {}", l.inst.name, alg.name())
+                        }
                     };
                     bar.set_message(label);
                     let wall = Instant::now();
@@ -339,8 +343,8 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
                                 && (l.tsp.fitness(&o.tour) - o.fitness).abs() < 1e-6;
                             (o, ok)
                         }
-                        Task::MinMax => {
-                            let o = Algorithm::GcPso.run(&l.minmax, &params);
+                        Task::MinMax { alg } => {
+                            let o = alg.run(&l.minmax, &params);
                             let ok = is_permutation(&o.tour, l.minmax.nodes())
                                 && (l.minmax.split(&o.tour).makespan() - o.fitness).abs() < 1e-6;
                             (o, ok)
@@ -456,27 +460,31 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
             out,
             "GC-PSO's mean final length against each baseline's (negative: GC-PSO shorter):\n"
         );
-        let _ = writeln!(out, "| instance | GC-PSO mean | vs PSO | vs GA | vs GAPSO |");
-        let _ = writeln!(out, "|---|---:|---:|---:|---:|");
+        let _ = writeln!(out, "| instance | GC-PSO reading | mean | vs PSO | vs GA | vs GAPSO |");
+        let _ = writeln!(out, "|---|---|---:|---:|---:|---:|");
         for (i, l) in loaded.iter().enumerate() {
             let mean_of = |alg| {
                 let rs = collect(i, Task::Tsp { ls, alg });
                 stats(&rs.iter().map(|r| r.fitness).collect::<Vec<_>>()).1
             };
-            let g = mean_of(Algorithm::GcPso);
-            let cell = |alg| {
-                let b = mean_of(alg);
-                format!("{:+.2} %", (g - b) / b * 100.0)
-            };
-            let _ = writeln!(
-                out,
-                "| {} | {} | {} | {} | {} |",
-                l.inst.name,
-                fmt_len(g, false),
-                cell(Algorithm::Pso),
-                cell(Algorithm::Ga),
-                cell(Algorithm::Gapso)
-            );
+            for (reading, alg) in
+                [("edge sets", Algorithm::GcPso), ("swap sequences", Algorithm::GcPsoSwaps)]
+            {
+                let g = mean_of(alg);
+                let cell = |alg| {
+                    let b = mean_of(alg);
+                    format!("{:+.2} %", (g - b) / b * 100.0)
+                };
+                let _ = writeln!(
+                    out,
+                    "| {} | {reading} | {} | {} | {} | {} |",
+                    l.inst.name,
+                    fmt_len(g, false),
+                    cell(Algorithm::Pso),
+                    cell(Algorithm::Ga),
+                    cell(Algorithm::Gapso)
+                );
+            }
         }
         // Plots.
         std::fs::create_dir_all(&opts.out).map_err(|source| BenchError::Output {
@@ -484,11 +492,16 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
             source,
         })?;
         for (i, l) in loaded.iter().enumerate() {
-            let series: Vec<(&str, Vec<f64>)> =
-                [Algorithm::GcPso, Algorithm::Pso, Algorithm::Ga, Algorithm::Gapso]
-                    .iter()
-                    .map(|&alg| (alg.name(), mean_curve(&collect(i, Task::Tsp { ls, alg }))))
-                    .collect();
+            let series: Vec<(&str, Vec<f64>)> = [
+                Algorithm::GcPso,
+                Algorithm::GcPsoSwaps,
+                Algorithm::Pso,
+                Algorithm::Ga,
+                Algorithm::Gapso,
+            ]
+            .iter()
+            .map(|&alg| (alg.name(), mean_curve(&collect(i, Task::Tsp { ls, alg }))))
+            .collect();
             let path = opts.out.join(format!(
                 "convergence-{}-ls-{}.svg",
                 l.inst.name,
@@ -512,27 +525,31 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
         );
         let _ = writeln!(
             out,
-            "| instance | best known | best | mean | worst | std | mean above best known % | ms per run¹ |"
+            "| instance | GC-PSO reading | best known | best | mean | worst | std | mean above best known % | ms per run¹ |"
         );
-        let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|---:|");
+        let _ = writeln!(out, "|---|---|---:|---:|---:|---:|---:|---:|---:|");
         for (i, l) in loaded.iter().enumerate() {
-            let rs = collect(i, Task::MinMax);
-            let f: Vec<f64> = rs.iter().map(|r| r.fitness).collect();
-            let ms: Vec<f64> = rs.iter().map(|r| r.ms).collect();
-            let (best, mean, worst, std) = stats(&f);
-            let bk = known(&l.inst.name).1;
-            let _ = writeln!(
-                out,
-                "| {} | {} | {} | {} | {} | {:.2} | {} | {:.0} |",
-                l.inst.name,
-                bk.map_or("—".to_string(), |b| format!("{b:.2}")),
-                fmt_len(best, true),
-                fmt_len(mean, true),
-                fmt_len(worst, true),
-                std,
-                bk.map_or("—".to_string(), |b| format!("{:.2}", (mean - b) / b * 100.0)),
-                stats(&ms).1
-            );
+            for (reading, alg) in
+                [("edge sets", Algorithm::GcPso), ("swap sequences", Algorithm::GcPsoSwaps)]
+            {
+                let rs = collect(i, Task::MinMax { alg });
+                let f: Vec<f64> = rs.iter().map(|r| r.fitness).collect();
+                let ms: Vec<f64> = rs.iter().map(|r| r.ms).collect();
+                let (best, mean, worst, std) = stats(&f);
+                let bk = known(&l.inst.name).1;
+                let _ = writeln!(
+                    out,
+                    "| {} | {reading} | {} | {} | {} | {} | {:.2} | {} | {:.0} |",
+                    l.inst.name,
+                    bk.map_or("—".to_string(), |b| format!("{b:.2}")),
+                    fmt_len(best, true),
+                    fmt_len(mean, true),
+                    fmt_len(worst, true),
+                    std,
+                    bk.map_or("—".to_string(), |b| format!("{:.2}", (mean - b) / b * 100.0)),
+                    stats(&ms).1
+                );
+            }
         }
         let _ = writeln!(out, "\n¹ mean per run; {clock}.");
     }

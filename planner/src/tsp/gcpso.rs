@@ -3,7 +3,7 @@
 //! # The algorithm
 //!
 //! A swarm of `pop` particles, each a canonical tour `x` with a velocity `v` (a swap sequence,
-//! [`super::swap`]) and a personal best `p`. Every `G = 10` iterations (and at the start) the
+//! [`super::swap`], or an edge set, [`super::edges`]: choice 10) and a personal best `p`. Every `G = 10` iterations (and at the start) the
 //! swarm is **regrouped**: particles are ranked by fitness, the best 20 % become *leaders*, and
 //! each remaining particle (a *follower*) joins a leader drawn uniformly at random, so groups
 //! have varying sizes (some leader may have none). Each iteration, with inertia
@@ -63,6 +63,25 @@
 //!    seeds 1–4: 21.48 / 21.56 / 23.06 / 21.51 s → 21.57 / 21.44 / 21.38 / 21.81 s. Prefixes
 //!    for the inertia term too helped the paper's setting more (eil51 732) but made every one
 //!    of those cell plans about 1 s slower, so the inertia stays choice 1.
+//! 10. **Two readings of the operators** ([`Operators`]). §5.2 calls a velocity "a set of
+//!     particle exchange order" and `⊕` the conduct of those exchanges, which is the swap
+//!     reading of choices 1–9 ([`Operators::Swaps`]); but it defines `+` as "the union of two
+//!     edge sets", `−` as a "difference set" of two positions, and says the operators carry
+//!     "the rule of particle crossover". Read on edges ([`Operators::Edges`], the default,
+//!     [`super::edges`]): a position is its tour's edge set, `p_j − x` the edges of `p_j` that
+//!     `x` lacks, `c·` keeps each edge with probability `min(1, |c|)` (choice 1's rule), `+`
+//!     concatenates, and `x ⊕ v` rebuilds the tour from the anchor along `v`'s edges where
+//!     it can, then along `x`'s own, then in `x`'s order (no distance is consulted). The
+//!     follower takes all three terms of eq. (14) against its tour before the move, as
+//!     written (edges, unlike greedy swaps, do not depend on each other's order), and is
+//!     rebuilt once. Measured when choosing (10 runs each, local search off, mean tour):
+//!     eil51 953 → 652, berlin52 16826 → 10578, eil76 1540 → 1157; with local search on,
+//!     eil76 and berlin52 at their optima either way. Both readings run in `bench planner`.
+//!     The cell planner sequences with the swap reading ([`super::Algorithm::GcPsoSwaps`]):
+//!     on the default cell, seeds 1–4, the edge reading's plans were 21.66 / 21.69 / 21.67 /
+//!     23.00 s against 21.57 / 21.44 / 21.38 / 21.81 s. With edges a leader hardly moves (its
+//!     velocity's edges are soon its own), so the swap reading's per-leader iterated local
+//!     search, which the cell plans gain from, is lost.
 //!
 //! # Local search (the switch)
 //!
@@ -72,20 +91,23 @@
 //! searches them too). The search after a move starts only at the nodes whose tour
 //! neighbours the move changed ([`Problem::improve_after`]).
 //!
-//! Why the leaders: a follower's velocity (inertia plus two position differences, clamped to
-//! `n` swaps) is close to a random permutation, so searching it costs a search from scratch
+//! Why the leaders (chosen with the swap reading): a follower's velocity (inertia plus two
+//! position differences, clamped to `n` swaps) is close to a random permutation, so searching it costs a search from scratch
 //! and amounts to a random restart. A leader's velocity only shrinks (choice 2), so its moves
 //! become ever smaller kicks of a local optimum, followed by local search — an iterated local
 //! search per leader, kept in check by the leaders' competition and regrouping. Searching the
 //! leaders costs 20 % of the searches of searching everyone, and the followers still feed the
 //! leader ranking at each regrouping. Measured while choosing (eil76, population 100, 500
 //! iterations, seeds 0–4): searching every particle 1.6 s per run, mean 538.0; searching the
-//! leaders 0.11 s per run, mean 538.2 (optimum 538).
+//! leaders 0.11 s per run, mean 538.2 (optimum 538). The edge reading keeps the same rule: its
+//! followers are crossovers of local optima, and `bench planner` finds every optimum of eil51
+//! and berlin52 with it too.
 //!
 //! # Budget
 //!
 //! `pop` evaluations to initialise, then `pop` per iteration: `pop · (iters + 1)` in all.
 
+use super::edges::{self, EdgeScratch, random_edges, rebuild};
 use super::rng::{below, normal, random_tour, seeded, uniform};
 use super::swap::{
     DiffScratch, Velocity, apply, clamp, difference, random_velocity, scale_into, scale_union_into,
@@ -106,6 +128,19 @@ pub struct Config {
     /// With the local-search switch on, whether followers' new tours are searched too (default
     /// `false`: leaders only, see the module doc).
     pub search_followers: bool,
+    /// How §5.2's operators are read: on edge sets (the default) or on swap sequences.
+    pub operators: Operators,
+}
+
+/// The two readings of §5.2's discrete operators (see the module doc, choice 10).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Operators {
+    /// Positions and velocities as edge sets, `⊕` the crossover that rebuilds the tour
+    /// ([`super::edges`]).
+    Edges,
+    /// Velocities as swap sequences of positions ([`super::swap`]), with choice 9's partial
+    /// moves.
+    Swaps,
 }
 
 impl Default for Config {
@@ -116,6 +151,7 @@ impl Default for Config {
             omega_start: 0.9,
             omega_end: 0.4,
             search_followers: false,
+            operators: Operators::Edges,
         }
     }
 }
@@ -149,6 +185,7 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
     let n = problem.nodes();
     let anchor = problem.anchor();
     let pop = params.pop.max(2);
+    let edges = cfg.operators == Operators::Edges;
     let mut rng = seeded(params.seed);
     let mut tr = Tracker::new(problem, params);
 
@@ -157,7 +194,11 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
             let mut x = random_tour(&mut rng, n, anchor);
             let f = tr.eval(&mut x);
             let vlen = if n >= 3 { below(&mut rng, 1, n + 1) } else { 0 };
-            let v = random_velocity(&mut rng, n, vlen);
+            let v = if edges {
+                random_edges(&mut rng, n, vlen)
+            } else {
+                random_velocity(&mut rng, n, vlen)
+            };
             Particle { p: x.clone(), pf: f, x, f, v }
         })
         .collect();
@@ -169,6 +210,7 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
     let mut group: Vec<usize> = vec![0; pop]; // follower -> index into `leaders`
     let mut is_leader = vec![false; pop];
     let mut ds = DiffScratch::default();
+    let mut es = EdgeScratch::default();
     let mut diff: Velocity = Vec::with_capacity(n);
     let mut newv: Velocity = Vec::with_capacity(3 * n);
     let mut prev: Vec<u32> = Vec::with_capacity(n);
@@ -195,10 +237,7 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
         for li in 0..n_leaders {
             let i = leaders[li];
             let sigma2 = if n_leaders > 1 {
-                let mut k = below(&mut rng, 0, n_leaders - 1);
-                if k >= li {
-                    k += 1;
-                }
+                let k = other(&mut rng, li, n_leaders);
                 let (fi, fk) = (swarm[i].pf, swarm[leaders[k]].pf);
                 if fi < fk { 1.0 } else { ((fk - fi) / (fi + EPS).abs()).exp() }
             } else {
@@ -210,7 +249,11 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
             let q = &mut swarm[i];
             std::mem::swap(&mut q.v, &mut newv);
             prev.clone_from(&q.x);
-            apply(&mut q.x, &q.v);
+            if edges {
+                rebuild(&mut q.x, &q.v, &mut es);
+            } else {
+                apply(&mut q.x, &q.v);
+            }
             q.f = tr.eval_after(&mut q.x, &prev);
             if q.f < q.pf {
                 q.pf = q.f;
@@ -231,32 +274,39 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
             let mut x = std::mem::take(&mut swarm[i].x);
             prev.clone_from(&x);
             newv.clear();
-            // Inertia: interpretation 1 (a prefix here made the cell plans worse).
+            // Inertia: choice 1 (with swaps, a prefix here made the cell plans worse).
             scale_into(&swarm[i].v, omega, &mut rng, &mut newv);
-            apply(&mut x, &newv);
-            // Interpretation 9: a share c of the way from where the follower is now towards
-            // `target`: the first ⌊c·|d| + u⌋ swaps of d = target − x (u uniform, so the
-            // expected share is c), each of which puts one more position of `target` in place.
-            let mut toward = |target: &[u32], c: f64, x: &mut Vec<u32>, rng: &mut _| {
+            if !edges {
+                apply(&mut x, &newv);
+            }
+            // The pull `c·(target − x)`. Edges (choice 10): against the tour before the
+            // move, rebuilt once at the end. Swaps (choice 9): a share c of the way from
+            // where the follower is now, the first ⌊c·|d| + u⌋ swaps of d = target − x (u
+            // uniform, so the expected share is c), each putting one more position in place.
+            let mut pull = |target: &[u32], c: f64, x: &mut Vec<u32>, rng: &mut _| {
                 diff.clear();
-                difference(target, x, &mut ds, &mut diff);
-                let want = super::swap::keep_probability(c) * diff.len() as f64;
-                let k = ((want + uniform(rng)).floor() as usize).min(diff.len());
-                apply(x, &diff[..k]);
-                newv.extend_from_slice(&diff[..k]);
-            };
-            toward(&swarm[lead1].p, s1 * r1, &mut x, &mut rng);
-            if n_leaders > 1 {
-                let mut j2 = below(&mut rng, 0, n_leaders - 1);
-                if j2 >= j1 {
-                    j2 += 1;
+                if edges {
+                    edges::difference(target, x, &mut es, &mut diff);
+                    scale_into(&diff, c, rng, &mut newv);
+                } else {
+                    difference(target, x, &mut ds, &mut diff);
+                    let want = super::swap::keep_probability(c) * diff.len() as f64;
+                    let k = ((want + uniform(rng)).floor() as usize).min(diff.len());
+                    apply(x, &diff[..k]);
+                    newv.extend_from_slice(&diff[..k]);
                 }
-                let lead2 = leaders[j2];
+            };
+            pull(&swarm[lead1].p, s1 * r1, &mut x, &mut rng);
+            if n_leaders > 1 {
+                let lead2 = leaders[other(&mut rng, j1, n_leaders)];
                 let s2 = ((swarm[lead2].pf - fi) / f_scale).exp();
                 let r2 = uniform(&mut rng);
-                toward(&swarm[lead2].p, s2 * r2, &mut x, &mut rng);
+                pull(&swarm[lead2].p, s2 * r2, &mut x, &mut rng);
             }
             clamp(&mut newv, n, &mut rng);
+            if edges {
+                rebuild(&mut x, &newv, &mut es);
+            }
             let q = &mut swarm[i];
             q.x = x;
             std::mem::swap(&mut q.v, &mut newv);
@@ -273,4 +323,10 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
         tr.record();
     }
     tr.finish()
+}
+
+/// A uniform index in `0..count` other than `not` (`count ≥ 2`).
+fn other(rng: &mut super::rng::Rng, not: usize, count: usize) -> usize {
+    let k = below(rng, 0, count - 1);
+    if k >= not { k + 1 } else { k }
 }

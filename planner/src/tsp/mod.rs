@@ -14,8 +14,8 @@
 //!
 //! # Solvers
 //!
-//! [`Algorithm`] runs one of five solvers on any [`Problem`] with one [`Params`]: the paper's
-//! [GC-PSO](gcpso), and the baselines in [`baselines`] (swap-sequence PSO, a GA, Juang's
+//! [`Algorithm`] runs one of six solvers on any [`Problem`] with one [`Params`]: the paper's
+//! [GC-PSO](gcpso) in its two readings of §5.2's operators (edge sets, swap sequences), and the baselines in [`baselines`] (swap-sequence PSO, a GA, Juang's
 //! GA–PSO hybrid, and restarted local search). Each run is a pure function of the problem and
 //! the parameters, seed included.
 //!
@@ -24,12 +24,14 @@
 //! - [`instance`]: TSPLIB reader (EUC_2D, CEIL_2D, ATT, EUC_3D) and TSPLIB's distances.
 //! - [`local_search`]: 2-opt and Or-opt with neighbour lists and don't-look bits.
 //! - [`swap`]: swap sequences, the discrete PSO's velocities, and their operators.
+//! - [`edges`]: edge sets, the second reading of §5.2's operators.
 //! - [`gcpso`], [`baselines`]: the solvers.
 //! - [`minmax`]: two salesmen, min-max, giant tour with an optimal split.
 //! - [`mod@bench`]: `weldcell bench planner`.
 
 pub mod baselines;
 pub mod bench;
+pub mod edges;
 pub mod gcpso;
 pub mod instance;
 pub mod local_search;
@@ -316,11 +318,15 @@ pub struct Outcome {
 /// How many distinct best tours a run keeps ([`Outcome::elites`]).
 pub const ELITES: usize = 4;
 
-/// The five solvers, for callers that choose at run time.
+/// The solvers, for callers that choose at run time.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Algorithm {
-    /// The paper's group-competition PSO ([`gcpso`]).
+    /// The paper's group-competition PSO ([`gcpso`]) with §5.2's operators on edge sets
+    /// ([`gcpso::Operators::Edges`]).
     GcPso,
+    /// GC-PSO with the operators on swap sequences ([`gcpso::Operators::Swaps`]): the cell
+    /// planner's sequencer.
+    GcPsoSwaps,
     /// Swap-sequence PSO ([`baselines::pso`]).
     Pso,
     /// Genetic algorithm ([`baselines::ga`]).
@@ -333,13 +339,20 @@ pub enum Algorithm {
 
 impl Algorithm {
     /// Every algorithm, in table order.
-    pub const ALL: [Algorithm; 5] =
-        [Algorithm::GcPso, Algorithm::Pso, Algorithm::Ga, Algorithm::Gapso, Algorithm::Restarts];
+    pub const ALL: [Algorithm; 6] = [
+        Algorithm::GcPso,
+        Algorithm::GcPsoSwaps,
+        Algorithm::Pso,
+        Algorithm::Ga,
+        Algorithm::Gapso,
+        Algorithm::Restarts,
+    ];
 
     /// The name used in tables and plots.
     pub fn name(self) -> &'static str {
         match self {
             Algorithm::GcPso => "GC-PSO",
+            Algorithm::GcPsoSwaps => "GC-PSO (swap sequences)",
             Algorithm::Pso => "PSO",
             Algorithm::Ga => "GA",
             Algorithm::Gapso => "GAPSO",
@@ -351,6 +364,11 @@ impl Algorithm {
     pub fn run<P: Problem>(self, problem: &P, params: &Params) -> Outcome {
         match self {
             Algorithm::GcPso => gcpso::run(problem, params),
+            Algorithm::GcPsoSwaps => gcpso::run_with(
+                problem,
+                params,
+                &gcpso::Config { operators: gcpso::Operators::Swaps, ..Default::default() },
+            ),
             Algorithm::Pso => baselines::pso(problem, params),
             Algorithm::Ga => baselines::ga(problem, params),
             Algorithm::Gapso => baselines::gapso(problem, params),
