@@ -1,5 +1,6 @@
 //! The dual-robot plan (the paper's §5.4): split the weld joints between the robots, sequence
-//! each robot with GC-PSO on the cost model, balance the robots' times, and write the plan.
+//! each robot with GC-PSO (its swap-sequence reading, [`Algorithm::GcPsoSwaps`]) on the cost
+//! model, balance the robots' times, and write the plan.
 //!
 //! # Model
 //! Each robot's work is a closed tour from its home pose through its joints and back. Its time

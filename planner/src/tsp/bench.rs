@@ -4,9 +4,10 @@
 //! `seed, seed + 1, …`; run `r` of every algorithm uses seed `seed + r`) with the same
 //! population and iteration count. The text returned holds one Markdown table per mode
 //! (best, mean, worst, standard deviation, gap of the mean to the known optimum, mean time per
-//! run), a GC-PSO-versus-baselines table per mode, and, with local search, the two-salesmen
-//! min-max table (GC-PSO with local search on the real-distance matrix, depot = node 1).
-//! The mean convergence curves of GC-PSO, PSO, GA and GAPSO are written as one SVG per
+//! run), a GC-PSO-versus-baselines table per mode with a row for each of GC-PSO's two readings
+//! (edge sets, swap sequences), and, with local search, the two-salesmen min-max table (both
+//! readings with local search on the real-distance matrix, depot = node 1). The mean
+//! convergence curves of both GC-PSO readings, PSO, GA and GAPSO are written as one SVG per
 //! instance and mode into the output directory.
 //!
 //! Runs are spread over threads (`std::thread::scope`); each run's time is the CPU time of
@@ -618,8 +619,13 @@ fn plot(
         .build_cartesian_2d(0..iters, (lo - pad)..(hi + pad))
         .map_err(|e| err(&e))?;
     chart.configure_mesh().x_desc("iteration").y_desc("tour length").draw().map_err(|e| err(&e))?;
-    let colours =
-        [RGBColor(200, 30, 30), RGBColor(30, 60, 200), RGBColor(0, 140, 0), RGBColor(170, 0, 170)];
+    let colours = [
+        RGBColor(200, 30, 30),
+        RGBColor(230, 140, 0),
+        RGBColor(30, 60, 200),
+        RGBColor(0, 140, 0),
+        RGBColor(170, 0, 170),
+    ];
     for (k, (name, ys)) in series.iter().enumerate() {
         let colour = colours[k % colours.len()];
         chart

@@ -11,18 +11,24 @@
 //! - `a − b` ([`difference`]) is the set difference: the edges of tour `a` that tour `b`
 //!   lacks (in either direction), in `a`'s order;
 //! - `c · v` keeps each edge independently with probability `min(1, |c|)`
-//!   ([`super::swap::scale_into`], the same rule as for swaps) and `+` concatenates (a
-//!   repeated edge changes nothing);
-//! - `x ⊕ v` ([`rebuild`]) is the crossover of `v` with `x`: the tour is rebuilt from the
-//!   anchor, each next node taken, in this order of preference, along an edge of `v` (the
-//!   first such edge in `v`'s order), along an edge of `x` (its successor, then its
-//!   predecessor), or as the next node not yet placed in `x`'s order. Each edge of `v` that is
-//!   taken exchanges `x`'s order at that node; no cost or distance is consulted.
+//!   ([`super::swap::scale_into`], the same rule as for swaps) and `+` is the union: the
+//!   edges in order, each once ([`union_in_place`]);
+//! - `x ⊕ v` ([`rebuild`]) is the crossover of `v` with `x`: `x` itself if it already has
+//!   every edge of `v`; otherwise the tour rebuilt from the anchor, each next node taken, in
+//!   this order of preference, along an edge of `v` (the first such edge in `v`'s order), along
+//!   an edge of `x` (its successor, then its predecessor), or as the next node not yet placed
+//!   after it in `x`'s cyclic order. Each edge of `v` that is taken exchanges `x`'s order at
+//!   that node; no cost or distance is consulted.
 //!
-//! Tried and dropped while choosing (`x ⊕ v` as one exchange per missing edge of `v`, `b`
-//! swapped into the place of `a`'s successor, or the inversion that makes them neighbours): each
-//! exchange breaks up to four edges, and the paper setting's mean on eil51 was 1096 (swaps) or
-//! 900 (inversions) against 652 for the rebuild (10 runs).
+//! Edges are undirected: a tour and its reversal are one position. That is exact for symmetric
+//! costs; for asymmetric ones and open paths (the cell's sequencing, which uses the swap
+//! reading) the direction of a leader's edge and the free arc back into an open path's start
+//! are not told apart, a limit of this reading.
+//!
+//! Tried and dropped while choosing (`x ⊕ v` as one exchange per missing edge of `v`: `b`
+//! swapped into the place of `a`'s successor, which breaks up to four edges, or the inversion
+//! that makes them neighbours, which breaks two): the paper setting's mean on eil51 was 1096
+//! (swaps) or 900 (inversions) against 652 for the rebuild (10 runs, seeds 0–9).
 
 use super::rng::{Rng, below};
 
@@ -31,7 +37,7 @@ pub type EdgeSet = Vec<(u32, u32)>;
 
 const NIL: u32 = u32::MAX;
 
-/// Buffers for [`difference`] and [`rebuild`], reused across calls.
+/// Buffers for [`difference`], [`union_in_place`] and [`rebuild`], reused across calls.
 #[derive(Clone, Debug, Default)]
 pub struct EdgeScratch {
     pos: Vec<u32>,
@@ -39,7 +45,56 @@ pub struct EdgeScratch {
     next: Vec<u32>,
     to: Vec<u32>,
     placed: Vec<bool>,
+    skip: Vec<u32>,
     out: Vec<u32>,
+}
+
+impl EdgeScratch {
+    /// Adjacency lists of `v` over nodes `0..n`, each in `v`'s order (pushed back to front,
+    /// read front first).
+    fn lists(&mut self, n: usize, v: &[(u32, u32)]) {
+        self.head.clear();
+        self.head.resize(n, NIL);
+        self.next.clear();
+        self.to.clear();
+        for &(a, b) in v.iter().rev() {
+            for (p, q) in [(b, a), (a, b)] {
+                self.to.push(q);
+                self.next.push(self.head[p as usize]);
+                self.head[p as usize] = (self.to.len() - 1) as u32;
+            }
+        }
+    }
+}
+
+/// `+` on edge sets: keeps the first copy of each undirected edge of `v`, in order, and drops
+/// later copies (and loops `(a, a)`). Nodes must be `< n`.
+pub fn union_in_place(v: &mut EdgeSet, n: usize, s: &mut EdgeScratch) {
+    s.head.clear();
+    s.head.resize(n, NIL);
+    s.next.clear();
+    s.to.clear();
+    let seen = |s: &EdgeScratch, a: u32, b: u32| {
+        let mut e = s.head[a as usize];
+        while e != NIL {
+            if s.to[e as usize] == b {
+                return true;
+            }
+            e = s.next[e as usize];
+        }
+        false
+    };
+    v.retain(|&(a, b)| {
+        if a == b || seen(s, a, b) {
+            return false;
+        }
+        for (p, q) in [(a, b), (b, a)] {
+            s.to.push(q);
+            s.next.push(s.head[p as usize]);
+            s.head[p as usize] = (s.to.len() - 1) as u32;
+        }
+        true
+    });
 }
 
 /// Fills `pos` with the positions of `x` (`pos[x[p]] = p`).
@@ -64,6 +119,7 @@ fn adjacent(pos: &[u32], a: u32, b: u32) -> bool {
 /// Both are permutations of the same nodes `0..n`; nothing is appended for `n < 3`.
 pub fn difference(target: &[u32], current: &[u32], s: &mut EdgeScratch, out: &mut EdgeSet) {
     let n = current.len();
+    debug_assert_eq!(target.len(), n, "tours of different sizes");
     if n < 3 || target.len() != n {
         return;
     }
@@ -76,33 +132,37 @@ pub fn difference(target: &[u32], current: &[u32], s: &mut EdgeScratch, out: &mu
     }
 }
 
-/// `x ⊕ v`: rebuilds `x` in place from `x[0]` (the anchor stays first), taking each next node
+/// `x ⊕ v`: `x` unchanged if it already has every edge of `v` (in either direction);
+/// otherwise `x` rebuilt in place from `x[0]` (the anchor stays first), each next node taken
 /// along the first edge of `v` to a node not yet placed, else `x`'s successor, else `x`'s
-/// predecessor, else the first node not yet placed after it in `x`'s cyclic order. The result
-/// is a permutation of `x`'s nodes (`0..n`); an empty `v` leaves `x` as it is.
+/// predecessor, else the first node not yet placed after it in `x`'s cyclic order. `x` must be
+/// a permutation of `0..n` (checked in debug builds); `v`'s nodes must be `< n`. Tours of fewer
+/// than three nodes are left as they are.
 pub fn rebuild(x: &mut [u32], v: &[(u32, u32)], s: &mut EdgeScratch) {
     let n = x.len();
-    if n < 4 || v.is_empty() {
+    debug_assert!(super::is_permutation(x, n), "not a permutation of 0..{n}");
+    if n < 3 || v.is_empty() {
         return;
     }
-    // Adjacency lists of `v`, each in `v`'s order: pushed back to front, read front first.
-    s.head.clear();
-    s.head.resize(n, NIL);
-    s.next.clear();
-    s.to.clear();
-    for &(a, b) in v.iter().rev() {
-        for (p, q) in [(b, a), (a, b)] {
-            s.to.push(q);
-            s.next.push(s.head[p as usize]);
-            s.head[p as usize] = (s.to.len() - 1) as u32;
-        }
-    }
     positions(x, &mut s.pos);
+    if v.iter().all(|&(a, b)| a == b || adjacent(&s.pos, a, b)) {
+        return;
+    }
+    s.lists(n, v);
     s.placed.clear();
     s.placed.resize(n, false);
+    // skip[q] == q: position q's node is not placed yet; else a position at or after q
+    // (cyclically) from which to look further (path-halving, as in union–find).
+    s.skip.clear();
+    s.skip.extend(0..n as u32);
+    let place = |s: &mut EdgeScratch, node: u32| {
+        s.placed[node as usize] = true;
+        let q = s.pos[node as usize] as usize;
+        s.skip[q] = ((q + 1) % n) as u32;
+        s.out.push(node);
+    };
     s.out.clear();
-    s.out.push(x[0]);
-    s.placed[x[0] as usize] = true;
+    place(s, x[0]);
     while s.out.len() < n {
         let c = s.out[s.out.len() - 1] as usize;
         let mut pick = NIL;
@@ -123,15 +183,17 @@ pub fn rebuild(x: &mut [u32], v: &[(u32, u32)], s: &mut EdgeScratch) {
             } else if !s.placed[pred as usize] {
                 pred
             } else {
+                // The first unplaced position after pc: some position is unplaced.
                 let mut q = (pc + 1) % n;
-                while s.placed[x[q] as usize] {
-                    q = (q + 1) % n;
+                while s.skip[q] as usize != q {
+                    let up = s.skip[q] as usize;
+                    s.skip[q] = s.skip[up];
+                    q = up;
                 }
                 x[q]
             };
         }
-        s.placed[pick as usize] = true;
-        s.out.push(pick);
+        place(s, pick);
     }
     x.copy_from_slice(&s.out);
 }
@@ -186,6 +248,26 @@ mod tests {
     }
 
     #[test]
+    fn the_difference_matches_the_edge_sets_on_random_tours() {
+        let mut rng = seeded(5);
+        let mut s = EdgeScratch::default();
+        for n in [3, 4, 5, 17, 60] {
+            for _ in 0..50 {
+                let target = random_tour(&mut rng, n, 0);
+                let current = random_tour(&mut rng, n, 0);
+                let mut d = Vec::new();
+                difference(&target, &current, &mut s, &mut d);
+                let mut got: Vec<_> = d.iter().map(|&(a, b)| (a.min(b), a.max(b))).collect();
+                got.sort_unstable();
+                let mine = edges_of(&current);
+                let want: Vec<_> =
+                    edges_of(&target).into_iter().filter(|e| !mine.contains(e)).collect();
+                assert_eq!(got, want, "n {n}");
+            }
+        }
+    }
+
+    #[test]
     fn rebuilding_from_all_the_targets_edges_gives_the_target() {
         let mut rng = seeded(7);
         let mut s = EdgeScratch::default();
@@ -193,24 +275,35 @@ mod tests {
             for _ in 0..50 {
                 let target = random_tour(&mut rng, n, 0);
                 let mut x = random_tour(&mut rng, n, 0);
-                let mut d = Vec::new();
-                difference(&target, &x, &mut s, &mut d);
-                let missing = d.len();
-                // With every missing edge in the velocity, each step can follow the target.
-                let mut v = d.clone();
-                v.extend(edges_of(&target).iter().filter(|e| !d.contains(e)).copied());
+                // Every edge of the target in the velocity: each step can follow the target.
+                let v: Vec<_> = (0..n).map(|i| (target[i], target[(i + 1) % n])).collect();
                 rebuild(&mut x, &v, &mut s);
                 assert!(is_permutation(&x, n));
                 assert_eq!(x[0], 0);
-                assert_eq!(edges_of(&x), edges_of(&target), "n {n}, {missing} missing");
+                assert_eq!(edges_of(&x), edges_of(&target), "n {n}");
             }
         }
+    }
+
+    #[test]
+    fn the_union_keeps_each_edge_once_in_order() {
+        let mut s = EdgeScratch::default();
+        let mut v = vec![(1, 2), (3, 4), (2, 1), (5, 5), (4, 3), (1, 3), (1, 2)];
+        union_in_place(&mut v, 6, &mut s);
+        assert_eq!(v, vec![(1, 2), (3, 4), (1, 3)]);
     }
 
     /// Checks each step of a rebuild against the rule, independently of [`rebuild`]'s loop.
     fn follows_the_rule(before: &[u32], v: &[(u32, u32)], after: &[u32]) -> Result<(), String> {
         let n = before.len();
         let at = |t: &[u32], node: u32| t.iter().position(|&u| u == node).unwrap();
+        let neighbours = |a: u32, b: u32| {
+            let (pa, pb) = (at(before, a), at(before, b));
+            (pa + 1) % n == pb || (pb + 1) % n == pa
+        };
+        if n < 3 || v.iter().all(|&(a, b)| a == b || neighbours(a, b)) {
+            return if after == before { Ok(()) } else { Err("changed, with nothing new".into()) };
+        }
         let mut placed = vec![false; n];
         placed[after[0] as usize] = true;
         for k in 1..n {
@@ -245,7 +338,7 @@ mod tests {
     fn rebuild_follows_the_rule_and_keeps_the_anchor_first() {
         let mut rng = seeded(11);
         let mut s = EdgeScratch::default();
-        for n in [4, 9, 51] {
+        for n in [3, 4, 9, 51] {
             for _ in 0..100 {
                 let anchor = below(&mut rng, 0, n) as u32;
                 let mut x = random_tour(&mut rng, n, anchor);
@@ -269,8 +362,16 @@ mod tests {
         let mut s = EdgeScratch::default();
         let mut x = vec![0, 1, 2, 3, 4, 5, 6, 7];
         rebuild(&mut x, &[(1, 5)], &mut s);
-        // From 0: 0's own successor 1, then the velocity's edge 1–5, then 5's successor 6.
-        assert_eq!(&x[..4], &[0, 1, 5, 6]);
-        assert!(is_permutation(&x, 8));
+        // From 0: its successor 1, the velocity's edge 1–5, 5's successor 6, then 7, whose
+        // successor (0) and predecessor (6) are placed: the first unplaced after 7 is 2.
+        assert_eq!(x, vec![0, 1, 5, 6, 7, 2, 3, 4]);
+        // The predecessor when the successor is placed: 7's successor 0 is, so 6 follows.
+        let mut x = vec![0, 1, 2, 3, 4, 5, 6, 7];
+        rebuild(&mut x, &[(1, 7)], &mut s);
+        assert_eq!(x, vec![0, 1, 7, 6, 5, 4, 3, 2]);
+        // A velocity whose edges the tour has changes nothing, not even the direction.
+        let mut x = vec![0, 1, 2, 3, 4, 5, 6, 7];
+        rebuild(&mut x, &[(0, 7), (3, 2)], &mut s);
+        assert_eq!(x, vec![0, 1, 2, 3, 4, 5, 6, 7]);
     }
 }

@@ -2,12 +2,13 @@
 //!
 //! # The algorithm
 //!
-//! A swarm of `pop` particles, each a canonical tour `x` with a velocity `v` (a swap sequence,
-//! [`super::swap`], or an edge set, [`super::edges`]: choice 10) and a personal best `p`. Every `G = 10` iterations (and at the start) the
-//! swarm is **regrouped**: particles are ranked by fitness, the best 20 % become *leaders*, and
-//! each remaining particle (a *follower*) joins a leader drawn uniformly at random, so groups
-//! have varying sizes (some leader may have none). Each iteration, with inertia
-//! `ω = 0.9 · (0.4 / 0.9)^(t / (T − 1))` decaying exponentially from 0.9 to 0.4:
+//! A swarm of `pop` particles, each a canonical tour `x` with a velocity `v` (an edge set,
+//! [`super::edges`], or a swap sequence, [`super::swap`]: choice 10) and a personal best `p`. Every
+//! `G = 10` iterations (and at the start) the swarm is **regrouped**: particles are ranked by
+//! fitness, the best 20 % become *leaders*, and each remaining particle (a *follower*) joins a
+//! leader drawn uniformly at random, so groups have varying sizes (some leader may have none). Each
+//! iteration, with inertia `ω = 0.9 · (0.4 / 0.9)^(t / (T − 1))` decaying exponentially from 0.9 to
+//! 0.4:
 //!
 //! - a **leader** `i` (eq. 12, 13) draws another leader `k`, sets σ² by eq. (7)
 //!   (`1` if `f_i < f_k`, else `exp((f_k − f_i) / |f_i + ε|)`), and moves by
@@ -70,18 +71,25 @@
 //!     "the rule of particle crossover". Read on edges ([`Operators::Edges`], the default,
 //!     [`super::edges`]): a position is its tour's edge set, `p_j − x` the edges of `p_j` that
 //!     `x` lacks, `c·` keeps each edge with probability `min(1, |c|)` (choice 1's rule), `+`
-//!     concatenates, and `x ⊕ v` rebuilds the tour from the anchor along `v`'s edges where
-//!     it can, then along `x`'s own, then in `x`'s order (no distance is consulted). The
-//!     follower takes all three terms of eq. (14) against its tour before the move, as
-//!     written (edges, unlike greedy swaps, do not depend on each other's order), and is
-//!     rebuilt once. Measured when choosing (10 runs each, local search off, mean tour):
-//!     eil51 953 → 652, berlin52 16826 → 10578, eil76 1540 → 1157; with local search on,
-//!     eil76 and berlin52 at their optima either way. Both readings run in `bench planner`.
-//!     The cell planner sequences with the swap reading ([`super::Algorithm::GcPsoSwaps`]):
-//!     on the default cell, seeds 1–4, the edge reading's plans were 21.66 / 21.69 / 21.67 /
-//!     23.00 s against 21.57 / 21.44 / 21.38 / 21.81 s. With edges a leader hardly moves (its
-//!     velocity's edges are soon its own), so the swap reading's per-leader iterated local
-//!     search, which the cell plans gain from, is lost.
+//!     the union (each edge once, in order), and `x ⊕ v` rebuilds the tour from the anchor
+//!     along `v`'s edges where it can, then along `x`'s own, then in `x`'s order (no distance
+//!     is consulted; a tour with every edge of `v` stays as it is). The follower takes both
+//!     pulls of eq. (14) against its tour before the move, as written: an edge difference
+//!     does not go stale when other edges are added first, unlike a greedy swap sequence. It
+//!     is rebuilt once from the union, whose order is the equation's — inertia, own leader,
+//!     other leader — so where two edges compete for a node the earlier term wins. Choices 1
+//!     to 7 hold with edges for swaps: initial velocities are random edge sets of uniform
+//!     length in `1..=n` ([`super::edges::random_edges`]), clamped to `n` edges (a tour has
+//!     `n`). Measured when choosing (10 runs, seeds 0–9, local search off, mean tour):
+//!     eil51 953 → 652, berlin52 16826 → 10578, eil76 1540 → 1157 (before the union kept each
+//!     edge once and a tour that has every edge was left alone; `bench planner` has the
+//!     final figures). The cell planner sequences with the swap reading
+//!     ([`super::Algorithm::GcPsoSwaps`]): on the default cell, seeds 1–4, the edge reading's
+//!     plans were 21.66 / 21.69 / 21.67 / 23.00 s against 21.57 / 21.44 / 21.38 / 21.81 s.
+//!     With edges a leader hardly moves (its velocity's edges are soon its own tour's), so the
+//!     swap reading's per-leader iterated local search, which the cell plans gain from, is
+//!     lost; and edges are undirected, which the cell's asymmetric, open-path costs are not
+//!     ([`super::edges`]).
 //!
 //! # Local search (the switch)
 //!
@@ -91,17 +99,17 @@
 //! searches them too). The search after a move starts only at the nodes whose tour
 //! neighbours the move changed ([`Problem::improve_after`]).
 //!
-//! Why the leaders (chosen with the swap reading): a follower's velocity (inertia plus two
-//! position differences, clamped to `n` swaps) is close to a random permutation, so searching it costs a search from scratch
-//! and amounts to a random restart. A leader's velocity only shrinks (choice 2), so its moves
-//! become ever smaller kicks of a local optimum, followed by local search — an iterated local
-//! search per leader, kept in check by the leaders' competition and regrouping. Searching the
-//! leaders costs 20 % of the searches of searching everyone, and the followers still feed the
-//! leader ranking at each regrouping. Measured while choosing (eil76, population 100, 500
+//! Why the leaders (chosen with the swap reading): a follower's velocity (inertia plus two position
+//! differences, clamped to `n` swaps) is close to a random permutation, so searching it costs a
+//! search from scratch and amounts to a random restart. A leader's velocity only shrinks (choice
+//! 2), so its moves become ever smaller kicks of a local optimum, followed by local search — an
+//! iterated local search per leader, kept in check by the leaders' competition and regrouping.
+//! Searching the leaders costs 20 % of the searches of searching everyone, and the followers still
+//! feed the leader ranking at each regrouping. Measured while choosing (eil76, population 100, 500
 //! iterations, seeds 0–4): searching every particle 1.6 s per run, mean 538.0; searching the
 //! leaders 0.11 s per run, mean 538.2 (optimum 538). The edge reading keeps the same rule: its
-//! followers are crossovers of local optima, and `bench planner` finds every optimum of eil51
-//! and berlin52 with it too.
+//! followers, unsearched, take edges of the leaders' searched tours, and `bench planner` finds the
+//! optima of eil51 and berlin52 with it in every run.
 //!
 //! # Budget
 //!
@@ -185,7 +193,7 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
     let n = problem.nodes();
     let anchor = problem.anchor();
     let pop = params.pop.max(2);
-    let edges = cfg.operators == Operators::Edges;
+    let on_edges = cfg.operators == Operators::Edges;
     let mut rng = seeded(params.seed);
     let mut tr = Tracker::new(problem, params);
 
@@ -194,7 +202,7 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
             let mut x = random_tour(&mut rng, n, anchor);
             let f = tr.eval(&mut x);
             let vlen = if n >= 3 { below(&mut rng, 1, n + 1) } else { 0 };
-            let v = if edges {
+            let v = if on_edges {
                 random_edges(&mut rng, n, vlen)
             } else {
                 random_velocity(&mut rng, n, vlen)
@@ -249,7 +257,7 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
             let q = &mut swarm[i];
             std::mem::swap(&mut q.v, &mut newv);
             prev.clone_from(&q.x);
-            if edges {
+            if on_edges {
                 rebuild(&mut q.x, &q.v, &mut es);
             } else {
                 apply(&mut q.x, &q.v);
@@ -276,7 +284,7 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
             newv.clear();
             // Inertia: choice 1 (with swaps, a prefix here made the cell plans worse).
             scale_into(&swarm[i].v, omega, &mut rng, &mut newv);
-            if !edges {
+            if !on_edges {
                 apply(&mut x, &newv);
             }
             // The pull `c·(target − x)`. Edges (choice 10): against the tour before the
@@ -285,7 +293,7 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
             // uniform, so the expected share is c), each putting one more position in place.
             let mut pull = |target: &[u32], c: f64, x: &mut Vec<u32>, rng: &mut _| {
                 diff.clear();
-                if edges {
+                if on_edges {
                     edges::difference(target, x, &mut es, &mut diff);
                     scale_into(&diff, c, rng, &mut newv);
                 } else {
@@ -303,8 +311,11 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
                 let r2 = uniform(&mut rng);
                 pull(&swarm[lead2].p, s2 * r2, &mut x, &mut rng);
             }
+            if on_edges {
+                edges::union_in_place(&mut newv, n, &mut es);
+            }
             clamp(&mut newv, n, &mut rng);
-            if edges {
+            if on_edges {
                 rebuild(&mut x, &newv, &mut es);
             }
             let q = &mut swarm[i];

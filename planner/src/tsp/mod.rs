@@ -15,9 +15,9 @@
 //! # Solvers
 //!
 //! [`Algorithm`] runs one of six solvers on any [`Problem`] with one [`Params`]: the paper's
-//! [GC-PSO](gcpso) in its two readings of §5.2's operators (edge sets, swap sequences), and the baselines in [`baselines`] (swap-sequence PSO, a GA, Juang's
-//! GA–PSO hybrid, and restarted local search). Each run is a pure function of the problem and
-//! the parameters, seed included.
+//! [GC-PSO](gcpso) in its two readings of §5.2's operators (edge sets, swap sequences), and the
+//! baselines in [`baselines`] (swap-sequence PSO, a GA, Juang's GA–PSO hybrid, and restarted local
+//! search). Each run is a pure function of the problem and the parameters, seed included.
 //!
 //! # Modules
 //!
