@@ -84,8 +84,9 @@
 //!     eil51 953 → 652, berlin52 16826 → 10578, eil76 1540 → 1157 (before the union kept each
 //!     edge once and a tour that has every edge was left alone; `bench planner` has the
 //!     final figures). The cell planner sequences with the swap reading
-//!     ([`super::Algorithm::GcPsoSwaps`]): on the default cell, seeds 1–4, the edge reading's
-//!     plans were 21.66 / 21.69 / 21.67 / 23.00 s against 21.57 / 21.44 / 21.38 / 21.81 s.
+//!     ([`super::Algorithm::GcPsoSwaps`]): on the default cell, seeds 1–8, the edge reading's
+//!     plans had a mean cell time of 21.85 s (median 22.0 s) against 21.69 s (median 21.5 s),
+//!     though it planned faster (2.2–2.9 s warm against 3.0–5.0 s).
 //!     With edges a leader hardly moves (its velocity's edges are soon its own tour's), so the
 //!     swap reading's per-leader iterated local search, which the cell plans gain from, is
 //!     lost; and edges are undirected, which the cell's asymmetric, open-path costs are not
