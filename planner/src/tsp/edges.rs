@@ -338,7 +338,7 @@ mod tests {
     fn rebuild_follows_the_rule_and_keeps_the_anchor_first() {
         let mut rng = seeded(11);
         let mut s = EdgeScratch::default();
-        for n in [3, 4, 9, 51] {
+        for n in [3, 4, 9, 51, 200] {
             for _ in 0..100 {
                 let anchor = below(&mut rng, 0, n) as u32;
                 let mut x = random_tour(&mut rng, n, anchor);
