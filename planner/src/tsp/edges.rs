@@ -20,10 +20,13 @@
 //!   after it in `x`'s cyclic order. Each edge of `v` that is taken exchanges `x`'s order at
 //!   that node; no cost or distance is consulted.
 //!
-//! Edges are undirected: a tour and its reversal are one position. That is exact for symmetric
-//! costs; for asymmetric ones and open paths (the cell's sequencing, which uses the swap
-//! reading) the direction of a leader's edge and the free arc back into an open path's start
-//! are not told apart, a limit of this reading.
+//! **Directions.** Where the problem is symmetric ([`Problem::is_symmetric`]: closed tours
+//! over symmetric costs) edges are undirected, so a tour and its reversal are one position.
+//! Elsewhere — asymmetric costs, open paths such as the cell's sequencing — an edge is the arc
+//! `a → b`: the difference keeps the arcs the current tour lacks in that direction, and the
+//! rebuild follows only `v`'s arcs out of a node and `x`'s successor (not its predecessor).
+//!
+//! [`Problem::is_symmetric`]: super::Problem::is_symmetric
 //!
 //! Tried and dropped while choosing (`x ⊕ v` as one exchange per missing edge of `v`: `b`
 //! swapped into the place of `a`'s successor, which breaks up to four edges, or the inversion
@@ -51,14 +54,17 @@ pub struct EdgeScratch {
 
 impl EdgeScratch {
     /// Adjacency lists of `v` over nodes `0..n`, each in `v`'s order (pushed back to front,
-    /// read front first).
-    fn lists(&mut self, n: usize, v: &[(u32, u32)]) {
+    /// read front first); `directed`: only the arcs out of each node.
+    fn lists(&mut self, n: usize, v: &[(u32, u32)], directed: bool) {
         self.head.clear();
         self.head.resize(n, NIL);
         self.next.clear();
         self.to.clear();
         for &(a, b) in v.iter().rev() {
             for (p, q) in [(b, a), (a, b)] {
+                if directed && p == b {
+                    continue;
+                }
                 self.to.push(q);
                 self.next.push(self.head[p as usize]);
                 self.head[p as usize] = (self.to.len() - 1) as u32;
@@ -67,9 +73,9 @@ impl EdgeScratch {
     }
 }
 
-/// `+` on edge sets: keeps the first copy of each undirected edge of `v`, in order, and drops
-/// later copies (and loops `(a, a)`). Nodes must be `< n`.
-pub fn union_in_place(v: &mut EdgeSet, n: usize, s: &mut EdgeScratch) {
+/// `+` on edge sets: keeps the first copy of each edge of `v` (undirected, or arcs if
+/// `directed`), in order, and drops later copies (and loops `(a, a)`). Nodes must be `< n`.
+pub fn union_in_place(v: &mut EdgeSet, n: usize, directed: bool, s: &mut EdgeScratch) {
     s.head.clear();
     s.head.resize(n, NIL);
     s.next.clear();
@@ -89,6 +95,9 @@ pub fn union_in_place(v: &mut EdgeSet, n: usize, s: &mut EdgeScratch) {
             return false;
         }
         for (p, q) in [(a, b), (b, a)] {
+            if directed && p == b {
+                continue;
+            }
             s.to.push(q);
             s.next.push(s.head[p as usize]);
             s.head[p as usize] = (s.to.len() - 1) as u32;
@@ -106,18 +115,29 @@ fn positions(x: &[u32], pos: &mut Vec<u32>) {
     }
 }
 
-/// Whether `a` and `b` are neighbours, either way round, in the closed tour of positions `pos`.
+/// Whether `b` follows `a` in the closed tour of positions `pos` or, unless `directed`,
+/// precedes it.
 #[inline]
-fn adjacent(pos: &[u32], a: u32, b: u32) -> bool {
+fn adjacent(pos: &[u32], a: u32, b: u32, directed: bool) -> bool {
     let n = pos.len();
+    if directed {
+        return (pos[a as usize] as usize + 1) % n == pos[b as usize] as usize;
+    }
     let d = (pos[a as usize] as usize + n - pos[b as usize] as usize) % n;
     d == 1 || d == n - 1
 }
 
 /// `target − current`: appends to `out` every edge `(target[i], target[i + 1])` of the closed
-/// tour `target` (the last one back to `target[0]`) that `current` lacks in either direction.
-/// Both are permutations of the same nodes `0..n`; nothing is appended for `n < 3`.
-pub fn difference(target: &[u32], current: &[u32], s: &mut EdgeScratch, out: &mut EdgeSet) {
+/// tour `target` (the last one back to `target[0]`) that `current` lacks in either direction,
+/// or, if `directed`, as that arc. Both are permutations of the same nodes `0..n`; nothing is
+/// appended for `n < 3`.
+pub fn difference(
+    target: &[u32],
+    current: &[u32],
+    directed: bool,
+    s: &mut EdgeScratch,
+    out: &mut EdgeSet,
+) {
     let n = current.len();
     debug_assert_eq!(target.len(), n, "tours of different sizes");
     if n < 3 || target.len() != n {
@@ -126,29 +146,30 @@ pub fn difference(target: &[u32], current: &[u32], s: &mut EdgeScratch, out: &mu
     positions(current, &mut s.pos);
     for i in 0..n {
         let (a, b) = (target[i], target[(i + 1) % n]);
-        if !adjacent(&s.pos, a, b) {
+        if !adjacent(&s.pos, a, b, directed) {
             out.push((a, b));
         }
     }
 }
 
-/// `x ⊕ v`: `x` unchanged if it already has every edge of `v` (in either direction);
-/// otherwise `x` rebuilt in place from `x[0]` (the anchor stays first), each next node taken
-/// along the first edge of `v` to a node not yet placed, else `x`'s successor, else `x`'s
+/// `x ⊕ v`: `x` unchanged if it already has every edge of `v` (in either direction, or as that
+/// arc if `directed`); otherwise `x` rebuilt in place from `x[0]` (the anchor stays first),
+/// each next node taken along the first edge of `v` to a node not yet placed (if `directed`,
+/// an arc out of the current node), else `x`'s successor, else (unless `directed`) `x`'s
 /// predecessor, else the first node not yet placed after it in `x`'s cyclic order. `x` must be
 /// a permutation of `0..n` (checked in debug builds); `v`'s nodes must be `< n`. Tours of fewer
 /// than three nodes are left as they are.
-pub fn rebuild(x: &mut [u32], v: &[(u32, u32)], s: &mut EdgeScratch) {
+pub fn rebuild(x: &mut [u32], v: &[(u32, u32)], directed: bool, s: &mut EdgeScratch) {
     let n = x.len();
     debug_assert!(super::is_permutation(x, n), "not a permutation of 0..{n}");
     if n < 3 || v.is_empty() {
         return;
     }
     positions(x, &mut s.pos);
-    if v.iter().all(|&(a, b)| a == b || adjacent(&s.pos, a, b)) {
+    if v.iter().all(|&(a, b)| a == b || adjacent(&s.pos, a, b, directed)) {
         return;
     }
-    s.lists(n, v);
+    s.lists(n, v, directed);
     s.placed.clear();
     s.placed.resize(n, false);
     // skip[q] == q: position q's node is not placed yet; else a position at or after q
@@ -180,7 +201,7 @@ pub fn rebuild(x: &mut [u32], v: &[(u32, u32)], s: &mut EdgeScratch) {
             let (succ, pred) = (x[(pc + 1) % n], x[(pc + n - 1) % n]);
             pick = if !s.placed[succ as usize] {
                 succ
-            } else if !s.placed[pred as usize] {
+            } else if !directed && !s.placed[pred as usize] {
                 pred
             } else {
                 // The first unplaced position after pc: some position is unplaced.
@@ -221,12 +242,13 @@ mod tests {
     use super::super::rng::{random_tour, seeded};
     use super::*;
 
-    fn edges_of(t: &[u32]) -> Vec<(u32, u32)> {
+    /// A tour's edges, sorted: arcs if `directed`, else each as (smaller, larger).
+    fn edges_of(t: &[u32], directed: bool) -> Vec<(u32, u32)> {
         let n = t.len();
         let mut e: Vec<_> = (0..n)
             .map(|i| {
                 let (a, b) = (t[i], t[(i + 1) % n]);
-                (a.min(b), a.max(b))
+                if directed { (a, b) } else { (a.min(b), a.max(b)) }
             })
             .collect();
         e.sort_unstable();
@@ -239,30 +261,44 @@ mod tests {
         let target = [0, 2, 1, 3, 4, 5]; // edges 0-2, 2-1, 1-3, 3-4, 4-5, 5-0
         let mut s = EdgeScratch::default();
         let mut d = Vec::new();
-        difference(&target, &current, &mut s, &mut d);
+        difference(&target, &current, false, &mut s, &mut d);
         assert_eq!(d, vec![(0, 2), (1, 3)]);
-        // A tour and its reversal have the same edges.
+        // As arcs, 2 → 1 is missing too (the current tour has 1 → 2).
         d.clear();
-        difference(&[0, 5, 4, 3, 2, 1], &current, &mut s, &mut d);
+        difference(&target, &current, true, &mut s, &mut d);
+        assert_eq!(d, vec![(0, 2), (2, 1), (1, 3)]);
+        // A tour and its reversal have the same edges, and none of the same arcs.
+        d.clear();
+        difference(&[0, 5, 4, 3, 2, 1], &current, false, &mut s, &mut d);
         assert!(d.is_empty(), "{d:?}");
+        d.clear();
+        difference(&[0, 5, 4, 3, 2, 1], &current, true, &mut s, &mut d);
+        assert_eq!(d.len(), 6, "{d:?}");
     }
 
     #[test]
     fn the_difference_matches_the_edge_sets_on_random_tours() {
         let mut rng = seeded(5);
         let mut s = EdgeScratch::default();
-        for n in [3, 4, 5, 17, 60] {
-            for _ in 0..50 {
-                let target = random_tour(&mut rng, n, 0);
-                let current = random_tour(&mut rng, n, 0);
-                let mut d = Vec::new();
-                difference(&target, &current, &mut s, &mut d);
-                let mut got: Vec<_> = d.iter().map(|&(a, b)| (a.min(b), a.max(b))).collect();
-                got.sort_unstable();
-                let mine = edges_of(&current);
-                let want: Vec<_> =
-                    edges_of(&target).into_iter().filter(|e| !mine.contains(e)).collect();
-                assert_eq!(got, want, "n {n}");
+        for directed in [false, true] {
+            for n in [3, 4, 5, 17, 60] {
+                for _ in 0..50 {
+                    let target = random_tour(&mut rng, n, 0);
+                    let current = random_tour(&mut rng, n, 0);
+                    let mut d = Vec::new();
+                    difference(&target, &current, directed, &mut s, &mut d);
+                    let mut got: Vec<_> = d
+                        .iter()
+                        .map(|&(a, b)| if directed { (a, b) } else { (a.min(b), a.max(b)) })
+                        .collect();
+                    got.sort_unstable();
+                    let mine = edges_of(&current, directed);
+                    let want: Vec<_> = edges_of(&target, directed)
+                        .into_iter()
+                        .filter(|e| !mine.contains(e))
+                        .collect();
+                    assert_eq!(got, want, "n {n}, directed {directed}");
+                }
             }
         }
     }
@@ -271,16 +307,22 @@ mod tests {
     fn rebuilding_from_all_the_targets_edges_gives_the_target() {
         let mut rng = seeded(7);
         let mut s = EdgeScratch::default();
-        for n in [4, 5, 17, 60] {
-            for _ in 0..50 {
-                let target = random_tour(&mut rng, n, 0);
-                let mut x = random_tour(&mut rng, n, 0);
-                // Every edge of the target in the velocity: each step can follow the target.
-                let v: Vec<_> = (0..n).map(|i| (target[i], target[(i + 1) % n])).collect();
-                rebuild(&mut x, &v, &mut s);
-                assert!(is_permutation(&x, n));
-                assert_eq!(x[0], 0);
-                assert_eq!(edges_of(&x), edges_of(&target), "n {n}");
+        for directed in [false, true] {
+            for n in [4, 5, 17, 60] {
+                for _ in 0..50 {
+                    let target = random_tour(&mut rng, n, 0);
+                    let mut x = random_tour(&mut rng, n, 0);
+                    // Every edge of the target in the velocity: each step can follow it.
+                    let v: Vec<_> = (0..n).map(|i| (target[i], target[(i + 1) % n])).collect();
+                    rebuild(&mut x, &v, directed, &mut s);
+                    assert!(is_permutation(&x, n));
+                    assert_eq!(x[0], 0);
+                    if directed {
+                        assert_eq!(x, target, "n {n}: the arcs give the tour itself");
+                    } else {
+                        assert_eq!(edges_of(&x, false), edges_of(&target, false), "n {n}");
+                    }
+                }
             }
         }
     }
@@ -289,19 +331,28 @@ mod tests {
     fn the_union_keeps_each_edge_once_in_order() {
         let mut s = EdgeScratch::default();
         let mut v = vec![(1, 2), (3, 4), (2, 1), (5, 5), (4, 3), (1, 3), (1, 2)];
-        union_in_place(&mut v, 6, &mut s);
+        union_in_place(&mut v, 6, false, &mut s);
         assert_eq!(v, vec![(1, 2), (3, 4), (1, 3)]);
+        // As arcs, 2 → 1 and 4 → 3 are other edges.
+        let mut v = vec![(1, 2), (3, 4), (2, 1), (5, 5), (4, 3), (1, 3), (1, 2)];
+        union_in_place(&mut v, 6, true, &mut s);
+        assert_eq!(v, vec![(1, 2), (3, 4), (2, 1), (4, 3), (1, 3)]);
     }
 
     /// Checks each step of a rebuild against the rule, independently of [`rebuild`]'s loop.
-    fn follows_the_rule(before: &[u32], v: &[(u32, u32)], after: &[u32]) -> Result<(), String> {
+    fn follows_the_rule(
+        before: &[u32],
+        v: &[(u32, u32)],
+        directed: bool,
+        after: &[u32],
+    ) -> Result<(), String> {
         let n = before.len();
         let at = |t: &[u32], node: u32| t.iter().position(|&u| u == node).unwrap();
-        let neighbours = |a: u32, b: u32| {
+        let has = |a: u32, b: u32| {
             let (pa, pb) = (at(before, a), at(before, b));
-            (pa + 1) % n == pb || (pb + 1) % n == pa
+            (pa + 1) % n == pb || (!directed && (pb + 1) % n == pa)
         };
-        if n < 3 || v.iter().all(|&(a, b)| a == b || neighbours(a, b)) {
+        if n < 3 || v.iter().all(|&(a, b)| a == b || has(a, b)) {
             return if after == before { Ok(()) } else { Err("changed, with nothing new".into()) };
         }
         let mut placed = vec![false; n];
@@ -311,7 +362,7 @@ mod tests {
             let along_v = v.iter().find_map(|&(a, b)| {
                 let other = if a == c {
                     b
-                } else if b == c {
+                } else if b == c && !directed {
                     a
                 } else {
                     return None;
@@ -322,7 +373,7 @@ mod tests {
             let (succ, pred) = (before[(pc + 1) % n], before[(pc + n - 1) % n]);
             let want = along_v
                 .or((!placed[succ as usize]).then_some(succ))
-                .or((!placed[pred as usize]).then_some(pred))
+                .or((!directed && !placed[pred as usize]).then_some(pred))
                 .unwrap_or_else(|| {
                     (1..n).map(|d| before[(pc + d) % n]).find(|&u| !placed[u as usize]).unwrap()
                 });
@@ -338,40 +389,51 @@ mod tests {
     fn rebuild_follows_the_rule_and_keeps_the_anchor_first() {
         let mut rng = seeded(11);
         let mut s = EdgeScratch::default();
-        for n in [3, 4, 9, 51, 200] {
-            for _ in 0..100 {
-                let anchor = below(&mut rng, 0, n) as u32;
-                let mut x = random_tour(&mut rng, n, anchor);
-                let before = x.clone();
-                let len = below(&mut rng, 1, 2 * n);
-                let v = random_edges(&mut rng, n, len);
-                rebuild(&mut x, &v, &mut s);
-                assert!(is_permutation(&x, n));
-                assert_eq!(x[0], anchor);
-                follows_the_rule(&before, &v, &x).unwrap();
+        for directed in [false, true] {
+            for n in [3, 4, 9, 51, 200] {
+                for _ in 0..100 {
+                    let anchor = below(&mut rng, 0, n) as u32;
+                    let mut x = random_tour(&mut rng, n, anchor);
+                    let before = x.clone();
+                    let len = below(&mut rng, 1, 2 * n);
+                    let v = random_edges(&mut rng, n, len);
+                    rebuild(&mut x, &v, directed, &mut s);
+                    assert!(is_permutation(&x, n));
+                    assert_eq!(x[0], anchor);
+                    follows_the_rule(&before, &v, directed, &x).unwrap();
+                }
             }
         }
         // An empty velocity changes nothing.
         let mut x = vec![0, 3, 1, 2, 4];
-        rebuild(&mut x, &[], &mut s);
+        rebuild(&mut x, &[], false, &mut s);
         assert_eq!(x, vec![0, 3, 1, 2, 4]);
     }
 
     #[test]
     fn an_edge_of_the_velocity_is_taken_where_both_ends_are_free() {
         let mut s = EdgeScratch::default();
-        let mut x = vec![0, 1, 2, 3, 4, 5, 6, 7];
-        rebuild(&mut x, &[(1, 5)], &mut s);
+        let id = || vec![0, 1, 2, 3, 4, 5, 6, 7];
+        let mut x = id();
+        rebuild(&mut x, &[(1, 5)], false, &mut s);
         // From 0: its successor 1, the velocity's edge 1–5, 5's successor 6, then 7, whose
         // successor (0) and predecessor (6) are placed: the first unplaced after 7 is 2.
         assert_eq!(x, vec![0, 1, 5, 6, 7, 2, 3, 4]);
         // The predecessor when the successor is placed: 7's successor 0 is, so 6 follows.
-        let mut x = vec![0, 1, 2, 3, 4, 5, 6, 7];
-        rebuild(&mut x, &[(1, 7)], &mut s);
+        let mut x = id();
+        rebuild(&mut x, &[(1, 7)], false, &mut s);
         assert_eq!(x, vec![0, 1, 7, 6, 5, 4, 3, 2]);
-        // A velocity whose edges the tour has changes nothing, not even the direction.
-        let mut x = vec![0, 1, 2, 3, 4, 5, 6, 7];
-        rebuild(&mut x, &[(0, 7), (3, 2)], &mut s);
+        // As an arc there is no predecessor step: after 7 the first unplaced after it, 2.
+        let mut x = id();
+        rebuild(&mut x, &[(1, 7)], true, &mut s);
+        assert_eq!(x, vec![0, 1, 7, 2, 3, 4, 5, 6]);
+        // An arc is followed only forwards: 5 → 1 is no way out of 1.
+        let mut x = id();
+        rebuild(&mut x, &[(5, 1)], true, &mut s);
         assert_eq!(x, vec![0, 1, 2, 3, 4, 5, 6, 7]);
+        // A velocity whose edges the tour has changes nothing, not even the direction.
+        let mut x = id();
+        rebuild(&mut x, &[(0, 7), (3, 2)], false, &mut s);
+        assert_eq!(x, id());
     }
 }

@@ -83,14 +83,15 @@
 //!     `n`). Measured when choosing (10 runs, seeds 0–9, local search off, mean tour):
 //!     eil51 953 → 652, berlin52 16826 → 10578, eil76 1540 → 1157 (before the union kept each
 //!     edge once and a tour that has every edge was left alone; `bench planner` has the
-//!     final figures). The cell planner sequences with the swap reading
-//!     ([`super::Algorithm::GcPsoSwaps`]): on the default cell, seeds 1–8, the edge reading's
-//!     plans had a mean cell time of 21.85 s (median 22.0 s) against 21.69 s (median 21.5 s),
-//!     though it planned faster (2.2–2.9 s warm against 3.0–5.0 s).
-//!     With edges a leader hardly moves (its velocity's edges are soon its own tour's), so the
-//!     swap reading's per-leader iterated local search, which the cell plans gain from, is
-//!     lost; and edges are undirected, which the cell's asymmetric, open-path costs are not
-//!     ([`super::edges`]).
+//!     final figures). Edges are arcs where the problem is not symmetric
+//!     ([`Problem::is_symmetric`], [`super::edges`]). The cell planner sequences with the swap
+//!     reading ([`super::Algorithm::GcPsoSwaps`]). On the default cell, seeds 1–16, the edge
+//!     reading with arcs had a mean cell time of 21.51 s against 21.80 s, median 21.51 against
+//!     21.75 s, better on 9 of 16 seeds. The paired difference is not significant (−0.29 s,
+//!     standard deviation 1.0 s). The default seed 1 got 0.36 s worse (21.93 against 21.57 s),
+//!     and planning was hardly faster (2.3–2.6 s against 2.6 s warm). So the sequencer stayed
+//!     the one the runtime figures were measured with. With undirected edges, seeds 1–8 had
+//!     given a mean of 21.85 s against 21.69 s.
 //!
 //! # Local search (the switch)
 //!
@@ -195,6 +196,7 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
     let anchor = problem.anchor();
     let pop = params.pop.max(2);
     let on_edges = cfg.operators == Operators::Edges;
+    let directed = !problem.is_symmetric();
     let mut rng = seeded(params.seed);
     let mut tr = Tracker::new(problem, params);
 
@@ -259,7 +261,7 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
             std::mem::swap(&mut q.v, &mut newv);
             prev.clone_from(&q.x);
             if on_edges {
-                rebuild(&mut q.x, &q.v, &mut es);
+                rebuild(&mut q.x, &q.v, directed, &mut es);
             } else {
                 apply(&mut q.x, &q.v);
             }
@@ -295,7 +297,7 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
             let mut pull = |target: &[u32], c: f64, x: &mut Vec<u32>, rng: &mut _| {
                 diff.clear();
                 if on_edges {
-                    edges::difference(target, x, &mut es, &mut diff);
+                    edges::difference(target, x, directed, &mut es, &mut diff);
                     scale_into(&diff, c, rng, &mut newv);
                 } else {
                     difference(target, x, &mut ds, &mut diff);
@@ -313,11 +315,11 @@ pub fn run_with<P: Problem>(problem: &P, params: &Params, cfg: &Config) -> Outco
                 pull(&swarm[lead2].p, s2 * r2, &mut x, &mut rng);
             }
             if on_edges {
-                edges::union_in_place(&mut newv, n, &mut es);
+                edges::union_in_place(&mut newv, n, directed, &mut es);
             }
             clamp(&mut newv, n, &mut rng);
             if on_edges {
-                rebuild(&mut x, &newv, &mut es);
+                rebuild(&mut x, &newv, directed, &mut es);
             }
             let q = &mut swarm[i];
             q.x = x;

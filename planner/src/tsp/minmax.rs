@@ -341,6 +341,11 @@ impl<C: Cost> Problem for MinMax2<C> {
         self.cost.nodes()
     }
 
+    /// Symmetric costs: the reversed giant tour splits into the same two tours, reversed.
+    fn is_symmetric(&self) -> bool {
+        self.cost.is_symmetric()
+    }
+
     fn anchor(&self) -> u32 {
         self.depot as u32
     }

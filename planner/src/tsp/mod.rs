@@ -177,6 +177,13 @@ pub trait Problem: Sync {
     /// canonical permutation.
     fn improve(&self, scratch: &mut Self::Scratch, tour: &mut [u32]) -> f64;
 
+    /// Whether a tour and its reversal (anchor kept first) always have the same fitness.
+    /// Default `false`, which is always safe: the edge reading of GC-PSO then tells an edge's
+    /// directions apart ([`edges`]).
+    fn is_symmetric(&self) -> bool {
+        false
+    }
+
     /// Like [`improve`](Self::improve) for a `tour` derived from `before` (a local optimum):
     /// an implementation may search only around what changed. Default: `improve`.
     fn improve_after(&self, scratch: &mut Self::Scratch, tour: &mut [u32], before: &[u32]) -> f64 {
@@ -266,6 +273,11 @@ impl<C: Cost> Problem for TourProblem<C> {
 
     fn scratch(&self) -> LocalSearch {
         LocalSearch::new(self.cost.nodes())
+    }
+
+    /// Closed tours over symmetric costs (an open path's free arc into its start is not).
+    fn is_symmetric(&self) -> bool {
+        self.cost.is_symmetric() && self.cost.start().is_none()
     }
 
     fn improve(&self, scratch: &mut LocalSearch, tour: &mut [u32]) -> f64 {
