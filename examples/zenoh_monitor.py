@@ -27,7 +27,7 @@ WIRE_VERSION = 2
 STATUS_BYTES, EVENT_BYTES = 336, 72
 EVENTS = {1: "violation", 2: "violation_end", 3: "wait_start", 4: "wait_end",
           5: "agent_lost", 6: "agent_joined", 7: "deadlock", 8: "weld_done",
-          9: "weld_interrupted", 10: "end", 11: "untrusted"}
+          9: "weld_interrupted", 10: "end", 11: "untrusted", 12: "operator"}
 STATES = ["idle", "moving", "at joint", "waiting", "held", "stopped", "lost", "done"]
 
 

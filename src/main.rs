@@ -53,7 +53,7 @@ enum Command {
         /// Write the gun paths as OBJ polylines to this file.
         #[arg(long)]
         export: Option<PathBuf>,
-        /// Seed of the ant colony.
+        /// Seed of GC-PSO's sequencing and of the ant colony (`--avoidance aco`).
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Search for blocked gun moves: `astar` (default) or the paper's `aco`.
@@ -138,8 +138,8 @@ enum Command {
     Resume(OperatorTarget),
     /// Stop a running cell: every robot stops, the cell ends, every process exits.
     Stop(OperatorTarget),
-    /// Make a demo CA and per-role certificates (coordinator, one per robot's agent, monitor)
-    /// for Zenoh TLS into DIR, which must not exist yet.
+    /// Make a demo CA and per-role certificates (coordinator, one per robot's agent, monitor,
+    /// operator) for Zenoh TLS into DIR, which must not exist yet.
     Certs {
         /// Directory to create.
         dir: PathBuf,
@@ -254,7 +254,9 @@ enum Command {
         #[arg(long)]
         connect: Vec<String>,
         /// Fault injection for tests: `ignore-leases` (moves on whatever the coordinator says),
-        /// `clock-skew=K` (its clock runs K times as fast).
+        /// `report-jump` (reports an impossible pose), `claim-other-id` (sends poses as the
+        /// other robot too), `crash` (aborts in an air move), `clock-skew=K` (its clock runs K
+        /// times as fast).
         #[arg(long, hide = true)]
         fault: Option<String>,
         /// Write the true simulated trajectory to this file (one line per tick).
