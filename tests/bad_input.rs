@@ -179,6 +179,24 @@ fn urdf_without_a_chain_to_the_flange() {
     c.rejects(&["irb2400.urdf", "no chain of joints", "tool0"]);
 }
 
+/// A wrist whose last axis is offset from the others' crossing point: the closed-form IK does
+/// not hold, and loading says so rather than planning with wrong kinematics.
+#[test]
+fn urdf_that_is_not_an_ortho_parallel_wrist_arm() {
+    let c = CellCopy::new();
+    let t = c.read("irb2400.urdf");
+    let j6 = t.find("<joint name=\"joint_6\" type=\"revolute\">").unwrap();
+    let origin = "<origin xyz=\"0 0 0\" rpy=\"0 0 0\"/>";
+    let at = t[j6..].find(origin).unwrap() + j6;
+    let edited = format!(
+        "{}<origin xyz=\"0 0.02 0.01\" rpy=\"0 0 0\"/>{}",
+        &t[..at],
+        &t[at + origin.len()..]
+    );
+    c.write("irb2400.urdf", &edited);
+    c.rejects(&["irb2400.urdf", "not an ortho-parallel-wrist arm", "differ by"]);
+}
+
 #[test]
 fn urdf_that_is_not_xml() {
     let c = CellCopy::new();

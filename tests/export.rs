@@ -454,6 +454,37 @@ fn bad_input_is_refused_and_nothing_is_written() {
     }
 }
 
+/// Invariant (ARCHITECTURE.md): the gates of one plan never hold both robots for each other.
+/// A gate `(at, other, until)` keeps its robot from passing planned work time `at` until
+/// `other` has reached `until`. Robot A's gate `(a, B, b')` and B's gate `(b, A, a')` would
+/// hold both for each other if `a' > a` and `b' > b`: each waits for a point the other can only
+/// reach by passing its own gate. Checked on the real plan of the default cell, which has gates.
+#[test]
+fn the_plans_gates_never_hold_both_robots_for_each_other() {
+    let plan = &fixture().plan;
+    let total: usize = plan.robots.iter().map(|r| r.gates.len()).sum();
+    assert!(total > 0, "the default plan has gates (else this test shows nothing)");
+    for (i, a) in plan.robots.iter().enumerate() {
+        for b in &plan.robots[i + 1..] {
+            for ga in a.gates.iter().filter(|g| g.other == b.robot) {
+                for gb in b.gates.iter().filter(|g| g.other == a.robot) {
+                    assert!(
+                        !(gb.until > ga.at && ga.until > gb.at),
+                        "{} at {} waits for {} to reach {}, which waits at {} for {} to reach {}",
+                        a.robot,
+                        ga.at,
+                        b.robot,
+                        ga.until,
+                        gb.at,
+                        a.robot,
+                        gb.until
+                    );
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn bench_core_replays_the_plan_through_the_safety_core() {
     let fx = fixture();

@@ -353,6 +353,59 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 mod tests {
     use super::*;
 
+    /// The cache key changes with the cell (its hash) and with every parameter that shapes the
+    /// cost model, and not with the worker count, which changes no result (a plan is the same
+    /// on any core count).
+    #[test]
+    fn the_cache_key_follows_the_cell_and_every_shaping_parameter() {
+        let cell = Cell::load_default().unwrap();
+        let base = CostParams::default();
+        let key = cache_key(&cell, &base);
+        let aco = |f: fn(&mut AcoParams)| {
+            let mut a = base.aco;
+            f(&mut a);
+            CostParams { aco: a, ..base }
+        };
+        let variants = [
+            ("aco seed", aco(|a| a.seed += 1)),
+            ("aco beta", aco(|a| a.beta += 1.0)),
+            ("aco rho", aco(|a| a.rho *= 0.5)),
+            ("aco ants", aco(|a| a.ants += 1)),
+            ("aco iterations", aco(|a| a.iterations += 1)),
+            ("aco margin", aco(|a| a.margin += 1)),
+            ("grid margin", CostParams { grid_margin: base.grid_margin + 0.01, ..base }),
+            ("grid budget", CostParams { max_cells: base.max_cells + 1, ..base }),
+            (
+                "avoidance",
+                CostParams {
+                    avoidance: match base.avoidance {
+                        Avoidance::Aco => Avoidance::AStar,
+                        Avoidance::AStar => Avoidance::Aco,
+                    },
+                    ..base
+                },
+            ),
+            (
+                "time model",
+                CostParams {
+                    time_model: match base.time_model {
+                        TimeModel::Limits => TimeModel::Paper,
+                        TimeModel::Paper => TimeModel::Limits,
+                    },
+                    ..base
+                },
+            ),
+        ];
+        for (what, p) in variants {
+            assert_ne!(cache_key(&cell, &p), key, "{what} must change the key");
+        }
+        let workers = CostParams { threads: base.threads + 1, ..base };
+        assert_eq!(cache_key(&cell, &workers), key, "the worker count changes no result");
+        let mut other = cell.clone();
+        other.hash.replace_range(0..1, if other.hash.starts_with('0') { "1" } else { "0" });
+        assert_ne!(cache_key(&other, &base), key, "another cell");
+    }
+
     /// A cost model read back from the cache is the one that was computed, to the bit: a
     /// warm plan must be the cold plan (serde_json's `float_roundtrip`).
     #[test]
