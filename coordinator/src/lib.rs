@@ -6,7 +6,7 @@
 //! - [`run`]: the `weldcell coordinator` process around it — iceoryx2 and (with `--listen`)
 //!   Zenoh in and out, the event log and recovery from it, the plan queryable.
 //! - [`launch`]: `weldcell run`, the launcher; [`operator`]: `weldcell pause | resume | stop`;
-//!   [`bench`]: `weldcell bench runtime`; [`certs`]: `weldcell certs`.
+//!   [`bench`](mod@bench): `weldcell bench runtime`; [`certs`]: `weldcell certs`.
 
 pub mod bench;
 pub mod certs;
