@@ -1,5 +1,5 @@
 //! The dual-robot plan (the paper's §5.4): split the weld joints between the robots, sequence
-//! each robot with GC-PSO (its swap-sequence reading, [`Algorithm::GcPsoSwaps`]) on the cost
+//! each robot with GC-PSO (on swap sequences, [`Algorithm::GcPso`]) on the cost
 //! model, balance the robots' times, and write the plan.
 //!
 //! # Model
@@ -169,7 +169,7 @@ fn sequence(rc: &RobotCosts, joints: &[usize], params: &Params) -> (Vec<usize>, 
             elites: vec![(t, f)],
         }
     } else {
-        Algorithm::GcPsoSwaps.run(&problem, params)
+        Algorithm::GcPso.run(&problem, params)
     };
     // The tour is canonical (home first).
     let order = out.tour.iter().skip(1).map(|&k| joints[k as usize - 1]).collect();
@@ -290,7 +290,7 @@ fn coordinate(
                 other: &other,
             };
             let seed = pso.seed.wrapping_add((round * 2 + k) as u64 * 104_729);
-            let out = Algorithm::GcPsoSwaps.run(&problem, &Params { seed, ..*pso });
+            let out = Algorithm::GcPso.run(&problem, &Params { seed, ..*pso });
             orders[k] = problem.order(&out.tour);
             elites[k] = out.elites.iter().skip(1).map(|(t, _)| problem.order(t)).collect();
         }

@@ -49,8 +49,8 @@ fn bench_prints_tables_and_writes_plots() {
         "### Local search off",
         "### Local search on",
         "| circle12 | GC-PSO |",
-        "| circle12 | GC-PSO (swap sequences) |",
-        "| circle12 | edge sets |",
+        "| circle12 | GC-PSO (edge sets) |",
+        "| circle12 | edge sets (variant) |",
         "| circle12 | swap sequences |",
         "| circle12 | GAPSO |",
         "| circle12 | 2-opt+Or-opt restarts |",
@@ -64,7 +64,7 @@ fn bench_prints_tables_and_writes_plots() {
         let svg = dir.join(format!("plots/convergence-circle12-ls-{mode}.svg"));
         let body = std::fs::read_to_string(&svg).unwrap();
         assert!(body.starts_with("<svg") && body.contains("GC-PSO"), "{}", svg.display());
-        assert!(body.contains("GC-PSO (swap sequences)"), "{}", svg.display());
+        assert!(body.contains("GC-PSO (edge sets)"), "{}", svg.display());
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -43,7 +43,7 @@ fn parse(text: &str) -> Result<Instance, InstanceError> {
 }
 
 /// GC-PSO in both readings of the paper's operators.
-const GCPSO: [Algorithm; 2] = [Algorithm::GcPso, Algorithm::GcPsoSwaps];
+const GCPSO: [Algorithm; 2] = [Algorithm::GcPso, Algorithm::GcPsoEdges];
 
 fn params(seed: u64, local_search: bool) -> Params {
     Params { pop: 100, iters: 500, seed, local_search }
@@ -493,19 +493,9 @@ fn gcpso_on_edge_sets_reaches_a_small_circle_without_local_search() {
     let optimum = closed_length(&m, &(0..n as u32).collect::<Vec<_>>());
     let p = TourProblem::new(m);
     for seed in 1..=3 {
-        let o = Algorithm::GcPso.run(&p, &params(seed, false));
+        let o = Algorithm::GcPsoEdges.run(&p, &params(seed, false));
         assert!(is_permutation(&o.tour, n));
         assert_eq!(o.fitness, optimum, "seed {seed}: {} vs {optimum}", o.fitness);
-    }
-}
-
-#[test]
-fn zz_print() {
-    let p = TourProblem::new(asymmetric(25, 9).with_start(Some(3)));
-    for ls in [false, true] {
-        let o = Algorithm::GcPsoSwaps
-            .run(&p, &Params { pop: 20, iters: 40, seed: 5, local_search: ls });
-        eprintln!("ls {ls} fitness {:?} tour {:?} curve10 {:?}", o.fitness, o.tour, o.curve[10]);
     }
 }
 
@@ -516,9 +506,8 @@ fn zz_print() {
 #[test]
 fn the_swap_reading_runs_as_before_the_edge_reading_was_added() {
     let p = TourProblem::new(asymmetric(25, 9).with_start(Some(3)));
-    let run = |ls| {
-        Algorithm::GcPsoSwaps.run(&p, &Params { pop: 20, iters: 40, seed: 5, local_search: ls })
-    };
+    let run =
+        |ls| Algorithm::GcPso.run(&p, &Params { pop: 20, iters: 40, seed: 5, local_search: ls });
     let off = run(false);
     assert_eq!(off.fitness, 12307.48213733352);
     assert_eq!(

@@ -5,7 +5,7 @@
 //! population and iteration count. The text returned holds one Markdown table per mode
 //! (best, mean, worst, standard deviation, gap of the mean to the known optimum, mean time per
 //! run), a GC-PSO-versus-baselines table per mode with a row for each of GC-PSO's two readings
-//! (edge sets, swap sequences), and, with local search, the two-salesmen min-max table (both
+//! (swap sequences, our edge-set variant), and, with local search, the two-salesmen min-max table (both
 //! readings with local search on the real-distance matrix, depot = node 1). The mean
 //! convergence curves of both GC-PSO readings, PSO, GA and GAPSO are written as one SVG per
 //! instance and mode into the output directory.
@@ -286,7 +286,7 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
     }
     if modes.contains(&true) {
         for inst in 0..loaded.len() {
-            for alg in [Algorithm::GcPso, Algorithm::GcPsoSwaps] {
+            for alg in [Algorithm::GcPso, Algorithm::GcPsoEdges] {
                 for run in 0..opts.runs {
                     jobs.push(Job { inst, task: Task::MinMax { alg }, run });
                 }
@@ -468,9 +468,10 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
                 let rs = collect(i, Task::Tsp { ls, alg });
                 stats(&rs.iter().map(|r| r.fitness).collect::<Vec<_>>()).1
             };
-            for (reading, alg) in
-                [("edge sets", Algorithm::GcPso), ("swap sequences", Algorithm::GcPsoSwaps)]
-            {
+            for (reading, alg) in [
+                ("swap sequences", Algorithm::GcPso),
+                ("edge sets (variant)", Algorithm::GcPsoEdges),
+            ] {
                 let g = mean_of(alg);
                 let cell = |alg| {
                     let b = mean_of(alg);
@@ -495,7 +496,7 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
         for (i, l) in loaded.iter().enumerate() {
             let series: Vec<(&str, Vec<f64>)> = [
                 Algorithm::GcPso,
-                Algorithm::GcPsoSwaps,
+                Algorithm::GcPsoEdges,
                 Algorithm::Pso,
                 Algorithm::Ga,
                 Algorithm::Gapso,
@@ -530,9 +531,10 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
         );
         let _ = writeln!(out, "|---|---|---:|---:|---:|---:|---:|---:|---:|");
         for (i, l) in loaded.iter().enumerate() {
-            for (reading, alg) in
-                [("edge sets", Algorithm::GcPso), ("swap sequences", Algorithm::GcPsoSwaps)]
-            {
+            for (reading, alg) in [
+                ("swap sequences", Algorithm::GcPso),
+                ("edge sets (variant)", Algorithm::GcPsoEdges),
+            ] {
                 let rs = collect(i, Task::MinMax { alg });
                 let f: Vec<f64> = rs.iter().map(|r| r.fitness).collect();
                 let ms: Vec<f64> = rs.iter().map(|r| r.ms).collect();

@@ -1,5 +1,7 @@
-//! Edge sets: the second reading of the paper's discrete operators (§5.2), used by
-//! [GC-PSO](super::gcpso) with [`Operators::Edges`](super::gcpso::Operators::Edges).
+//! Edge sets: our variant reading of the paper's discrete operators (§5.2), used by
+//! [GC-PSO](super::gcpso) with [`Operators::Edges`](super::gcpso::Operators::Edges)
+//! ([`Algorithm::GcPsoEdges`](super::Algorithm::GcPsoEdges)). The issue's reading, and the
+//! default, is the swap sequences of [`super::swap`].
 //!
 //! §5.2 calls a velocity "a set of particle exchange order" (the swap sequences of
 //! [`super::swap`]) but defines `+` as "the union of two edge sets", `−` as "the difference set
@@ -13,12 +15,13 @@
 //! - `c · v` keeps each edge independently with probability `min(1, |c|)`
 //!   ([`super::swap::scale_into`], the same rule as for swaps) and `+` is the union: the
 //!   edges in order, each once ([`union_in_place`]);
-//! - `x ⊕ v` ([`rebuild`]) is the crossover of `v` with `x`: `x` itself if it already has
-//!   every edge of `v`; otherwise the tour rebuilt from the anchor, each next node taken, in
-//!   this order of preference, along an edge of `v` (the first such edge in `v`'s order), along
-//!   an edge of `x` (its successor, then its predecessor), or as the next node not yet placed
-//!   after it in `x`'s cyclic order. Each edge of `v` that is taken exchanges `x`'s order at
-//!   that node; no cost or distance is consulted.
+//! - `x ⊕ v` ([`rebuild`]) is a crossover of `v` with `x`, of our design (the paper gives no
+//!   rule for it): `x` itself if it already has every edge of `v`; otherwise the tour rebuilt
+//!   from the anchor, each next node taken, in this order of preference, along an edge of `v`
+//!   (the first such edge in `v`'s order), along an edge of `x` (its successor, then its
+//!   predecessor), or as the next node not yet placed after it in `x`'s cyclic order. Each
+//!   edge of `v` that is taken exchanges `x`'s order at that node; no cost or distance is
+//!   consulted.
 //!
 //! **Directions.** Where the problem is symmetric ([`Problem::is_symmetric`]: closed tours
 //! over symmetric costs) edges are undirected, so a tour and its reversal are one position.

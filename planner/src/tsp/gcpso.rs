@@ -2,8 +2,8 @@
 //!
 //! # The algorithm
 //!
-//! A swarm of `pop` particles, each a canonical tour `x` with a velocity `v` (an edge set,
-//! [`super::edges`], or a swap sequence, [`super::swap`]: choice 10) and a personal best `p`. Every
+//! A swarm of `pop` particles, each a canonical tour `x` with a velocity `v` (a swap sequence,
+//! [`super::swap`]; or an edge set in our variant, choice 10) and a personal best `p`. Every
 //! `G = 10` iterations (and at the start) the swarm is **regrouped**: particles are ranked by
 //! fitness, the best 20 % become *leaders*, and each remaining particle (a *follower*) joins a
 //! leader drawn uniformly at random, so groups have varying sizes (some leader may have none). Each
@@ -38,7 +38,8 @@
 //!    `f_i` is the fitness of its current tour.
 //! 5. **Normalised s₂**: eq. (10)'s `s₂ = exp(f_{j₂} − f_i)` overflows on raw tour lengths
 //!    (and depends on their unit). It is computed as `exp((f_{j₂} − f_i) / f*)` with `f*` the
-//!    population's current best fitness, making it scale-free like s₁ and σ².
+//!    swarm's best personal-best fitness at the start of the iteration, making it scale-free
+//!    like s₁ and σ².
 //!    `s₁ = exp((f_i − f_{j₁}) / (|f_i| + ε))` is as published. ε = 1e-12.
 //! 6. **Velocity clamp** (Clerc's v_max): a follower's velocity longer than `n` swaps keeps a
 //!    uniformly random `n` of them, in order ([`super::swap::clamp`]; any two tours differ by at
@@ -64,34 +65,37 @@
 //!    seeds 1–4: 21.48 / 21.56 / 23.06 / 21.51 s → 21.57 / 21.44 / 21.38 / 21.81 s. Prefixes
 //!    for the inertia term too helped the paper's setting more (eil51 732) but made every one
 //!    of those cell plans about 1 s slower, so the inertia stays choice 1.
-//! 10. **Two readings of the operators** ([`Operators`]). §5.2 calls a velocity "a set of
+//! 10. **An edge-set variant** ([`Operators::Edges`], [`super::edges`]; the default and the
+//!     issue's reading is [`Operators::Swaps`], choices 1–9). §5.2 calls a velocity "a set of
 //!     particle exchange order" and `⊕` the conduct of those exchanges, which is the swap
-//!     reading of choices 1–9 ([`Operators::Swaps`]); but it defines `+` as "the union of two
-//!     edge sets", `−` as a "difference set" of two positions, and says the operators carry
-//!     "the rule of particle crossover". Read on edges ([`Operators::Edges`], the default,
-//!     [`super::edges`]): a position is its tour's edge set, `p_j − x` the edges of `p_j` that
-//!     `x` lacks, `c·` keeps each edge with probability `min(1, |c|)` (choice 1's rule), `+`
-//!     the union (each edge once, in order), and `x ⊕ v` rebuilds the tour from the anchor
-//!     along `v`'s edges where it can, then along `x`'s own, then in `x`'s order (no distance
-//!     is consulted; a tour with every edge of `v` stays as it is). The follower takes both
-//!     pulls of eq. (14) against its tour before the move, as written: an edge difference
-//!     does not go stale when other edges are added first, unlike a greedy swap sequence. It
-//!     is rebuilt once from the union, whose order is the equation's — inertia, own leader,
-//!     other leader — so where two edges compete for a node the earlier term wins. Choices 1
-//!     to 7 hold with edges for swaps: initial velocities are random edge sets of uniform
-//!     length in `1..=n` ([`super::edges::random_edges`]), clamped to `n` edges (a tour has
-//!     `n`). Measured when choosing (10 runs, seeds 0–9, local search off, mean tour):
-//!     eil51 953 → 652, berlin52 16826 → 10578, eil76 1540 → 1157 (before the union kept each
-//!     edge once and a tour that has every edge was left alone; `bench planner` has the
-//!     final figures). Edges are arcs where the problem is not symmetric
-//!     ([`Problem::is_symmetric`], [`super::edges`]). The cell planner sequences with the swap
-//!     reading ([`super::Algorithm::GcPsoSwaps`]). On the default cell, seeds 1–16, the edge
-//!     reading with arcs had a mean cell time of 21.51 s against 21.80 s, median 21.51 against
-//!     21.75 s, better on 9 of 16 seeds. The paired difference is not significant (−0.29 s,
-//!     standard deviation 1.0 s). The default seed 1 got 0.36 s worse (21.93 against 21.57 s),
-//!     and planning was hardly faster (2.3–2.6 s against 2.6 s warm). So the sequencer stayed
-//!     the one the runtime figures were measured with. With undirected edges, seeds 1–8 had
-//!     given a mean of 21.85 s against 21.69 s.
+//!     reading; but it also defines `+` as "the union of two edge sets", `−` as a "difference
+//!     set" of two positions, and says the operators carry "the rule of particle crossover".
+//!     The variant takes that side: a position is its tour's edge set, `p_j − x` the edges of
+//!     `p_j` that `x` lacks, `c·` keeps each edge with probability `min(1, |c|)` (choice 1's
+//!     rule), `+` the union (each edge once, in order), and `x ⊕ v` a crossover **of our
+//!     design** that rebuilds the tour from the anchor along `v`'s edges where it can, then
+//!     along `x`'s own, then in `x`'s order (no distance is consulted; a tour with every edge
+//!     of `v` stays as it is). The paper describes no such rebuild and no fall-backs. The
+//!     follower takes both pulls of eq. (14) against its tour before the move, as written,
+//!     and is rebuilt once from the union, whose order is the equation's (inertia, own
+//!     leader, other leader): where two edges compete for a node, the earlier term wins. The
+//!     velocity kept for the next inertia is that clamped union, edges the rebuild could not
+//!     take included. Choices 1 to 7 hold with edges for swaps; initial velocities are random
+//!     edge sets of uniform length in `1..=n` ([`super::edges::random_edges`]), clamped to `n`
+//!     edges (a tour has `n`). New edges come only from those initial velocities and the
+//!     rebuild's fall-backs. Eq. (6)'s Gaussian term is coded but nearly inert: a leader's
+//!     velocity is a subset of itself, its edges are soon the leader's own, and the rebuild
+//!     then leaves the tour alone, so a leader hardly moves. The rebuild was chosen over two
+//!     other `⊕` on eil51, a benchmark instance (see [`super::edges`]). Measured when choosing
+//!     (10 runs, seeds 0–9, local search off, mean tour): eil51 953 → 652, berlin52 16826 →
+//!     10578, eil76 1540 → 1157. That was before the union kept each edge once and before a
+//!     tour with every edge was left alone; `bench planner` has the final figures. Edges are
+//!     arcs where the problem is not symmetric ([`Problem::is_symmetric`]). On the default
+//!     cell (cellplan switched to the variant in a scratch build, seeds 1–16) its mean cell
+//!     time was 0.29 s shorter than the swap reading's (21.51 against 21.80 s). The standard
+//!     deviation of the paired differences was 1.0 s, so the standard error is 0.25 s: not
+//!     significant. The planner keeps the swap reading, with which the runtime figures were
+//!     measured.
 //!
 //! # Local search (the switch)
 //!
@@ -138,7 +142,8 @@ pub struct Config {
     /// With the local-search switch on, whether followers' new tours are searched too (default
     /// `false`: leaders only, see the module doc).
     pub search_followers: bool,
-    /// How §5.2's operators are read: on edge sets (the default) or on swap sequences.
+    /// How §5.2's operators are read: on swap sequences (the default, the issue's reading) or
+    /// on edge sets (our variant).
     pub operators: Operators,
 }
 
@@ -161,7 +166,7 @@ impl Default for Config {
             omega_start: 0.9,
             omega_end: 0.4,
             search_followers: false,
-            operators: Operators::Edges,
+            operators: Operators::Swaps,
         }
     }
 }

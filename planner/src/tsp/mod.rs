@@ -15,7 +15,7 @@
 //! # Solvers
 //!
 //! [`Algorithm`] runs one of six solvers on any [`Problem`] with one [`Params`]: the paper's
-//! [GC-PSO](gcpso) in its two readings of §5.2's operators (edge sets, swap sequences), and the
+//! [GC-PSO](gcpso) (on swap sequences, and our edge-set variant of §5.2's operators), and the
 //! baselines in [`baselines`] (swap-sequence PSO, a GA, Juang's GA–PSO hybrid, and restarted local
 //! search). Each run is a pure function of the problem and the parameters, seed included.
 //!
@@ -24,7 +24,7 @@
 //! - [`instance`]: TSPLIB reader (EUC_2D, CEIL_2D, ATT, EUC_3D) and TSPLIB's distances.
 //! - [`local_search`]: 2-opt and Or-opt with neighbour lists and don't-look bits.
 //! - [`swap`]: swap sequences, the discrete PSO's velocities, and their operators.
-//! - [`edges`]: edge sets, the second reading of §5.2's operators.
+//! - [`edges`]: edge sets, our variant reading of §5.2's operators.
 //! - [`gcpso`], [`baselines`]: the solvers.
 //! - [`minmax`]: two salesmen, min-max, giant tour with an optimal split.
 //! - [`mod@bench`]: `weldcell bench planner`.
@@ -333,12 +333,12 @@ pub const ELITES: usize = 4;
 /// The solvers, for callers that choose at run time.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Algorithm {
-    /// The paper's group-competition PSO ([`gcpso`]) with §5.2's operators on edge sets
-    /// ([`gcpso::Operators::Edges`]).
+    /// The paper's group-competition PSO ([`gcpso`]) with §5.2's operators on swap sequences
+    /// ([`gcpso::Operators::Swaps`], the reading): the cell planner's sequencer.
     GcPso,
-    /// GC-PSO with the operators on swap sequences ([`gcpso::Operators::Swaps`]): the cell
-    /// planner's sequencer.
-    GcPsoSwaps,
+    /// Our edge-set variant of GC-PSO ([`gcpso::Operators::Edges`]): the operators on edge
+    /// sets, `⊕` a crossover of our design ([`edges`]).
+    GcPsoEdges,
     /// Swap-sequence PSO ([`baselines::pso`]).
     Pso,
     /// Genetic algorithm ([`baselines::ga`]).
@@ -353,7 +353,7 @@ impl Algorithm {
     /// Every algorithm, in table order.
     pub const ALL: [Algorithm; 6] = [
         Algorithm::GcPso,
-        Algorithm::GcPsoSwaps,
+        Algorithm::GcPsoEdges,
         Algorithm::Pso,
         Algorithm::Ga,
         Algorithm::Gapso,
@@ -364,7 +364,7 @@ impl Algorithm {
     pub fn name(self) -> &'static str {
         match self {
             Algorithm::GcPso => "GC-PSO",
-            Algorithm::GcPsoSwaps => "GC-PSO (swap sequences)",
+            Algorithm::GcPsoEdges => "GC-PSO (edge sets)",
             Algorithm::Pso => "PSO",
             Algorithm::Ga => "GA",
             Algorithm::Gapso => "GAPSO",
@@ -376,10 +376,10 @@ impl Algorithm {
     pub fn run<P: Problem>(self, problem: &P, params: &Params) -> Outcome {
         match self {
             Algorithm::GcPso => gcpso::run(problem, params),
-            Algorithm::GcPsoSwaps => gcpso::run_with(
+            Algorithm::GcPsoEdges => gcpso::run_with(
                 problem,
                 params,
-                &gcpso::Config { operators: gcpso::Operators::Swaps, ..Default::default() },
+                &gcpso::Config { operators: gcpso::Operators::Edges, ..Default::default() },
             ),
             Algorithm::Pso => baselines::pso(problem, params),
             Algorithm::Ga => baselines::ga(problem, params),
