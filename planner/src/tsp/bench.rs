@@ -26,6 +26,11 @@ use super::instance::{Instance, InstanceError};
 use super::minmax::MinMax2;
 use super::{Algorithm, Matrix, Params, Problem, TourProblem, is_permutation};
 
+/// GC-PSO's rows in the comparison and min-max tables: the swap reading and our
+/// edge-set variant.
+const READINGS: [(&str, Algorithm); 2] =
+    [("swap sequences", Algorithm::GcPso), ("edge sets (variant)", Algorithm::GcPsoEdges)];
+
 /// Where the default instances are looked for, relative to the current directory.
 pub const DEFAULT_DIR: &str = "../shared/benchmarks/tsplib";
 
@@ -286,7 +291,7 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
     }
     if modes.contains(&true) {
         for inst in 0..loaded.len() {
-            for alg in [Algorithm::GcPso, Algorithm::GcPsoEdges] {
+            for (_, alg) in READINGS {
                 for run in 0..opts.runs {
                     jobs.push(Job { inst, task: Task::MinMax { alg }, run });
                 }
@@ -468,10 +473,7 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
                 let rs = collect(i, Task::Tsp { ls, alg });
                 stats(&rs.iter().map(|r| r.fitness).collect::<Vec<_>>()).1
             };
-            for (reading, alg) in [
-                ("swap sequences", Algorithm::GcPso),
-                ("edge sets (variant)", Algorithm::GcPsoEdges),
-            ] {
+            for (reading, alg) in READINGS {
                 let g = mean_of(alg);
                 let cell = |alg| {
                     let b = mean_of(alg);
@@ -531,10 +533,7 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
         );
         let _ = writeln!(out, "|---|---|---:|---:|---:|---:|---:|---:|---:|");
         for (i, l) in loaded.iter().enumerate() {
-            for (reading, alg) in [
-                ("swap sequences", Algorithm::GcPso),
-                ("edge sets (variant)", Algorithm::GcPsoEdges),
-            ] {
+            for (reading, alg) in READINGS {
                 let rs = collect(i, Task::MinMax { alg });
                 let f: Vec<f64> = rs.iter().map(|r| r.fitness).collect();
                 let ms: Vec<f64> = rs.iter().map(|r| r.ms).collect();

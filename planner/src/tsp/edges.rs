@@ -38,7 +38,8 @@
 
 use super::rng::{Rng, below};
 
-/// A velocity on edges: undirected edges `(a, b)` between nodes, in order.
+/// A velocity on edges: edges `(a, b)` between nodes, in order (arcs `a → b` where the
+/// problem is not symmetric).
 pub type EdgeSet = Vec<(u32, u32)>;
 
 const NIL: u32 = u32::MAX;
@@ -56,22 +57,42 @@ pub struct EdgeScratch {
 }
 
 impl EdgeScratch {
-    /// Adjacency lists of `v` over nodes `0..n`, each in `v`'s order (pushed back to front,
-    /// read front first); `directed`: only the arcs out of each node.
-    fn lists(&mut self, n: usize, v: &[(u32, u32)], directed: bool) {
+    /// Empties the adjacency lists over nodes `0..n`.
+    fn clear_lists(&mut self, n: usize) {
         self.head.clear();
         self.head.resize(n, NIL);
         self.next.clear();
         self.to.clear();
-        for &(a, b) in v.iter().rev() {
-            for (p, q) in [(b, a), (a, b)] {
-                if directed && p == b {
-                    continue;
-                }
-                self.to.push(q);
-                self.next.push(self.head[p as usize]);
-                self.head[p as usize] = (self.to.len() - 1) as u32;
+    }
+
+    /// Puts `b` at the front of `a`'s list and, unless `directed`, `a` at the front of `b`'s.
+    fn push_edge(&mut self, a: u32, b: u32, directed: bool) {
+        let arcs: &[(u32, u32)] = if directed { &[(a, b)] } else { &[(a, b), (b, a)] };
+        for &(p, q) in arcs {
+            self.to.push(q);
+            self.next.push(self.head[p as usize]);
+            self.head[p as usize] = (self.to.len() - 1) as u32;
+        }
+    }
+
+    /// Whether `b` is in `a`'s list.
+    fn listed(&self, a: u32, b: u32) -> bool {
+        let mut e = self.head[a as usize];
+        while e != NIL {
+            if self.to[e as usize] == b {
+                return true;
             }
+            e = self.next[e as usize];
+        }
+        false
+    }
+
+    /// Adjacency lists of `v` over nodes `0..n`, each in `v`'s order (pushed back to front,
+    /// read front first); `directed`: only the arcs out of each node.
+    fn lists(&mut self, n: usize, v: &[(u32, u32)], directed: bool) {
+        self.clear_lists(n);
+        for &(a, b) in v.iter().rev() {
+            self.push_edge(a, b, directed);
         }
     }
 }
@@ -79,32 +100,12 @@ impl EdgeScratch {
 /// `+` on edge sets: keeps the first copy of each edge of `v` (undirected, or arcs if
 /// `directed`), in order, and drops later copies (and loops `(a, a)`). Nodes must be `< n`.
 pub fn union_in_place(v: &mut EdgeSet, n: usize, directed: bool, s: &mut EdgeScratch) {
-    s.head.clear();
-    s.head.resize(n, NIL);
-    s.next.clear();
-    s.to.clear();
-    let seen = |s: &EdgeScratch, a: u32, b: u32| {
-        let mut e = s.head[a as usize];
-        while e != NIL {
-            if s.to[e as usize] == b {
-                return true;
-            }
-            e = s.next[e as usize];
-        }
-        false
-    };
+    s.clear_lists(n);
     v.retain(|&(a, b)| {
-        if a == b || seen(s, a, b) {
+        if a == b || s.listed(a, b) {
             return false;
         }
-        for (p, q) in [(a, b), (b, a)] {
-            if directed && p == b {
-                continue;
-            }
-            s.to.push(q);
-            s.next.push(s.head[p as usize]);
-            s.head[p as usize] = (s.to.len() - 1) as u32;
-        }
+        s.push_edge(a, b, directed);
         true
     });
 }
@@ -416,27 +417,40 @@ mod tests {
     #[test]
     fn an_edge_of_the_velocity_is_taken_where_both_ends_are_free() {
         let mut s = EdgeScratch::default();
-        let id = || vec![0, 1, 2, 3, 4, 5, 6, 7];
-        let mut x = id();
-        rebuild(&mut x, &[(1, 5)], false, &mut s);
-        // From 0: its successor 1, the velocity's edge 1–5, 5's successor 6, then 7, whose
-        // successor (0) and predecessor (6) are placed: the first unplaced after 7 is 2.
-        assert_eq!(x, vec![0, 1, 5, 6, 7, 2, 3, 4]);
-        // The predecessor when the successor is placed: 7's successor 0 is, so 6 follows.
-        let mut x = id();
-        rebuild(&mut x, &[(1, 7)], false, &mut s);
-        assert_eq!(x, vec![0, 1, 7, 6, 5, 4, 3, 2]);
-        // As an arc there is no predecessor step: after 7 the first unplaced after it, 2.
-        let mut x = id();
-        rebuild(&mut x, &[(1, 7)], true, &mut s);
-        assert_eq!(x, vec![0, 1, 7, 2, 3, 4, 5, 6]);
-        // An arc is followed only forwards: 5 → 1 is no way out of 1.
-        let mut x = id();
-        rebuild(&mut x, &[(5, 1)], true, &mut s);
-        assert_eq!(x, vec![0, 1, 2, 3, 4, 5, 6, 7]);
-        // A velocity whose edges the tour has changes nothing, not even the direction.
-        let mut x = id();
-        rebuild(&mut x, &[(0, 7), (3, 2)], false, &mut s);
-        assert_eq!(x, id());
+        /// A velocity, directed, the tour rebuilt from `0..8`, and why.
+        type Case<'a> = (&'a [(u32, u32)], bool, [u32; 8], &'a str);
+        let cases: [Case; 5] = [
+            (
+                &[(1, 5)],
+                false,
+                [0, 1, 5, 6, 7, 2, 3, 4],
+                "0's successor 1, the edge 1–5, 5's successor 6, then 7, whose successor (0) \
+                 and predecessor (6) are placed: the first unplaced after 7 is 2",
+            ),
+            (
+                &[(1, 7)],
+                false,
+                [0, 1, 7, 6, 5, 4, 3, 2],
+                "the predecessor when the successor is placed: 7's successor 0 is, so 6",
+            ),
+            (
+                &[(1, 7)],
+                true,
+                [0, 1, 7, 2, 3, 4, 5, 6],
+                "as an arc, no predecessor step: after 7 the first unplaced after it, 2",
+            ),
+            (&[(5, 1)], true, [0, 1, 2, 3, 4, 5, 6, 7], "an arc is followed only forwards"),
+            (
+                &[(0, 7), (3, 2)],
+                false,
+                [0, 1, 2, 3, 4, 5, 6, 7],
+                "edges the tour has change nothing, not even the direction",
+            ),
+        ];
+        for (v, directed, want, why) in cases {
+            let mut x: Vec<u32> = (0..8).collect();
+            rebuild(&mut x, v, directed, &mut s);
+            assert_eq!(x, want, "{v:?}, directed {directed}: {why}");
+        }
     }
 }
