@@ -100,8 +100,9 @@ enum Command {
         /// Record the run to this MCAP file (a recorder process attached before any robot moves).
         #[arg(long)]
         record: Option<PathBuf>,
-        /// Serve the run live to Foxglove on HOST:PORT (e.g. 127.0.0.1:8765).
-        #[arg(long)]
+        /// Serve the run live to Foxglove on HOST:PORT (without a value: 127.0.0.1:8765,
+        /// Foxglove's default).
+        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = FOXGLOVE_ADDR)]
         foxglove: Option<String>,
         /// Fault injection for tests: ROBOT=FAULT, passed to that robot's agent as `--fault`.
         #[arg(long, hide = true)]
@@ -166,11 +167,16 @@ enum Command {
         /// With --once: the snapshot as JSON.
         #[arg(long)]
         json: bool,
+        /// With --once: stay attached until the first event of this kind (as named in the
+        /// event log: violation, wait_start, weld_done, agent_lost, …), then print the
+        /// snapshot; exit 1 if the cell ends first. For scripts that wait for a near-miss.
+        #[arg(long, value_name = "EVENT", requires = "once", value_parser = parse_event_kind)]
+        until: Option<weldcell_proto::status::EventKind>,
         /// Record to this MCAP file.
         #[arg(long)]
         record: Option<PathBuf>,
-        /// Serve Foxglove's WebSocket on HOST:PORT.
-        #[arg(long)]
+        /// Serve Foxglove's WebSocket on HOST:PORT (without a value: 127.0.0.1:8765).
+        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = FOXGLOVE_ADDR)]
         foxglove: Option<String>,
         /// No dashboard: record/serve until the cell ends.
         #[arg(long)]
@@ -443,6 +449,20 @@ impl From<TimeModelArg> for weldcell_proto::plan::TimeModel {
 /// Exit code for bad input (a cell, plan or argument that does not validate).
 const EXIT_BAD_INPUT: u8 = 2;
 
+/// Where `--foxglove` without an address serves: Foxglove's default WebSocket port, loopback.
+const FOXGLOVE_ADDR: &str = "127.0.0.1:8765";
+
+/// An event kind by its event-log name (`--until`).
+fn parse_event_kind(s: &str) -> Result<weldcell_proto::status::EventKind, String> {
+    weldcell_proto::status::EventKind::from_name(s).ok_or_else(|| {
+        let names: Vec<&str> = (1..=12)
+            .filter_map(weldcell_proto::status::EventKind::from_u8)
+            .map(|k| k.name())
+            .collect();
+        format!("unknown event kind '{s}' (one of: {})", names.join(", "))
+    })
+}
+
 fn load(cell: Option<PathBuf>) -> Result<weldcell_model::Cell, weldcell_model::CellError> {
     match cell {
         Some(p) => weldcell_model::Cell::load(&p),
@@ -629,6 +649,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             connect,
             once,
             json,
+            until,
             record,
             foxglove,
             headless,
@@ -660,6 +681,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 connect,
                 once,
                 json,
+                until,
                 record,
                 foxglove,
                 headless,

@@ -185,6 +185,46 @@ fn monitor_once_shows_both_robots_and_exact_counts_locally_and_over_zenoh_and_th
             "poses of {r}"
         );
     }
+    // The recorder's own count of what it wrote, topic by topic, is what the file holds.
+    let rec_line =
+        stderr.lines().find(|l| l.starts_with("[run] recorded")).expect("recorder report");
+    let rec: serde_json::Value =
+        serde_json::from_str(&rec_line[rec_line.find('{').unwrap()..]).unwrap();
+    let written = rec["recorded"].as_object().unwrap();
+    assert!(written.len() >= 6, "{rec}");
+    for (topic, n) in written {
+        assert_eq!(count(topic), n.as_u64().unwrap(), "{topic}: the file against the recorder");
+    }
+    // The 3-D scene: both robots' capsules, the workpiece mesh whole, both planned paths; and
+    // every link frame of both robots on /tf.
+    let cell = harness::cell();
+    let mut entities = std::collections::BTreeMap::new();
+    for m in msgs.iter().filter(|m| m.0 == "/scene") {
+        use prost::Message;
+        for e in foxglove::messages::SceneUpdate::decode(m.5.as_slice()).unwrap().entities {
+            let size = e.cylinders.len()
+                + e.triangles.iter().map(|t| t.indices.len()).sum::<usize>()
+                + e.lines.iter().map(|l| l.points.len()).sum::<usize>();
+            entities.insert(e.id.clone(), size);
+        }
+    }
+    let tri = cell.workpiece.mesh.triangles.len();
+    assert_eq!(entities.get("workpiece"), Some(&(3 * tri)), "{entities:?}");
+    for r in &cell.robots {
+        assert_eq!(entities.get(&format!("{}/capsules", r.id)), Some(&r.capsules.len()));
+        assert!(entities.get(&format!("{}/planned_path", r.id)).is_some_and(|n| *n > 31));
+    }
+    let mut frames = std::collections::BTreeSet::new();
+    for m in msgs.iter().filter(|m| m.0 == "/tf") {
+        use prost::Message;
+        for t in foxglove::messages::FrameTransforms::decode(m.5.as_slice()).unwrap().transforms {
+            frames.insert(t.child_frame_id);
+        }
+    }
+    for r in &cell.robots {
+        let n = frames.iter().filter(|f| f.starts_with(&format!("{}/link_", r.id))).count();
+        assert!(n >= 7, "{} has {n} link frames: {frames:?}", r.id);
+    }
     // The last status says the run ended, with the summary's counts.
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("summary.json")).unwrap()).unwrap();
@@ -256,20 +296,40 @@ fn a_forced_violation_shows_the_same_count_in_the_monitor_the_log_the_mcap_and_a
             "r2=ignore-leases",
         ],
     );
-    // The live monitor sees it while the cell runs.
+    // The live monitor sees it while the cell runs: once the cell is up, a `monitor --once
+    // --until violation` stays attached until a violation event and a status counting it
+    // have arrived (the event service keeps a history, so it cannot miss one that came
+    // before it attached), then prints its snapshot; it fails if the cell ends first.
     let deadline = Instant::now() + Duration::from_secs(180);
-    let mut seen = None;
-    while seen.is_none() && Instant::now() < deadline {
-        seen =
-            snapshot(&["--prefix", &prefix]).filter(|s| s["violations"].as_u64().unwrap_or(0) >= 1);
-        if seen.is_none() && std::fs::read_to_string(dir.path().join("summary.json")).is_ok() {
-            break; // ended before a snapshot caught it: the recorder's count below still counts
-        }
+    while snapshot(&["--prefix", &prefix]).is_none() {
+        assert!(Instant::now() < deadline, "the cell never came up");
     }
+    let until = Command::new(BIN)
+        .args(["monitor", "--once", "--json", "--until", "violation", "--timeout", "60"])
+        .args(["--prefix", &prefix])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let out = until.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "monitor --until violation: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let seen: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(seen["violations"].as_u64().unwrap() >= 1, "{seen}");
+    assert!(seen["violation_events_seen"].as_u64().unwrap() >= 1, "{seen}");
+    assert!(
+        seen["last_events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|l| l.as_str().unwrap().contains("violation")),
+        "{seen}"
+    );
     let stderr = finish(child, dir.path());
-    if let Some(s) = &seen {
-        check_counts(s, dir.path());
-    }
+    check_counts(&seen, dir.path());
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("summary.json")).unwrap()).unwrap();
     let n = summary["violations"].as_u64().unwrap();
@@ -303,6 +363,25 @@ fn a_forced_violation_shows_the_same_count_in_the_monitor_the_log_the_mcap_and_a
         })
         .count() as u64;
     assert_eq!(recorded, n);
+    // The same bound from the recording alone: each violation's receipt time at the recorder
+    // (the MCAP log time) against the coordinator's detection time (the event's wall_ns).
+    for m in msgs.iter().filter(|m| m.0 == "/weldcell/events") {
+        let e: serde_json::Value = serde_json::from_slice(&m.5).unwrap();
+        if e["event"] == "violation" {
+            let ms = (m.4 as f64 - e["wall_ns"].as_f64().unwrap()) * 1e-6;
+            assert!((0.0..100.0).contains(&ms), "violation {} recorded {ms} ms after", e["seq"]);
+        }
+    }
+    // The report of the recording counts them and marks them on the clearance plot.
+    let out = Command::new(BIN).arg("report").arg(&mcap).arg("--cell").arg(&cell).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rep: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(rep["violations"].as_u64(), Some(n), "{rep}");
+    let svg = std::fs::read_to_string(rep["clearance_plot"].as_str().unwrap()).unwrap();
+    assert!(svg.contains(&format!("violation ({n})")), "the plot's legend marks {n} violations");
+    // The 3-D scene turned the guns red at the near-miss.
+    let red = msgs.iter().filter(|m| m.0 == "/scene").any(|m| scene_has_red_gun(&m.5));
+    assert!(red, "no scene update with a red gun during the violation run");
     // The independent recount: replay the recorded poses in arrival order, each robot at its
     // latest pose, distances by parry3d-f64; count the entries under d_safe.
     let d_safe = RAISED_D_SAFE;
@@ -339,6 +418,16 @@ fn a_forced_violation_shows_the_same_count_in_the_monitor_the_log_the_mcap_and_a
     assert_eq!(episodes, n, "recount from poses: {episodes} episodes (smallest {min_d:.4} m)");
     let min_logged = summary["min_robot_clearance_m"].as_f64().unwrap();
     assert!((min_d - min_logged).abs() < 0.01, "recount {min_d} vs coordinator {min_logged}");
+}
+
+/// Whether a recorded `/scene` message (foxglove.SceneUpdate) draws a gun red: a robot entity
+/// with a red capsule (the arm is blue, an unlit gun amber).
+fn scene_has_red_gun(bytes: &[u8]) -> bool {
+    use prost::Message;
+    let u = foxglove::messages::SceneUpdate::decode(bytes).unwrap();
+    u.entities.iter().any(|e| {
+        e.cylinders.iter().any(|c| c.color.as_ref().is_some_and(|k| k.r > 0.9 && k.g < 0.2))
+    })
 }
 
 /// Reads one WebSocket frame from the server (unmasked), returning its opcode and payload.

@@ -206,30 +206,38 @@ fn zenoh_tls_admits_only_the_cells_identities_and_each_only_on_its_own_keys() {
         "the monitor's put on a command key reached the agent"
     );
 
-    // r1's identity forging poses of r2: dropped, the monitor never sees one among r2's.
+    // Poses of r2 forged by r1's identity, by the monitor's and by the coordinator's (which
+    // may command but never report a robot's pose): each dropped, the monitor never sees one
+    // among r2's.
     let r1 = session(&ep, &pki, "agent-r1").expect("agent identity connects");
+    let admin = session(&ep, &pki, "coordinator").expect("coordinator identity");
     let poses = monitor
         .declare_subscriber(zen::pose_key("default", 1))
         .with(zenoh::handlers::FifoChannel::new(1 << 16))
         .wait()
         .unwrap();
-    let fake = weldcell_proto::wire::PoseSample {
-        robot: 1,
-        session: 0xF0F0_F0F0,
-        seq: 1,
-        ..Default::default()
-    }
-    .sealed();
     let pkey = zen::pose_key("default", 1);
-    for b in put_while_watching(&r1, &pkey, &[fake.encode()], &poses, 200, &err_path) {
-        let p = weldcell_proto::wire::PoseSample::decode(&b).unwrap();
-        assert_ne!(p.session, 0xF0F0_F0F0, "r1's identity put a pose on r2's key");
+    for (who, from, mark) in [
+        ("r1", &r1, 0xF0F0_F0F0u64),
+        ("monitor", &monitor, 0xF0F0_F0F1),
+        ("coordinator", &admin, 0xF0F0_F0F2),
+    ] {
+        let fake = weldcell_proto::wire::PoseSample {
+            robot: 1,
+            session: mark,
+            seq: 1,
+            ..Default::default()
+        }
+        .sealed();
+        for b in put_while_watching(from, &pkey, &[fake.encode()], &poses, 200, &err_path) {
+            let p = weldcell_proto::wire::PoseSample::decode(&b).unwrap();
+            assert_ne!(p.session, mark, "the {who} identity put a pose on r2's key");
+        }
     }
 
     // The control: the cell's coordinator identity may put on command keys, so the same
     // procedure delivers — and the agent refuses these itself: a wrong coordinator session,
     // and a replay of a command it already obeyed.
-    let admin = session(&ep, &pki, "coordinator").expect("coordinator identity");
     let wrong = LeaseSample {
         session: real.session ^ 0x5555,
         seq: 1,
@@ -269,6 +277,17 @@ fn zenoh_tls_admits_only_the_cells_identities_and_each_only_on_its_own_keys() {
     assert!(zenoh::open(c).wait().is_err(), "a client with another CA's certificate connected");
 
     eprintln!("[test] foreign-CA client refused at {:?}", t0.elapsed());
+    // The control of both refusals: the coordinator still serves the cell's identities (a
+    // fresh process, the monitor's certificate), so the refused clients were refused for
+    // their certificates, not by a cell that had stopped listening.
+    let ok = Command::new(BIN)
+        .args(["monitor", "--once", "--json", "--timeout", "20", "--connect", &ep, "--tls"])
+        .arg(&pki)
+        .output()
+        .unwrap();
+    assert!(ok.status.success(), "the monitor identity after the refusals: {ok:?}");
+    let snap: serde_json::Value = serde_json::from_slice(&ok.stdout).unwrap();
+    assert_eq!(snap["ended"], false, "the control attached to a cell still running: {snap}");
     drop((admin, r1, observer, monitor));
 
     let out = run.wait_with_output().unwrap();
@@ -337,24 +356,27 @@ fn two_cells_on_one_host_neither_see_nor_disturb_each_other() {
     // Both under their default prefixes (wc_default_, wc_other_), as a user would run them.
     let a = start(None, "a");
     let b = start(Some(&other), "b");
-    // While both run, each monitor sees its own cell only.
+    // While both run, each monitor sees its own cell only; and the two ran at once: snapshots
+    // of a running A, then a running B, then A still running (a cell runs once, so A ran the
+    // whole time B was seen running).
     let deadline = Instant::now() + Duration::from_secs(120);
-    let (mut saw_a, mut saw_b) = (false, false);
-    while !(saw_a && saw_b) && Instant::now() < deadline {
-        let oa = once(None, &[]);
-        let ob = once(Some(&other), &[]);
-        let ta = String::from_utf8_lossy(&oa.stdout).to_string();
-        let tb = String::from_utf8_lossy(&ob.stdout).to_string();
-        if oa.status.success() {
-            assert!(ta.starts_with("cell default"), "{ta}");
-            saw_a = true;
+    let running = |o: &std::process::Output, name: &str| {
+        let t = String::from_utf8_lossy(&o.stdout).to_string();
+        if o.status.success() {
+            assert!(t.starts_with(&format!("cell {name}")), "{t}");
         }
-        if ob.status.success() {
-            assert!(tb.starts_with("cell other"), "{tb}");
-            saw_b = true;
+        o.status.success() && t.lines().next().is_some_and(|l| l.ends_with("running"))
+    };
+    let mut seen = String::new(); // 'a' and 'b' for each running snapshot, in order
+    while !seen.contains("aba") && Instant::now() < deadline {
+        if running(&once(None, &[]), "default") && !seen.ends_with('a') {
+            seen.push('a');
+        }
+        if running(&once(Some(&other), &[]), "other") && seen.ends_with('a') {
+            seen.push('b');
         }
     }
-    assert!(saw_a && saw_b, "a monitor never attached to its running cell");
+    assert!(seen.contains("aba"), "the two cells were not seen running at once: {seen:?}");
     for (child, dir) in [(a, "a"), (b, "b")] {
         let out = child.wait_with_output().unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -400,7 +422,7 @@ fn another_user_cannot_open_the_cells_iceoryx2_services() {
     }
     assert!(attached.status.success(), "{}", String::from_utf8_lossy(&attached.stderr));
     // … every shared-memory file of the cell is the owner's alone …
-    let mut files = 0;
+    let mut shm = Vec::new();
     for e in std::fs::read_dir("/dev/shm").unwrap().flatten() {
         if e.file_name().to_string_lossy().starts_with(&prefix) {
             use std::os::unix::fs::PermissionsExt;
@@ -414,10 +436,10 @@ fn another_user_cannot_open_the_cells_iceoryx2_services() {
             };
             let mode = meta.permissions().mode();
             assert_eq!(mode & 0o077, 0, "{:?} has mode {mode:o}", e.file_name());
-            files += 1;
+            shm.push(e.file_name().to_string_lossy().to_string());
         }
     }
-    assert!(files > 0, "no shared memory of the cell found under /dev/shm");
+    assert!(!shm.is_empty(), "no shared memory of the cell found under /dev/shm");
     // … and another user's monitor cannot open the cell.
     if is_root() {
         // The other user runs its own copy of weldcell (wherever this checkout lives, the copy
@@ -449,8 +471,29 @@ fn another_user_cannot_open_the_cells_iceoryx2_services() {
             "uid 65534 attached to the cell:\n{}",
             String::from_utf8_lossy(&out.stdout)
         );
-        assert!(stderr.contains("error: "), "{stderr}");
+        // Refused by the cell's own shared memory: the prefix's node counter is the owner's,
+        // so the other user cannot even make an iceoryx2 node under the cell's prefix.
+        assert!(stderr.contains("iceoryx2 node"), "{stderr}");
         eprintln!("[test] uid 65534: {}", stderr.lines().last().unwrap_or(""));
+        // And each of the cell's shared-memory files, opened directly: permission denied.
+        let mut denied = 0;
+        for name in &shm {
+            let path = format!("/dev/shm/{name}");
+            let out = Command::new("setpriv")
+                .args(["--reuid=65534", "--regid=65534", "--clear-groups", "--", "head", "-c", "1"])
+                .arg(&path)
+                .output()
+                .unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            if err.contains("No such file") {
+                continue; // a short-lived segment, gone since it was listed
+            }
+            assert!(!out.status.success(), "uid 65534 read {path}");
+            assert!(err.contains("Permission denied"), "{path}: {err}");
+            denied += 1;
+        }
+        assert!(denied > 0, "no shared memory file of the cell was left to try");
+        eprintln!("[test] uid 65534 denied {denied} of the cell's /dev/shm files");
     } else {
         eprintln!("not root: the uid-drop half of this test needs root (CI runs as root)");
     }

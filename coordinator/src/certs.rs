@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use rcgen::{
-    BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, KeyPair,
+    BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair,
     KeyUsagePurpose,
 };
 
@@ -56,6 +56,7 @@ fn write_all(tmp: &Path, robots: &[String], hosts: &[String]) -> anyhow::Result<
     ca_params.key_usages = vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign];
     let ca_key = KeyPair::generate()?;
     let ca = ca_params.self_signed(&ca_key)?;
+    let issuer = Issuer::from_params(&ca_params, &ca_key);
     let mut names = vec!["ca.pem".to_string()];
     write(tmp, "ca.pem", ca.pem().as_bytes(), false)?;
     let mut roles: Vec<(String, Vec<String>)> = vec![("coordinator".into(), hosts.to_vec())];
@@ -69,7 +70,7 @@ fn write_all(tmp: &Path, robots: &[String], hosts: &[String]) -> anyhow::Result<
         p.extended_key_usages =
             vec![ExtendedKeyUsagePurpose::ServerAuth, ExtendedKeyUsagePurpose::ClientAuth];
         let key = KeyPair::generate()?;
-        let cert = p.signed_by(&key, &ca, &ca_key)?;
+        let cert = p.signed_by(&key, &issuer)?;
         write(tmp, &format!("{role}.pem"), cert.pem().as_bytes(), false)?;
         write(tmp, &format!("{role}.key"), key.serialize_pem().as_bytes(), true)?;
         names.push(format!("{role}.pem"));

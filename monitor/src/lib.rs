@@ -37,6 +37,9 @@ pub struct MonitorArgs {
     pub once: bool,
     /// The snapshot as JSON.
     pub json: bool,
+    /// With `once`: stay attached until an event of this kind has been received and a status
+    /// that counts it, then print the snapshot (an error if the cell ends first).
+    pub until: Option<weldcell_proto::status::EventKind>,
     /// Record to this MCAP file.
     pub record: Option<PathBuf>,
     /// Serve Foxglove's WebSocket on HOST:PORT.
@@ -61,27 +64,61 @@ pub fn run(cell: &Cell, args: &MonitorArgs) -> anyhow::Result<()> {
         args.tls.as_deref(),
         want_poses,
     )?;
-    let mut view = View::new(&cell.name, ids);
+    let mut view = View::new(&cell.name, ids, cell.process.d_ws);
     let timeout = Duration::from_secs_f64(args.timeout.max(0.1));
     if args.once {
         let t0 = Instant::now();
         let mut buf = Vec::new();
         let mut corrupt = 0;
         let mut seen: Option<Instant> = None;
+        // With `until`: the sequence number of the first event of that kind received.
+        let mut awaited: Option<u64> = None;
+        let mut last_sample = Instant::now();
         loop {
             buf.clear();
             src.poll(&mut buf, &mut corrupt)?;
+            if !buf.is_empty() {
+                last_sample = Instant::now();
+            }
             for (at, m) in &buf {
                 view.take(*at, m);
+                if let Msg::Event(e) = m
+                    && awaited.is_none()
+                    && args.until.is_some()
+                    && e.event_kind() == args.until
+                {
+                    awaited = Some(e.seq);
+                }
             }
-            if view.status.is_some() && seen.is_none() {
+            if let Some(kind) = args.until {
+                let counted = awaited.is_some_and(|q| view.status.is_some_and(|s| s.events >= q));
+                if counted {
+                    // A status that counts the event is in: drain briefly, then print.
+                    if seen.is_none() {
+                        seen = Some(Instant::now());
+                    }
+                } else if view.ended() {
+                    anyhow::bail!(
+                        "cell '{}' ended without a '{}' event reaching the monitor",
+                        cell.name,
+                        kind.name()
+                    );
+                } else if last_sample.elapsed() > timeout {
+                    anyhow::bail!(
+                        "nothing from cell '{}' for {:.1} s while waiting for a '{}' event",
+                        cell.name,
+                        args.timeout,
+                        kind.name()
+                    );
+                }
+            } else if view.status.is_some() && seen.is_none() {
                 seen = Some(Instant::now());
             }
             // Once a status is in, drain what else is queued (the event history) briefly.
             if seen.is_some_and(|t| t.elapsed() > Duration::from_millis(100)) {
                 break;
             }
-            if seen.is_none() && t0.elapsed() > timeout {
+            if seen.is_none() && view.status.is_none() && t0.elapsed() > timeout {
                 anyhow::bail!(
                     "no status from cell '{}' within {:.1} s ({}); is it running?",
                     cell.name,

@@ -7,8 +7,8 @@
 //! - `/weldcell/events` — every cell event, with its sequence number.
 //! - `/weldcell/robot/<id>/pose` — every pose: session, sequence number, the agent's clock,
 //!   joint angles, state, welds.
-//! - `/scene` (foxglove.SceneUpdate) — robot capsules (a gun turns red inside the hold margin),
-//!   the workpiece mesh and the planned TCP paths; `/tf` (foxglove.FrameTransforms) — every
+//! - `/scene` (foxglove.SceneUpdate) — robot capsules (a gun turns red inside the hold margin of
+//!   the other robot or under d_ws from the part), the workpiece mesh and the planned TCP paths; `/tf` (foxglove.FrameTransforms) — every
 //!   link frame. Both at most every [`SCENE_PERIOD`].
 
 use std::collections::BTreeMap;
@@ -55,7 +55,8 @@ pub struct Recorder<'a> {
     tf: Channel<FrameTransforms>,
     paths: Vec<Vec<[f64; 3]>>,
     q: Vec<Option<Joints>>,
-    hot: bool,
+    /// Per robot: its gun is under its margin (drawn red).
+    hot: Vec<bool>,
     last_scene: Option<Instant>,
     last_static: Option<Instant>,
     counts: Counts,
@@ -136,7 +137,7 @@ impl<'a> Recorder<'a> {
             tf,
             paths,
             q: vec![None; cell.robots.len()],
-            hot: false,
+            hot: vec![false; cell.robots.len()],
             last_scene: None,
             last_static: None,
             counts: Counts::new(),
@@ -191,7 +192,15 @@ impl<'a> Recorder<'a> {
                     "ended": s.flags & weldcell_proto::status::ENDED != 0,
                     "robots": robots,
                 });
-                self.hot = s.gun_clearance < s.margin || s.robot_clearance < s.margin;
+                // A gun is hot when its robot is inside the hold margin of the other robot
+                // (gun–gun or any link pair) or its gun/arm is under d_ws from the part.
+                let near = s.gun_clearance < s.margin || s.robot_clearance < s.margin;
+                for (r, h) in self.hot.iter_mut().enumerate() {
+                    *h = near
+                        || s.robots
+                            .get(r)
+                            .is_some_and(|x| x.workpiece_clearance < self.cell.process.d_ws);
+                }
                 self.log_json(Which::Status, &v, at);
             }
             Msg::Event(e) => {
@@ -259,7 +268,7 @@ impl<'a> Recorder<'a> {
             let mut cylinders = Vec::new();
             let mut spheres = Vec::new();
             for (c, def) in posed.caps.iter().zip(&robot.capsules) {
-                let color = if def.gun && self.hot {
+                let color = if def.gun && self.hot[r] {
                     Color { r: 1.0, g: 0.1, b: 0.1, a: 0.9 }
                 } else if def.gun {
                     Color { r: 0.9, g: 0.7, b: 0.1, a: 0.9 }

@@ -29,6 +29,11 @@ pub struct View {
     pub events: VecDeque<(u64, EventSample)>,
     /// Robot–robot clearance history (m), one per status received.
     pub history: VecDeque<f64>,
+    /// Gun–gun clearance history (m), one per status received.
+    pub gun_history: VecDeque<f64>,
+    /// The cell's workpiece clearance for air moves, d_ws (m): the limit the coordinator
+    /// judges each robot's workpiece clearance against.
+    pub d_ws: f64,
     /// Highest event sequence number seen (per coordinator session).
     pub last_event_seq: u64,
     /// Events missed (sequence gaps).
@@ -43,9 +48,9 @@ pub struct View {
 }
 
 impl View {
-    /// An empty view of cell `cell` with robots `ids`.
-    pub fn new(cell: &str, ids: Vec<String>) -> View {
-        View { cell: cell.to_string(), ids, ..View::default() }
+    /// An empty view of cell `cell` with robots `ids` and workpiece clearance `d_ws` (m).
+    pub fn new(cell: &str, ids: Vec<String>, d_ws: f64) -> View {
+        View { cell: cell.to_string(), ids, d_ws, ..View::default() }
     }
 
     /// Takes one received sample.
@@ -59,9 +64,14 @@ impl View {
                     self.session = s.session;
                 }
                 self.status = Some(*s);
-                self.history.push_back(s.robot_clearance);
-                while self.history.len() > HISTORY {
-                    self.history.pop_front();
+                for (h, d) in [
+                    (&mut self.history, s.robot_clearance),
+                    (&mut self.gun_history, s.gun_clearance),
+                ] {
+                    h.push_back(d);
+                    while h.len() > HISTORY {
+                        h.pop_front();
+                    }
                 }
             }
             Msg::Event(e) => {

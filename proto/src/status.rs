@@ -151,6 +151,11 @@ impl EventKind {
         .copied()
     }
 
+    /// The kind named `name` in the event log, if any.
+    pub fn from_name(name: &str) -> Option<EventKind> {
+        (1..=12).filter_map(EventKind::from_u8).find(|k| k.name() == name)
+    }
+
     /// The name used in the event log (`"event"` field).
     pub fn name(self) -> &'static str {
         match self {

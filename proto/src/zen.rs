@@ -103,7 +103,8 @@ pub fn agent_role(id: &str) -> String {
 /// default; the agent of robot `id` (common name `agent-<id>`) may put only on its own pose key,
 /// subscribe only to its own command key and declare only its own liveliness token; a monitor
 /// (`monitor`) may subscribe to the cell's keys and put on none; a `coordinator` identity
-/// (a standby or a tool of the cell's operator) may do everything on the cell's keys. The
+/// (a standby or a tool of the cell's operator) may put commands, status, events and operator
+/// commands (never poses) and do everything else on the cell's keys. The
 /// rules also name what the coordinator sends each identity (egress), since a router forwards
 /// only what the access control allows; every identity learns where the cell's subscribers
 /// are, so that a denied put is denied by the rule on it, not by the sender's ignorance.
@@ -179,9 +180,17 @@ pub fn access_control(cell: &str, robots: &[(usize, String)]) -> String {
             .to_string(),
     );
     policies.push(r#"{"rules":["monitor-in","monitor-out"],"subjects":["monitor"]}"#.to_string());
+    // A `coordinator` identity (a standby, a tool of the cell's operator) may put what a
+    // coordinator sends — commands, status, events, operator commands — and never a robot's
+    // poses: only the robot's own agent reports where it is.
+    let coordinator_puts = vec![
+        format!("weldcell/{cell}/robot/*/command"),
+        status_key(cell),
+        event_key(cell),
+        operator_key(cell),
+    ];
+    rules.push(rule("coordinator-in-put", &["put", "delete"], "ingress", &coordinator_puts));
     let every = [
-        "put",
-        "delete",
         "declare_subscriber",
         "query",
         "reply",
@@ -191,10 +200,13 @@ pub fn access_control(cell: &str, robots: &[(usize, String)]) -> String {
         "declare_liveliness_subscriber",
     ];
     rules.push(rule("coordinator-in", &every, "ingress", &all));
-    rules.push(rule("coordinator-out", &every, "egress", &all));
+    let mut every_out = every.to_vec();
+    every_out.extend(["put", "delete"]);
+    rules.push(rule("coordinator-out", &every_out, "egress", &all));
     subjects.push(r#"{"id":"coordinator","cert_common_names":["coordinator"]}"#.to_string());
     policies.push(
-        r#"{"rules":["coordinator-in","coordinator-out"],"subjects":["coordinator"]}"#.to_string(),
+        r#"{"rules":["coordinator-in-put","coordinator-in","coordinator-out"],"subjects":["coordinator"]}"#
+            .to_string(),
     );
     format!(
         r#"{{"enabled":true,"default_permission":"deny","rules":[{}],"subjects":[{}],"policies":[{}]}}"#,
