@@ -267,6 +267,25 @@ fn wrong_cell_format_version() {
     c.rejects(&["cell.toml", "format", "reads cell format 1"]);
 }
 
+#[test]
+fn nan_in_a_urdf_joint_origin() {
+    let c = CellCopy::new();
+    c.edit(
+        "irb2400.urdf",
+        r#"<origin xyz="0.1 0 0.615" rpy="0 0 0"/>"#,
+        r#"<origin xyz="0.1 0 0.615" rpy="0 NaN 0"/>"#,
+    );
+    c.rejects(&["irb2400.urdf", "joint 'joint_2'", "non-finite origin"]);
+}
+
+#[test]
+fn infinite_vertex_in_an_obj_mesh() {
+    let c = CellCopy::new();
+    c.write("part.obj", "v 0 0 0.7\nv 1 0 0.7\nv 0 1 0.7\nv 0 inf 0.7\nf 1 2 3\nf 1 2 4\n");
+    c.edit("cell.toml", "mesh = \"workpiece.stl\"", "mesh = \"part.obj\"");
+    c.rejects(&["part.obj", "vertex 4", "non-finite coordinate"]);
+}
+
 /// A 12-triangle box under the joints, as ASCII STL and as OBJ: both formats load.
 #[test]
 fn ascii_stl_and_obj_meshes_load() {

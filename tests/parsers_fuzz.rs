@@ -54,8 +54,11 @@ fn ascii_stl() -> Vec<u8> {
 
 const OBJ: &[u8] = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\n";
 
+/// A fixed seed: the same cases every run (a failure reproduces; CI is deterministic).
+const SEED: u64 = 0x5EED_2026;
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 256, rng_seed: proptest::test_runner::RngSeed::Fixed(SEED), ..ProptestConfig::default() })]
 
     #[test]
     fn cell_toml_never_panics_and_names_the_file((f, c, i) in mutation()) {

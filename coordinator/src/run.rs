@@ -827,7 +827,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         eprintln!("[coordinator] recovered from {}: {line}", args.log.display());
     }
     // The key prefix of remote poses, formatted once.
-    let pose_prefix = format!("weldcell/{}/robot/", cell.name);
+    let pose_prefix = weldcell_proto::zen::robot_prefix(&cell.name);
     let mut last_pass = Instant::now();
     loop {
         let terminated = if args.busy_poll {
@@ -876,12 +876,8 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
                     break;
                 };
                 // The key names the robot; a sample claiming another robot's id is rejected.
-                let keyed = s
-                    .key_expr()
-                    .as_str()
-                    .strip_prefix(pose_prefix.as_str())
-                    .and_then(|k| k.strip_suffix("/pose"))
-                    .and_then(|k| k.parse::<usize>().ok());
+                let keyed =
+                    weldcell_proto::zen::robot_of_pose_key(&pose_prefix, s.key_expr().as_str());
                 match (PoseSample::decode(&s.payload().to_bytes()), keyed) {
                     (Ok(p), Some(kr)) if p.robot as usize == kr => {
                         match robots.iter().position(|&r| r == kr) {

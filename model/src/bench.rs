@@ -143,6 +143,19 @@ pub fn clearance(cell: &Cell, samples: usize, rounds: usize) -> String {
                 .map_or(0.0, |c| c.distance)
         });
         row("gun + arm–workpiece, exact below d_safe", set, t);
+        // The coordinator's own query: every air-move pose against d_ws, answered exactly
+        // below d_ws + 50 mm (what monitors are shown) and "farther" above.
+        let cutoff = cell.process.d_ws + 0.05;
+        let t = time(samples, rounds, |i| {
+            robot_workpiece(r1, &posed[i].0, &cell.workpiece, WorkpieceParts::Gun, cutoff)
+                .map_or(0.0, |c| c.distance)
+        });
+        row("gun–workpiece, the coordinator's (exact below d_ws + 50 mm)", set, t);
+        let t = time(samples, rounds, |i| {
+            robot_workpiece(r1, &posed[i].0, &cell.workpiece, WorkpieceParts::All, cutoff)
+                .map_or(0.0, |c| c.distance)
+        });
+        row("gun + arm–workpiece, the coordinator's (exact below d_ws + 50 mm)", set, t);
         // Reference: brute force over every triangle, one capsule (the gun nozzle).
         let tip = r1.capsules.iter().position(|c| c.tip).unwrap_or(0);
         let brute_n = (samples / 20).max(1);

@@ -219,10 +219,70 @@ impl Cell {
 /// air moves can leave it with margin (m).
 pub const APPROACH_MARGIN: f64 = 0.003;
 
+/// Samples per metre of the approach checks in [`reach_joint`]: one per millimetre of torch
+/// travel (the approach is a short straight move, so no other point of the arm moves further).
+const APPROACH_SAMPLES_PER_M: f64 = 1000.0;
+
+/// What [`approach_collision`] found.
+enum Approach {
+    Clear,
+    /// The first pose too close to the part.
+    Collides(Clearance),
+    /// The straight line leaves the arm's reach (or its IK branch).
+    NoIk,
+}
+
+/// The first pose along the approach of joint `j` (from the approach configuration
+/// `q_ap` at `ap` to the weld configuration `q_weld`) whose arm or gun body — the torch tip
+/// is exempt inside the standoff — comes within `d_ws` of the part: both the straight
+/// Cartesian line with the torch on its axis (roll `roll`) and the joint-space move the agents
+/// execute between the two configurations, sampled at ≤ 1 mm of torch travel.
+#[allow(clippy::too_many_arguments)]
+fn approach_collision(
+    r: &Robot,
+    wp: &Workpiece,
+    j: &WeldJoint,
+    ap: &P3,
+    roll: f64,
+    q_ap: &Joints,
+    q_weld: &Joints,
+    d_ws: f64,
+) -> Approach {
+    let n = ((j.position - ap).norm() * APPROACH_SAMPLES_PER_M).ceil().max(1.0) as usize;
+    let too_close = |q: &Joints| {
+        clearance::robot_workpiece(r, &r.posed(q), wp, WorkpieceParts::ExceptTip, d_ws)
+            .filter(|c| c.distance < d_ws)
+    };
+    // The executed move: linear in joint space (the ends are checked by the caller).
+    for k in 1..n {
+        let t = k as f64 / n as f64;
+        let q: Joints = std::array::from_fn(|i| q_ap[i] + (q_weld[i] - q_ap[i]) * t);
+        if let Some(c) = too_close(&q) {
+            return Approach::Collides(c);
+        }
+    }
+    // The straight line, by IK from the approach configuration.
+    let mut prev = *q_ap;
+    for k in 1..n {
+        let p = ap + (j.position - ap) * (k as f64 / n as f64);
+        let Some(q) = r.ik_tcp(&Robot::gun_target(&p, &j.approach, roll), &prev).first().copied()
+        else {
+            return Approach::NoIk;
+        };
+        if let Some(c) = too_close(&q) {
+            return Approach::Collides(c);
+        }
+        prev = q;
+    }
+    Approach::Clear
+}
+
 /// How robot `r` reaches joint `j`: the fastest gun pose from home (over rolls and IK
 /// solutions) whose arm and gun body keep `d_ws` from the part at the weld (the torch tip is
-/// exempt: it touches) and whose whole gun and arm keep `d_ws` + [`APPROACH_MARGIN`] at the
-/// approach point, with the same roll there.
+/// exempt: it touches), whose whole gun and arm keep `d_ws` + [`APPROACH_MARGIN`] at the
+/// approach point, with the same roll there, and whose arm and gun body keep `d_ws` along
+/// the approach between the two (the straight line and the joint-space move the agents
+/// execute, at ≤ 1 mm; the tip exempt).
 pub fn reach_joint(
     r: &Robot,
     j: &WeldJoint,
@@ -253,6 +313,16 @@ pub fn reach_joint(
                 closest = Some((r.capsules[c.part1].name.clone(), c.distance, need_ap));
             }
             continue;
+        }
+        match approach_collision(r, wp, j, &ap, weld.roll, &q, &weld.q, d_ws) {
+            Approach::Clear => {}
+            Approach::Collides(c) => {
+                if closest.as_ref().is_none_or(|x| c.distance > x.1) {
+                    closest = Some((r.capsules[c.part1].name.clone(), c.distance, d_ws));
+                }
+                continue;
+            }
+            Approach::NoIk => continue,
         }
         return Ok(Reach { weld, approach: q });
     }

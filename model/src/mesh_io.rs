@@ -77,6 +77,14 @@ pub fn load_mesh(
             ));
         }
     };
+    if let Some((i, v)) = verts.iter().enumerate().find(|(_, v)| !v.iter().all(|x| x.is_finite())) {
+        return Err(CellError::new(
+            ErrorKind::Invalid,
+            path,
+            None,
+            format!("vertex {} has a non-finite coordinate ({}, {}, {})", i + 1, v[0], v[1], v[2]),
+        ));
+    }
     let vertices: Vec<P3> =
         verts.iter().map(|v| pose * P3::new(v[0] * scale, v[1] * scale, v[2] * scale)).collect();
     let mut stats = MeshStats { read: tris.len(), dropped: 0 };

@@ -156,6 +156,15 @@ fn v3(a: [f64; 3]) -> V3 {
     V3::new(a[0], a[1], a[2])
 }
 
+/// A URDF `<origin>` with finite `xyz` and `rpy`, or what is wrong with it.
+fn finite_origin(o: &urdf_rs::Pose) -> Result<(), String> {
+    if o.xyz.iter().chain(o.rpy.iter()).all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(format!("non-finite origin: xyz {:?}, rpy {:?}", *o.xyz, *o.rpy))
+    }
+}
+
 fn urdf_iso(p: &urdf_rs::Pose) -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::new(p.xyz[0], p.xyz[1], p.xyz[2]),
@@ -205,6 +214,7 @@ pub fn load_urdf(
     let mut limits = Vec::new();
     for j in &path_joints {
         let loc = Some(format!("joint '{}'", j.name));
+        finite_origin(&j.origin).map_err(|e| rerr(loc.clone(), e))?;
         let origin = urdf_iso(&j.origin);
         let (axis, index) = match j.joint_type {
             urdf_rs::JointType::Fixed => (None, None),
@@ -269,6 +279,7 @@ pub fn load_urdf(
         let Some(&li) = link_index.get(link.name.as_str()) else { continue };
         for (ci, c) in link.collision.iter().enumerate() {
             let loc = Some(format!("link '{}' collision {ci}", link.name));
+            finite_origin(&c.origin).map_err(|e| rerr(loc.clone(), e))?;
             let o = urdf_iso(&c.origin);
             let (r, half) = match c.geometry {
                 urdf_rs::Geometry::Capsule { radius, length }

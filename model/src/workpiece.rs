@@ -760,7 +760,11 @@ mod tests {
         Mesh { vertices, triangles }
     }
 
+    /// A fixed seed: the same cases every run (a failure reproduces; CI is deterministic).
+    const SEED: u64 = 0x5EED_2026;
+
     proptest! {
+        #![proptest_config(ProptestConfig { rng_seed: proptest::test_runner::RngSeed::Fixed(SEED), ..ProptestConfig::default() })]
         #[test]
         fn f32_rounding_brackets_the_value(x in -1e6f64..1e6, tiny in -1e-40f64..1e-40) {
             for v in [x, tiny, 0.0, -0.0] {

@@ -77,8 +77,11 @@ fn near_or_random(r: usize) -> impl Strategy<Value = Joints> {
     prop_oneof![near, q_strategy(r)]
 }
 
+/// A fixed seed: the same cases every run (a failure reproduces; CI is deterministic).
+const SEED: u64 = 0x5EED_2026;
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 1000, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 1000, rng_seed: proptest::test_runner::RngSeed::Fixed(SEED), ..ProptestConfig::default() })]
 
     #[test]
     fn robot_robot_matches_parry_and_brute_force(q1 in q_strategy(0), q2 in q_strategy(1)) {
@@ -112,7 +115,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 250, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 250, rng_seed: proptest::test_runner::RngSeed::Fixed(SEED), ..ProptestConfig::default() })]
 
     #[test]
     fn workpiece_matches_parry_and_brute_force(q in near_or_random(0), r in 0usize..2) {
@@ -172,7 +175,7 @@ fn points_outside_the_field_are_exact_too() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(16))]
+    #![proptest_config(ProptestConfig { cases: 16, rng_seed: proptest::test_runner::RngSeed::Fixed(SEED), ..ProptestConfig::default() })]
 
     /// Slivers — triangles whose corners are nearly collinear, so that the cross product and
     /// the normal are mostly rounding — against every triangle: the tree's plane bound must

@@ -64,8 +64,11 @@ fn joints_strategy() -> impl Strategy<Value = Joints> {
         })
 }
 
+/// A fixed seed: the same cases every run (a failure reproduces; CI is deterministic).
+const SEED: u64 = 0x5EED_2026;
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 4000, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 4000, rng_seed: proptest::test_runner::RngSeed::Fixed(SEED), ..ProptestConfig::default() })]
 
     /// IK of FK(q) reproduces FK(q) to 1e-6 and contains q (mod 2π).
     #[test]

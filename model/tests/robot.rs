@@ -70,3 +70,52 @@ fn a_half_turn_in_one_step_is_reported_as_a_flip() {
         other => panic!("expected a flip at sample 1, got {other:?}"),
     }
 }
+
+/// Joint ids of a README cell like "1, 4, 7, 10–17".
+fn ids(list: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for part in list.split(',').map(str::trim) {
+        match part.split_once('–') {
+            Some((a, b)) => {
+                let (a, b): (u32, u32) = (a.parse().unwrap(), b.parse().unwrap());
+                out.extend((a..=b).map(|i| i.to_string()));
+            }
+            None => out.push(part.to_string()),
+        }
+    }
+    out
+}
+
+/// The default cell's README says which robot reaches which joint: the model agrees.
+#[test]
+fn the_cell_readme_reach_table_matches_check() {
+    let c = cell();
+    let readme = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../cells/default/README.md"),
+    )
+    .unwrap();
+    let mut rows = 0;
+    for line in readme.lines().filter(|l| {
+        l.starts_with("| r1 only") || l.starts_with("| r2 only") || l.starts_with("| both")
+    }) {
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        let want = match cells[1].split_whitespace().next().unwrap() {
+            "r1" => [true, false],
+            "r2" => [false, true],
+            _ => [true, true],
+        };
+        let listed = ids(cells[2]);
+        let n: usize = cells[1].trim_end_matches(')').rsplit('(').next().unwrap().parse().unwrap();
+        assert_eq!(listed.len(), n, "{line}");
+        let model: Vec<String> = c
+            .joints
+            .iter()
+            .zip(&c.reach)
+            .filter(|(_, rs)| [rs[0].is_ok(), rs[1].is_ok()] == want)
+            .map(|(j, _)| j.id.clone())
+            .collect();
+        assert_eq!(listed, model, "README row {line:?} against the model");
+        rows += 1;
+    }
+    assert_eq!(rows, 3, "the README's reach table has its three rows");
+}

@@ -17,6 +17,22 @@ pub fn pose_key(cell: &str, robot: usize) -> String {
     format!("weldcell/{cell}/robot/{robot}/pose")
 }
 
+/// The prefix of every robot key of cell `cell` (for [`robot_of_pose_key`]).
+pub fn robot_prefix(cell: &str) -> String {
+    format!("weldcell/{cell}/robot/")
+}
+
+/// The robot index a pose key names (`<robot_prefix>N/pose`), or `None` for any other key: a
+/// received key is network input.
+pub fn robot_of_pose_key(robot_prefix: &str, key: &str) -> Option<usize> {
+    let n = key.strip_prefix(robot_prefix)?.strip_suffix("/pose")?;
+    // Digits only: `parse` would also take a leading '+'.
+    if n.is_empty() || !n.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    n.parse().ok()
+}
+
 /// Key of robot `robot`'s leases.
 pub fn command_key(cell: &str, robot: usize) -> String {
     format!("weldcell/{cell}/robot/{robot}/command")

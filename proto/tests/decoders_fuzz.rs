@@ -1,11 +1,15 @@
-//! Every network and file decoder of `proto`, fuzzed by property tests: arbitrary bytes and
+//! Every network and file decoder of `proto` (pose, lease, status, event and operator samples,
+//! the robot index in a received pose key, the plan file), fuzzed by property tests: arbitrary bytes and
 //! mutated valid encodings never panic, and a mutated encoding is never accepted as a
 //! different sample than the one sent (the CRC and the strict checks see it).
 
 use proptest::prelude::*;
 use weldcell_proto::Plan;
 use weldcell_proto::status::{EVENT_BYTES, EventKind, EventSample, STATUS_BYTES, StatusSample};
-use weldcell_proto::wire::{LEASE_BYTES, LeaseSample, POSE_BYTES, PoseSample};
+use weldcell_proto::wire::{
+    LEASE_BYTES, LeaseSample, OPERATOR_BYTES, OperatorSample, POSE_BYTES, PoseSample,
+};
+use weldcell_proto::zen;
 
 fn pose() -> PoseSample {
     PoseSample {
@@ -53,6 +57,10 @@ fn event() -> EventSample {
     .sealed()
 }
 
+fn operator() -> OperatorSample {
+    OperatorSample { command: 2, session: 11, seq: 4, ..Default::default() }.sealed()
+}
+
 /// Arbitrary bytes, biased to the interesting lengths.
 fn bytes() -> impl Strategy<Value = Vec<u8>> {
     prop_oneof![
@@ -61,6 +69,7 @@ fn bytes() -> impl Strategy<Value = Vec<u8>> {
         proptest::collection::vec(any::<u8>(), LEASE_BYTES..=LEASE_BYTES),
         proptest::collection::vec(any::<u8>(), STATUS_BYTES..=STATUS_BYTES),
         proptest::collection::vec(any::<u8>(), EVENT_BYTES..=EVENT_BYTES),
+        proptest::collection::vec(any::<u8>(), OPERATOR_BYTES..=OPERATOR_BYTES),
     ]
 }
 
@@ -77,8 +86,11 @@ fn mutate(mut b: Vec<u8>, edits: &[(usize, u8)], cut: Option<usize>, extra: &[u8
     b
 }
 
+/// A fixed seed: the same cases every run (a failure reproduces; CI is deterministic).
+const SEED: u64 = 0x5EED_2026;
+
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(4000))]
+    #![proptest_config(ProptestConfig { cases: 4000, rng_seed: proptest::test_runner::RngSeed::Fixed(SEED), ..ProptestConfig::default() })]
 
     #[test]
     fn arbitrary_bytes_never_panic(b in bytes()) {
@@ -86,7 +98,25 @@ proptest! {
         let _ = LeaseSample::decode(&b);
         let _ = StatusSample::decode(&b);
         let _ = EventSample::decode(&b);
+        let _ = OperatorSample::decode(&b);
         let _ = Plan::decode(&b, "0");
+    }
+
+    #[test]
+    fn received_pose_keys_name_a_robot_only_when_well_formed(
+        k in "[ -~]{0,40}",
+        n in any::<usize>(),
+    ) {
+        let prefix = zen::robot_prefix("default");
+        // Arbitrary text after the prefix: a robot only for digits then "/pose".
+        let key = format!("{prefix}{k}");
+        let got = zen::robot_of_pose_key(&prefix, &key);
+        let digits = k.strip_suffix("/pose").filter(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()));
+        prop_assert_eq!(got.is_some(), digits.is_some_and(|d| d.parse::<usize>().is_ok()));
+        // A real pose key names its robot; another cell's, or a command key, none.
+        prop_assert_eq!(zen::robot_of_pose_key(&prefix, &zen::pose_key("default", n)), Some(n));
+        prop_assert_eq!(zen::robot_of_pose_key(&prefix, &zen::pose_key("other", n)), None);
+        prop_assert_eq!(zen::robot_of_pose_key(&prefix, &zen::command_key("default", n)), None);
     }
 
     #[test]
@@ -107,6 +137,9 @@ proptest! {
         let e = event();
         let b = mutate(e.encode(), &edits, cut, &extra);
         if let Ok(d) = EventSample::decode(&b) { prop_assert_eq!(d.encode(), e.encode()); }
+        let o = operator();
+        let b = mutate(o.encode(), &edits, cut, &extra);
+        if let Ok(d) = OperatorSample::decode(&b) { prop_assert_eq!(d, o); }
     }
 
     #[test]
