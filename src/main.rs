@@ -50,7 +50,7 @@ enum Command {
         /// Report the grid, the blocked pairs (ant colony vs A*) and the cost model.
         #[arg(long)]
         paths_only: bool,
-        /// Write the gun paths as OBJ polylines to this file.
+        /// With --paths-only: write every move's TCP path as OBJ polylines to this file.
         #[arg(long)]
         export: Option<PathBuf>,
         /// Seed of GC-PSO's sequencing and of the ant colony (`--avoidance aco`).

@@ -529,3 +529,52 @@ fn bench_core_replays_the_plan_through_the_safety_core() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("missing.json"));
 }
+
+/// `weldcell plan --paths-only --export FILE`: the grid line, the ant colony against A* over
+/// every blocked pair (none failed, lengths within the 1.10 of A*'s), the cost model's
+/// summary; and the OBJ holds one polyline per move pair, every vertex finite and every line
+/// index within its file.
+#[test]
+fn plan_paths_only_reports_aco_against_astar_and_exports_every_move() {
+    let dir = tempfile::tempdir().unwrap();
+    let obj = dir.path().join("paths.obj");
+    let o = Command::new(BIN)
+        .args(["plan", "--paths-only", "--export"])
+        .arg(&obj)
+        .arg("--cache")
+        .arg(PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("export-cost-cache"))
+        .output()
+        .unwrap();
+    ok(&o);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.starts_with("grid: ") && out.contains("obstacle cubes"), "{out}");
+    let all = out.lines().find(|l| l.starts_with("| all |")).unwrap_or_else(|| panic!("{out}"));
+    let f: Vec<&str> = all.split('|').map(str::trim).collect();
+    let (blocked, median, worst): (usize, f64, f64) =
+        (f[2].parse().unwrap(), f[4].parse().unwrap(), f[5].parse().unwrap());
+    assert!(blocked > 0, "{all}");
+    assert!((1.0 - 1e-9..=1.10).contains(&median) && worst <= 1.10, "{all}");
+    for r in ["r1", "r2"] {
+        let row = out.lines().find(|l| l.starts_with(&format!("| {r} |"))).unwrap();
+        assert!(row.trim_end().ends_with("| 0 |"), "failed searches: {row}");
+    }
+    let moves: usize = out
+        .lines()
+        .filter_map(|l| l.trim().split_once(": ").filter(|(r, _)| r.starts_with('r')))
+        .filter_map(|(_, rest)| rest.split_whitespace().next()?.parse::<usize>().ok())
+        .sum();
+    let text = std::fs::read_to_string(&obj).unwrap();
+    let objects = text.lines().filter(|l| l.starts_with("o ")).count();
+    assert_eq!(2 * objects, moves, "one polyline per move pair ({moves} moves)");
+    let mut vertices = 0usize;
+    for l in text.lines() {
+        if let Some(v) = l.strip_prefix("v ") {
+            let xyz: Vec<f64> = v.split_whitespace().map(|x| x.parse().unwrap()).collect();
+            assert!(xyz.len() == 3 && xyz.iter().all(|x| x.is_finite()), "{l}");
+            vertices += 1;
+        } else if let Some(ix) = l.strip_prefix("l ") {
+            let ix: Vec<usize> = ix.split_whitespace().map(|x| x.parse().unwrap()).collect();
+            assert!(ix.len() >= 2 && ix.iter().all(|&i| 1 <= i && i <= vertices), "{l}");
+        }
+    }
+}

@@ -100,14 +100,16 @@ fn grid_line(s: &mut String, grid: &VoxelGrid, gp: &crate::grid::GridParams) {
     );
 }
 
-/// The `--paths-only` report: the grid and the cost model; writes the gun paths of every
-/// move as OBJ polylines to `export` if given.
+/// The `--paths-only` report: the grid, the ant colony against A* over the blocked pairs of
+/// approach points, and the cost model; writes the TCP path of every move as OBJ polylines to
+/// `export` if given.
 pub fn paths_only(cell: &Cell, p: &CostParams, export: Option<&Path>) -> Result<String, GridError> {
     let mut s = String::new();
     let gp = grid_params(cell, p);
     let grid = VoxelGrid::build(&cell.workpiece.mesh, &gp)?;
     grid_line(&mut s, &grid, &gp);
-    let _ = writeln!(s, "gun obstacle avoidance: {:?}", p.avoidance);
+    aco_vs_astar(&mut s, cell, &grid, p);
+    let _ = writeln!(s, "\ngun obstacle avoidance of the cost model: {:?}", p.avoidance);
     let costs = compute(cell, &grid, p);
     write_costs(&mut s, cell, &costs);
     if let Some(path) = export {
@@ -179,7 +181,14 @@ pub fn bench_paths(cell: &Cell, p: &CostParams, rounds: usize) -> Result<String,
         tmin,
         tmax
     );
-    let pairs = blocked_pairs(cell, &grid, &p.aco);
+    aco_vs_astar(&mut s, cell, &grid, p);
+    Ok(s)
+}
+
+/// The table of the ant colony versus A* (both + shortcutting) over every pair of approach
+/// points whose straight gun move is blocked, per robot and over all.
+fn aco_vs_astar(s: &mut String, cell: &Cell, grid: &VoxelGrid, p: &CostParams) {
+    let pairs = blocked_pairs(cell, grid, &p.aco);
     let _ = writeln!(
         s,
         "ant colony ({} ants × {} iterations, seed {}) + shortcut vs A* + shortcut, over the approach-point pairs whose straight gun move is blocked:\n",
@@ -256,7 +265,6 @@ pub fn bench_paths(cell: &Cell, p: &CostParams, rounds: usize) -> Result<String,
         median(&mut all_steps),
         median(&mut all_per_step),
     );
-    Ok(s)
 }
 
 /// Appends the cost model's summary.

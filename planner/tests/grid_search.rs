@@ -89,18 +89,107 @@ fn grid_matches_brute_force_rule() {
     assert!(obst > 1000 && blocked > obst);
 }
 
-/// Triangle orientation does not matter: inverted normals give the same grids.
+/// Both grids of `a` and `b` agree cube by cube (same origin and dimensions).
+fn assert_same_grids(a: &VoxelGrid, b: &VoxelGrid, what: &str) {
+    assert_eq!((a.origin, a.dims), (b.origin, b.dims), "{what}");
+    for_each_cube(a, |i| {
+        assert_eq!(a.is_obstacle(i), b.is_obstacle(i), "{what}: obstacle cube {i:?}");
+        assert_eq!(a.is_blocked(i), b.is_blocked(i), "{what}: dilated cube {i:?}");
+    });
+}
+
+fn for_each_cube(g: &VoxelGrid, mut f: impl FnMut([i32; 3])) {
+    for z in 0..g.dims[2] as i32 {
+        for y in 0..g.dims[1] as i32 {
+            for x in 0..g.dims[0] as i32 {
+                f([x, y, z]);
+            }
+        }
+    }
+}
+
+/// Triangle orientation does not matter: inverted normals (either way of reversing a
+/// triangle's winding) give the same grids, cube by cube.
 #[test]
 fn inverted_normals_give_the_same_grid() {
     let m = wall_mesh();
-    let mut flipped = m.clone();
-    for t in &mut flipped.triangles {
+    let a = VoxelGrid::build(&m, &params(0.02)).unwrap();
+    for (what, flip) in [
+        ("swap 1 2", (|t: &mut [u32; 3]| t.swap(1, 2)) as fn(&mut [u32; 3])),
+        ("swap 0 1", |t| t.swap(0, 1)),
+        ("reverse", |t| t.reverse()),
+    ] {
+        let mut flipped = m.clone();
+        flipped.triangles.iter_mut().for_each(flip);
+        let b = VoxelGrid::build(&flipped, &params(0.02)).unwrap();
+        assert_same_grids(&a, &b, what);
+    }
+}
+
+/// The default workpiece with holes (every 7th triangle removed) or with every 3rd triangle's
+/// normal inverted: the documented behaviour of `grid` — both rules use unsigned distances
+/// per triangle, so the grids do not depend on orientation or on the mesh being closed. An
+/// inverted mesh gives the same grids cube by cube; a holed one gives exactly the cubes of
+/// its remaining triangles (the full grid is the holed grid united with the grid of the
+/// removed triangles). A* plans across both without panicking: on the inverted mesh the
+/// same path as on the original, on the holed mesh a path clear of what is left.
+#[test]
+fn a_mesh_with_holes_or_inverted_normals_gives_the_documented_grids() {
+    use weldcell_planner::costs::{CostParams, grid_params};
+    use weldcell_planner::moves::{gun_clearance_radius, tip_point_local};
+    let cell = weldcell_model::Cell::load_default().unwrap();
+    let full = cell.workpiece.mesh.clone();
+    let p = grid_params(&cell, &CostParams::default());
+    let g = VoxelGrid::build(&full, &p).unwrap();
+    let part = |keep: &dyn Fn(usize) -> bool| Mesh {
+        vertices: full.vertices.clone(),
+        triangles: (0..full.triangles.len())
+            .filter(|&t| keep(t))
+            .map(|t| full.triangles[t])
+            .collect(),
+    };
+    let holed = part(&|t| t % 7 != 3);
+    let removed = part(&|t| t % 7 == 3);
+    assert!(removed.triangles.len() * 10 >= full.triangles.len(), "a real fraction removed");
+    let gh = VoxelGrid::build(&holed, &p).unwrap();
+    let gr = VoxelGrid::build(&removed, &p).unwrap();
+    assert_eq!((gh.origin, gh.dims), (g.origin, g.dims));
+    assert_eq!((gr.origin, gr.dims), (g.origin, g.dims));
+    let mut lost = 0;
+    for_each_cube(&g, |i| {
+        assert_eq!(g.is_obstacle(i), gh.is_obstacle(i) || gr.is_obstacle(i), "obstacle {i:?}");
+        assert_eq!(g.is_blocked(i), gh.is_blocked(i) || gr.is_blocked(i), "dilated {i:?}");
+        lost += usize::from(g.is_obstacle(i) && !gh.is_obstacle(i));
+    });
+    assert!(lost > 0, "the holes remove obstacle cubes");
+    let mut flipped = full.clone();
+    for t in flipped.triangles.iter_mut().step_by(3) {
         t.swap(1, 2);
     }
-    let a = VoxelGrid::build(&m, &params(0.02)).unwrap();
-    let b = VoxelGrid::build(&flipped, &params(0.02)).unwrap();
-    assert_eq!(a.obstacle_count(), b.obstacle_count());
-    assert_eq!(a.blocked_count(), b.blocked_count());
+    let gf = VoxelGrid::build(&flipped, &p).unwrap();
+    assert_same_grids(&g, &gf, "every 3rd triangle inverted");
+
+    // A* between two approach points of robot 1 across a rib (joints 1 and 4, a blocked pair).
+    let robot = &cell.robots[0];
+    let tip = |j: usize| {
+        let q = cell.reach[j][0].as_ref().unwrap().approach;
+        robot.base * robot.chain.flange(&q) * tip_point_local(robot).0
+    };
+    let (a, b) = (tip(0), tip(3));
+    let radius = gun_clearance_radius(&cell, 0);
+    let on = |mesh: Mesh, grid: &VoxelGrid| {
+        let wp = Workpiece::new(mesh);
+        let check = SegmentCheck { workpiece: &wp, radius };
+        let found = astar(grid, &check, &a, &b).map(|r| r.points);
+        if let Ok(pts) = &found {
+            assert!(polyline_clear(&check, pts));
+        }
+        found
+    };
+    let original = on(full, &g).expect("the default cell plans this pair");
+    assert_eq!(on(flipped, &gf).unwrap(), original);
+    let through_holes = on(holed, &gh).unwrap();
+    assert_eq!((through_holes.first(), through_holes.last()), (Some(&a), Some(&b)));
 }
 
 #[test]
@@ -144,6 +233,26 @@ fn dense_clear(mesh: &Mesh, pts: &[P3], radius: f64) -> bool {
     })
 }
 
+/// A lower bound on the length of any path from `a` (x < 0) to `b` (x > 0) that keeps
+/// `radius` from `wall_mesh`'s wall (|x| ≤ 5 mm, |y| ≤ 0.15, 0 ≤ z ≤ 0.08): it crosses x = 0 at a
+/// point p with z ≥ 0.08 + radius, z ≤ −radius or |y| ≥ 0.15 (elsewhere on that plane the
+/// wall is nearer than `radius`), so it is at least |a − p| + |p − b| for the best such p. With
+/// p on x = 0 and one more coordinate fixed at v, the best is sqrt((hₐ + h_b)² + Δ²), h the
+/// distance of each end to the line {x = 0, coordinate = v} and Δ the ends' difference along
+/// the free coordinate (unfold the two triangles into one plane).
+fn crossing_bound(a: &P3, b: &P3, radius: f64) -> f64 {
+    assert!(a.x < 0.0 && b.x > 0.0);
+    let via = |k: usize, v: f64| {
+        let free = 3 - k; // k is 1 (y) or 2 (z); the free coordinate is the other.
+        let h = |p: &P3| p.x.hypot(p[k] - v);
+        (h(a) + h(b)).hypot(b[free] - a[free])
+    };
+    // Beyond each bound the ends (inside it) are farther still: the nearest p is on it.
+    [via(2, 0.08 + radius), via(2, -radius), via(1, 0.15), via(1, -0.15)]
+        .into_iter()
+        .fold(f64::INFINITY, f64::min)
+}
+
 #[test]
 fn the_colony_goes_over_the_wall_and_its_path_is_clear() {
     let s = scene();
@@ -160,7 +269,15 @@ fn the_colony_goes_over_the_wall_and_its_path_is_clear() {
     assert!(path.points.iter().any(|q| q.z >= 0.08 + s.radius - 1e-9));
     let reference = astar(&s.grid, &check, &a, &b).unwrap();
     assert!(dense_clear(&s.wp.mesh, &reference.points, s.radius));
-    assert!(path.length >= (b - a).norm());
+    // The lengths are the polylines' own, and at least the shortest way that crosses the
+    // wall's plane x = 0 where the clearance allows it (see `crossing_bound`): more than the
+    // straight line, which passes through the wall.
+    for (what, q) in [("aco", &path), ("A*", &reference)] {
+        let sum: f64 = q.points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        assert!((q.length - sum).abs() <= 1e-12, "{what}: {} vs polyline {sum}", q.length);
+        assert!(q.length >= crossing_bound(&a, &b, s.radius) - 1e-12, "{what}: {}", q.length);
+    }
+    assert!(crossing_bound(&a, &b, s.radius) > (b - a).norm() + 0.02);
     assert!(
         path.length <= reference.length * 1.10,
         "aco {} vs A* {}",
