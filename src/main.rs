@@ -502,7 +502,11 @@ fn load_with_plan(
     };
     match weldcell_proto::Plan::decode(&bytes, &c.hash)
         .and_then(|p| if execute { p.check_executable().map(|()| p) } else { Ok(p) })
-    {
+        .map_err(|e| e.to_string())
+        .and_then(|p| match weldcell_robot_agents::check_plan(&c, &p) {
+            Ok(()) => Ok(p),
+            Err(e) => Err(format!("{e:#}")),
+        }) {
         Ok(p) => Some((c, p)),
         Err(e) => {
             eprintln!("error: {}: {e}", plan.display());

@@ -430,6 +430,58 @@ fn bad_input_is_refused_and_nothing_is_written() {
         check(o, &["plan.json", "made for cell"]);
     }
 
+    // Plans with the right hash but not what the planner makes for this cell: a weld
+    // configuration off its joint, a waypoint jump, a joint welded twice, a joint the robot
+    // does not reach, a robot the cell does not have. No robot may move on them.
+    let good: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&plan_file).unwrap()).unwrap();
+    let tampered: [(&str, Box<dyn Fn(&mut serde_json::Value)>, &str); 5] = [
+        (
+            "off-joint",
+            Box::new(|v| v["robots"][0]["tasks"][0]["weld_q"][1] = (0.05).into()),
+            "the weld configuration is not on the joint",
+        ),
+        (
+            "jump",
+            Box::new(|v| {
+                let q = &mut v["robots"][0]["tasks"][1]["path"][3]["q"][0];
+                *q = (q.as_f64().unwrap() + 0.5).into();
+            }),
+            "jumps",
+        ),
+        (
+            "twice",
+            Box::new(|v| {
+                let t = v["robots"][0]["tasks"][0].clone();
+                v["robots"][0]["tasks"].as_array_mut().unwrap().push(t);
+            }),
+            "welded twice",
+        ),
+        (
+            "unreached",
+            Box::new(|v| {
+                let t = v["robots"][1]["tasks"][0].clone();
+                v["robots"][0]["tasks"].as_array_mut().unwrap().insert(0, t);
+            }),
+            "does not reach",
+        ),
+        (
+            "stranger",
+            Box::new(|v| {
+                v["robots"][1]["robot"] = "r9".into();
+                v["robots"][0]["gates"] = serde_json::json!([]); // they wait for r2
+            }),
+            "'r9' is not in cell",
+        ),
+    ];
+    for (name, edit, why) in &tampered {
+        let mut v = good.clone();
+        edit(&mut v);
+        let f = dir.path().join(format!("{name}.json"));
+        std::fs::write(&f, serde_json::to_vec(&v).unwrap()).unwrap();
+        check(export(&["csv"], &f, &out), &[&format!("{name}.json"), why]);
+    }
+
     // A plan file naming another cell and hash.
     let mut v: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&plan_file).unwrap()).unwrap();

@@ -28,7 +28,7 @@ use crate::search::AcoParams;
 pub const COST_MODEL_VERSION: u32 = 5;
 
 /// A node of a robot's cost graph.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Node {
     /// The robot's home pose.
     Home,
@@ -316,8 +316,68 @@ pub enum Source {
     Cache(PathBuf),
 }
 
+/// A cost model read back from cache file bytes, if it is whole and is the one for `cell`
+/// under `key`: JSON of the right shape, the key, the cell's robots in order, joints that the
+/// robot reaches by the cell's own reach table, moves between those joints (or home) with
+/// finite, non-negative lengths and times and finite joint samples within the joint limits,
+/// each pair at most once. Anything else is an error naming what is wrong: the caller plans
+/// afresh instead of trusting a damaged or foreign file.
+pub fn decode_cache(bytes: &[u8], cell: &Cell, key: &str) -> Result<CostModel, String> {
+    let m: CostModel = serde_json::from_slice(bytes).map_err(|e| e.to_string())?;
+    if m.key != key {
+        return Err(format!("key {} is not {key}", m.key));
+    }
+    if m.robots.len() != cell.robots.len() {
+        return Err(format!("{} robots, the cell has {}", m.robots.len(), cell.robots.len()));
+    }
+    for (r, (rc, robot)) in m.robots.iter().zip(&cell.robots).enumerate() {
+        if rc.robot != robot.id {
+            return Err(format!("robot {r} is '{}', the cell's is '{}'", rc.robot, robot.id));
+        }
+        let reached: Vec<usize> =
+            (0..cell.joints.len()).filter(|&j| cell.reach[j][r].is_ok()).collect();
+        if rc.joints != reached {
+            return Err(format!(
+                "{}: joints {:?} are not the ones it reaches",
+                rc.robot, rc.joints
+            ));
+        }
+        let known = |n: Node| match n {
+            Node::Home => true,
+            Node::Joint(j) => reached.binary_search(&j).is_ok(),
+        };
+        let mut pairs = std::collections::HashSet::new();
+        for e in &rc.edges {
+            let ok = known(e.from)
+                && known(e.to)
+                && e.from != e.to
+                && pairs.insert((e.from, e.to))
+                && [e.length, e.detour, e.time, e.min_clearance].iter().all(|x| x.is_finite())
+                && e.length >= 0.0
+                && e.time >= 0.0
+                && e.samples.len() >= 2
+                && e.samples
+                    .iter()
+                    .all(|q| q.iter().all(|x| x.is_finite()) && robot.within_limits(q));
+            if !ok {
+                return Err(format!("{}: move {:?} → {:?} is damaged", rc.robot, e.from, e.to));
+            }
+        }
+        for x in &rc.infeasible {
+            if !(known(x.from) && known(x.to) && x.from != x.to && pairs.insert((x.from, x.to))) {
+                return Err(format!(
+                    "{}: infeasible {:?} → {:?} is damaged",
+                    rc.robot, x.from, x.to
+                ));
+            }
+        }
+    }
+    Ok(m)
+}
+
 /// Loads the cost model from the cache in `dir`, or builds the grid, computes it and writes
-/// the cache atomically. A corrupt or foreign cache file is ignored and rewritten.
+/// the cache atomically. A corrupt or foreign cache file is ignored and rewritten
+/// ([`decode_cache`] decides).
 pub fn load_or_compute(
     cell: &Cell,
     p: &CostParams,
@@ -326,8 +386,7 @@ pub fn load_or_compute(
     let key = cache_key(cell, p);
     let file = dir.join(format!("costs-{key}.json"));
     if let Ok(bytes) = std::fs::read(&file)
-        && let Ok(m) = serde_json::from_slice::<CostModel>(&bytes)
-        && m.key == key
+        && let Ok(m) = decode_cache(&bytes, cell, &key)
     {
         return Ok((CostModel { seconds: 0.0, ..m }, None, Source::Cache(file)));
     }

@@ -606,3 +606,45 @@ mod dual_robot_plan {
         }
     }
 }
+
+/// The disk cache: what `compute` made reads back whole and as a cache hit; a damaged file
+/// (a joint sample out of the joint's limits, an unknown joint, a truncated file, a foreign
+/// key) is refused by name, and `load_or_compute` then plans afresh and rewrites it.
+#[test]
+fn the_cost_cache_reads_back_and_a_damaged_one_is_recomputed() {
+    use weldcell_planner::costs::{Source, cache_key, decode_cache, load_or_compute};
+    let c = cell();
+    let p = params();
+    let key = cache_key(c, &p);
+    let bytes = serde_json::to_vec(costs()).unwrap();
+    let back = decode_cache(&bytes, c, &key).expect("a model compute made decodes");
+    assert_eq!(serde_json::to_vec(&back).unwrap(), bytes);
+    assert!(decode_cache(&bytes, c, "0000").unwrap_err().contains("key"));
+    assert!(decode_cache(&bytes[..bytes.len() / 2], c, &key).is_err());
+    let mut m = costs().clone();
+    m.robots[0].edges[3].samples[1][2] = 100.0;
+    let e = decode_cache(&serde_json::to_vec(&m).unwrap(), c, &key).unwrap_err();
+    assert!(e.contains("r1") && e.contains("damaged"), "{e}");
+    let mut m = costs().clone();
+    m.robots[1].edges[0].to = Node::Joint(0); // joint 1: r1's side, out of r2's reach
+    assert!(decode_cache(&serde_json::to_vec(&m).unwrap(), c, &key).is_err());
+    let mut m = costs().clone();
+    m.robots[1].joints.pop();
+    assert!(
+        decode_cache(&serde_json::to_vec(&m).unwrap(), c, &key).unwrap_err().contains("joints")
+    );
+    // Through the file: a good cache is a hit; a damaged one is recomputed and rewritten.
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join(format!("costs-{key}.json"));
+    std::fs::write(&file, &bytes).unwrap();
+    let (_, _, src) = load_or_compute(c, &p, dir.path()).unwrap();
+    assert!(matches!(src, Source::Cache(_)), "{src:?}");
+    let mut m = costs().clone();
+    m.robots[0].edges[0].time = -1.0;
+    std::fs::write(&file, serde_json::to_vec(&m).unwrap()).unwrap();
+    let (fresh, _, src) = load_or_compute(c, &p, dir.path()).unwrap();
+    assert!(matches!(src, Source::Computed), "{src:?}");
+    assert!(fresh.robots[0].edges.iter().all(|e| e.time >= 0.0));
+    let rewritten = std::fs::read(&file).unwrap();
+    assert!(decode_cache(&rewritten, c, &key).is_ok(), "the rewritten cache is whole");
+}

@@ -760,6 +760,98 @@ pub fn fetch_plan(
     }
 }
 
+/// Largest change of any joint (rad) between two consecutive configurations of a plan: the
+/// planner's samples are millimetres of torch travel apart (hundredths of a radian); a larger
+/// step is a plan the planner did not make, whose interpolated move nobody checked.
+pub const MAX_PLAN_STEP: f64 = 0.25;
+
+/// Whether `plan` is one the planner could have made for `cell`, beyond its hash: every robot
+/// of the plan is the cell's, at most once; every task welds a joint of the cell that this
+/// robot reaches, and no joint is welded twice; every configuration is within the robot's joint
+/// limits; the weld configuration puts the TCP on the joint and the approach configuration on
+/// its approach point (within 1 mm); and each robot's configurations, in the order it moves
+/// through them, change no joint by more than [`MAX_PLAN_STEP`] (whole turns of the last
+/// joint excepted when the gun is axisymmetric about the flange axis: an in-place spin). An error names the robot, the
+/// task and what is wrong: no robot moves on such a plan.
+pub fn check_plan(cell: &Cell, plan: &Plan) -> anyhow::Result<()> {
+    plan.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut welded = std::collections::HashMap::new();
+    for rp in &plan.robots {
+        let Some(r) = cell.robots.iter().position(|x| x.id == rp.robot) else {
+            anyhow::bail!("the plan's robot '{}' is not in cell '{}'", rp.robot, cell.name);
+        };
+        let robot = &cell.robots[r];
+        // A gun axisymmetric about the flange axis may spin in place on the last joint (the
+        // planner ends a move on the goal's winding so): whole turns of joint 6 are no step.
+        let axisym = robot
+            .capsules
+            .iter()
+            .filter(|c| c.gun)
+            .all(|c| c.a.x.hypot(c.a.y) < 1e-9 && c.b.x.hypot(c.b.y) < 1e-9);
+        let mut prev = rp.start;
+        let mut step = |q: &Joints, at: &str| -> anyhow::Result<()> {
+            if !robot.within_limits(q) {
+                anyhow::bail!(
+                    "robot '{}', {at}: a configuration outside the joint limits",
+                    rp.robot
+                );
+            }
+            let change = |i: usize| {
+                let d = q[i] - prev[i];
+                if i == 5 && axisym { weldcell_model::kinematics::wrap(d).abs() } else { d.abs() }
+            };
+            if let Some(i) = (0..6).find(|&i| change(i) > MAX_PLAN_STEP) {
+                anyhow::bail!(
+                    "robot '{}', {at}: joint {} jumps {:.3} rad from the configuration before (at most {MAX_PLAN_STEP})",
+                    rp.robot,
+                    i + 1,
+                    (q[i] - prev[i]).abs()
+                );
+            }
+            prev = *q;
+            Ok(())
+        };
+        step(&rp.start, "start")?;
+        for (k, t) in rp.tasks.iter().enumerate() {
+            let at = format!("task {k} (joint '{}')", t.joint);
+            let Some(j) = cell.joints.iter().position(|x| x.id == t.joint) else {
+                anyhow::bail!("robot '{}', {at}: no such joint in the cell", rp.robot);
+            };
+            if cell.reach[j][r].is_err() {
+                anyhow::bail!("robot '{}', {at}: a joint this robot does not reach", rp.robot);
+            }
+            if let Some(other) = welded.insert(j, rp.robot.clone()) {
+                anyhow::bail!("robot '{}', {at}: welded twice (also by '{other}')", rp.robot);
+            }
+            for (w, p) in t.path.iter().enumerate() {
+                step(&p.q, &format!("{at}, waypoint {w}"))?;
+            }
+            step(&t.approach_q, &format!("{at}, approach"))?;
+            step(&t.weld_q, &format!("{at}, weld"))?;
+            step(&t.approach_q, &format!("{at}, retract"))?;
+            let on = |q: &Joints, p: &weldcell_model::geometry::P3| {
+                (robot.tcp(q).translation.vector - p.coords).norm() <= 1e-3
+            };
+            if !on(&t.weld_q, &cell.joints[j].position) {
+                anyhow::bail!(
+                    "robot '{}', {at}: the weld configuration is not on the joint",
+                    rp.robot
+                );
+            }
+            if !on(&t.approach_q, &cell.approach_point(j)) {
+                anyhow::bail!(
+                    "robot '{}', {at}: the approach configuration is not at the approach point",
+                    rp.robot
+                );
+            }
+        }
+        for (w, p) in rp.end.iter().enumerate() {
+            step(&p.q, &format!("end, waypoint {w}"))?;
+        }
+    }
+    Ok(())
+}
+
 /// Runs the agent until its part of the plan is done.
 pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentReport> {
     let r = cell
@@ -774,6 +866,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         .ok_or_else(|| anyhow::anyhow!("the plan has no part for robot '{}'", args.robot))?;
     // However the plan arrived (a file, or from the coordinator over Zenoh).
     plan.check_executable()?;
+    check_plan(cell, plan)?;
     let line = timeline(cell, r, rp, plan.time_model);
     let total: f64 = line.iter().map(Piece::duration).sum();
     // A persisted arm state is checked before any transport resource is made: a refused state
