@@ -72,7 +72,8 @@ enum Command {
         /// Cost-model cache directory (default: $WELDCELL_CACHE, $XDG_CACHE_HOME/weldcell or ~/.cache/weldcell).
         #[arg(long)]
         cache: Option<PathBuf>,
-        /// Fault injection for tests: `crash` aborts the process before it writes a plan.
+        /// Fault injection (weldcell-rogue only): `crash` aborts the process before it writes a
+        /// plan.
         #[arg(long, hide = true)]
         fault: Option<String>,
     },
@@ -104,7 +105,8 @@ enum Command {
         /// Foxglove's default).
         #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = FOXGLOVE_ADDR)]
         foxglove: Option<String>,
-        /// Fault injection for tests: ROBOT=FAULT, passed to that robot's agent as `--fault`.
+        /// Fault injection (weldcell-rogue only): ROBOT=FAULT, passed to that robot's agent (or
+        /// `planner=crash` to the planner) as `--fault`.
         #[arg(long, hide = true)]
         inject: Vec<String>,
         /// Benchmark: every agent writes its pose → lease latencies to `DIR/latency-<robot>.txt`.
@@ -259,7 +261,7 @@ enum Command {
         /// instead of using iceoryx2; may be given more than once.
         #[arg(long)]
         connect: Vec<String>,
-        /// Fault injection for tests: `ignore-leases` (moves on whatever the coordinator says),
+        /// Fault injection (weldcell-rogue only): `ignore-leases` (moves on whatever the coordinator says),
         /// `report-jump` (reports an impossible pose), `claim-other-id` (sends poses as the
         /// other robot too), `crash` (aborts in an air move), `clock-skew=K` (its clock runs K
         /// times as fast).
@@ -588,6 +590,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 eprintln!("error: --remote {r}: no such robot in cell '{}'", c.name);
                 return Ok(ExitCode::from(EXIT_BAD_INPUT));
             }
+            if !inject.is_empty()
+                && let Some(code) = refuse_fault("--inject")
+            {
+                return Ok(code);
+            }
             let mut faults = Vec::new();
             for i in &inject {
                 match i.split_once('=') {
@@ -781,6 +788,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             if realtime {
                 set_realtime(&format!("agent {robot}"), weldcell_proto::ice::PRIORITY_AGENT);
             }
+            if fault.is_some()
+                && let Some(code) = refuse_fault("--fault")
+            {
+                return Ok(code);
+            }
             let fault = match fault.as_deref().map(|f| (f, f.split_once('='))) {
                 None => None,
                 Some(("ignore-leases", _)) => Some(weldcell_robot_agents::Fault::IgnoreLeases),
@@ -877,6 +889,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             cache,
             fault,
         } => {
+            if fault.is_some()
+                && let Some(code) = refuse_fault("--fault")
+            {
+                return Ok(code);
+            }
             if fault.as_deref() == Some("crash") {
                 eprintln!("[plan] fault injected: crashing before answering");
                 std::process::abort();
@@ -1008,7 +1025,29 @@ fn set_realtime(role: &str, priority: u8) {
     }
 }
 
+/// Set in `weldcell-rogue`, the fault-injection build of this CLI (`src/bin/weldcell-rogue.rs`):
+/// only it accepts `--fault` and `--inject`. The `weldcell` binary refuses them, so a
+/// production agent or planner can never be told to misbehave.
+static ROGUE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Refuses fault injection outside `weldcell-rogue` (exit 2), naming the option.
+fn refuse_fault(option: &str) -> Option<ExitCode> {
+    if ROGUE.load(std::sync::atomic::Ordering::Relaxed) {
+        return None;
+    }
+    eprintln!(
+        "error: {option} is fault injection for the fault tests: only the test binary weldcell-rogue accepts it"
+    );
+    Some(ExitCode::from(EXIT_BAD_INPUT))
+}
+
 fn main() -> ExitCode {
+    entry(false)
+}
+
+/// The CLI; `rogue`: the fault-injection build (see [`ROGUE`]).
+pub fn entry(rogue: bool) -> ExitCode {
+    ROGUE.store(rogue, std::sync::atomic::Ordering::Relaxed);
     weldcell_proto::ice::quiet_logs();
     let cli = Cli::parse();
     match run(cli) {

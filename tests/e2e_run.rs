@@ -9,6 +9,8 @@ use std::path::Path;
 use std::process::Command;
 
 const BIN: &str = env!("CARGO_BIN_EXE_weldcell");
+/// The fault-injection build of the same CLI (the only one that accepts `--inject`).
+const ROGUE: &str = env!("CARGO_BIN_EXE_weldcell-rogue");
 
 /// The cells of this file run one at a time (2 cores: concurrent cells push the timing far
 /// from the plan's).
@@ -241,7 +243,7 @@ fn a_crashed_agent_is_logged_lost_and_the_cell_ends_safely() {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("wccrash{}_", std::process::id());
-    let out = Command::new(BIN)
+    let out = Command::new(ROGUE)
         .args(["run", "--time-scale", "4", "--prefix", &prefix, "--inject", "r2=crash", "--dir"])
         .arg(dir.path())
         .env("WELDCELL_CACHE", dir.path().join("cache"))
@@ -263,4 +265,32 @@ fn a_crashed_agent_is_logged_lost_and_the_cell_ends_safely() {
     assert_eq!(summary["interrupted"], true);
     assert_eq!(summary["violations"], 0);
     assert!(shm_files(&prefix).is_empty(), "left in /dev/shm: {:?}", shm_files(&prefix));
+}
+
+/// The production binary cannot be told to misbehave: `weldcell` refuses every fault-injection
+/// option (exit 2, the option named, nothing started: no run directory, no plan), which only
+/// the test binary `weldcell-rogue` accepts.
+#[test]
+fn the_production_binary_refuses_fault_injection() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("run");
+    for (args, option) in [
+        (
+            vec!["run", "--inject", "r1=ignore-leases", "--dir", run_dir.to_str().unwrap()],
+            "--inject",
+        ),
+        (vec!["agent", "--robot", "r1", "--fault", "ignore-leases"], "--fault"),
+        (vec!["plan", "--fault", "crash", "--out", run_dir.to_str().unwrap()], "--fault"),
+    ] {
+        let out = Command::new(BIN).args(&args).current_dir(dir.path()).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(option) && err.contains("weldcell-rogue"), "{args:?}: {err}");
+        assert!(!run_dir.exists(), "{args:?} started something");
+    }
+    // The rogue build parses the same option (here: a bad value, refused by name).
+    let out = Command::new(ROGUE).args(["run", "--inject", "r7=crash"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--inject r7=crash"), "{err}");
 }

@@ -14,6 +14,8 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_weldcell");
+/// The fault-injection build of the same CLI (the only one that accepts `--inject`).
+const ROGUE: &str = env!("CARGO_BIN_EXE_weldcell-rogue");
 
 /// The cells of this file run one at a time (2 cores: concurrent cells push the timing far
 /// from the plan's).
@@ -32,7 +34,7 @@ fn free_port() -> u16 {
 }
 
 fn start(dir: &Path, prefix: &str, extra: &[&str]) -> Child {
-    Command::new(BIN)
+    Command::new(if extra.contains(&"--inject") { ROGUE } else { BIN })
         .args(["run", "--time-scale", "3", "--prefix", prefix, "--dir"])
         .arg(dir)
         .args(extra)

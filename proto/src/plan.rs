@@ -3,10 +3,12 @@
 //! A plan is JSON, versioned by [`PLAN_FORMAT`] and tied to one cell by the cell's content
 //! hash (`weldcell_model::Cell::hash`): a plan made for another cell, or for an edited one,
 //! is refused. Decoding is strict: unknown fields, a wrong version, non-finite numbers and
-//! trailing bytes are errors.
+//! trailing bytes are errors. (Whether a decoded plan is one the planner could have made for
+//! the cell — its joints, limits and steps — is `weldcell_robot_agents::check_plan`, which
+//! every role runs before a robot moves.)
 //!
 //! ```json
-//! { "format": 2, "cell_name": "default", "cell_hash": "…64 hex…",
+//! { "format": 3, "cell_name": "default", "cell_hash": "…64 hex…", "time_model": "limits",
 //!   "robots": [ { "robot": "r1", "start": [0,0,0,0,1.4,0],
 //!                 "tasks": [ { "joint": "1", "reversal_before": false,
 //!                              "path": [ { "tcp": [0.1,-0.3,0.73], "q": [...] } ],
