@@ -533,7 +533,7 @@ fn operator(
         prefix: t.prefix.unwrap_or_else(|| weldcell_proto::ice::default_prefix(&c.name)),
         cell: c.name,
         connect: t.connect,
-        tls: t.tls,
+        tls: t.tls.or_else(|| c.zenoh_tls.clone()),
         timeout: t.timeout,
     };
     match weldcell_coordinator::operator::send(&args, command) {
@@ -623,7 +623,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 record,
                 foxglove,
                 faults,
-                tls,
+                tls: tls.or_else(|| c.zenoh_tls.clone()),
                 latency_dir,
                 realtime,
                 busy_poll,
@@ -698,7 +698,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 headless,
                 plan,
                 timeout,
-                tls,
+                tls: tls.or_else(|| c.zenoh_tls.clone()),
             };
             match weldcell_monitor::run(&c, &args) {
                 Ok(()) => Ok(ExitCode::SUCCESS),
@@ -757,7 +757,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 stall_timeout: 30.0,
                 session: session_id(),
                 listen,
-                tls,
+                tls: tls.or_else(|| c.zenoh_tls.clone()),
                 busy_poll,
             };
             let s = weldcell_coordinator::run::run(&c, &p, &args)?;
@@ -822,6 +822,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                             return Ok(ExitCode::from(EXIT_BAD_INPUT));
                         }
                     };
+                    let tls = tls.clone().or_else(|| c.zenoh_tls.clone());
                     match weldcell_robot_agents::fetch_plan(
                         &c,
                         &robot,
@@ -850,7 +851,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 rate_hz: rate,
                 session: session_id(),
                 connect,
-                tls,
+                tls: tls.or_else(|| c.zenoh_tls.clone()),
                 fault,
                 trace,
                 state,

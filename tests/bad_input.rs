@@ -268,6 +268,16 @@ fn wrong_cell_format_version() {
 }
 
 #[test]
+fn unknown_field_in_the_zenoh_table() {
+    let c = CellCopy::new();
+    let t = c.read("cell.toml");
+    c.write("cell.toml", &format!("{t}\n[zenoh]\ntls = \"pki\"\ncerts = \"x\"\n"));
+    c.rejects(&["cell.toml", "unknown field `certs`"]);
+    c.write("cell.toml", &format!("{t}\n[zenoh]\ntls = \"\"\n"));
+    c.rejects(&["cell.toml", "zenoh.tls", "empty"]);
+}
+
+#[test]
 fn nan_in_a_urdf_joint_origin() {
     let c = CellCopy::new();
     c.edit(

@@ -142,10 +142,15 @@ fn zenoh_tls_admits_only_the_cells_identities_and_each_only_on_its_own_keys() {
     let ep = format!("quic/localhost:{port}");
     let prefix = format!("wcsec{}_", std::process::id());
     let err_path = tmp.path().join("run.err");
+    // The certificates named in the cell (`[zenoh] tls`, relative to its cell.toml), not on the
+    // command line: every role of the run loads the cell and finds them there.
+    let cell = cell_named(tmp.path(), "default");
+    let toml = std::fs::read_to_string(cell.join("cell.toml")).unwrap();
+    std::fs::write(cell.join("cell.toml"), format!("{toml}\n[zenoh]\ntls = \"../pki\"\n")).unwrap();
     let run = Command::new(BIN)
-        .args(["run", "--time-scale", "1", "--remote", "r2", "--listen", &ep, "--prefix", &prefix])
-        .arg("--tls")
-        .arg(&pki)
+        .arg("run")
+        .arg(&cell)
+        .args(["--time-scale", "1", "--remote", "r2", "--listen", &ep, "--prefix", &prefix])
         .arg("--dir")
         .arg(tmp.path().join("run"))
         .env("WELDCELL_CACHE", tmp.path().join("cache"))
@@ -281,8 +286,8 @@ fn zenoh_tls_admits_only_the_cells_identities_and_each_only_on_its_own_keys() {
     // fresh process, the monitor's certificate), so the refused clients were refused for
     // their certificates, not by a cell that had stopped listening.
     let ok = Command::new(BIN)
-        .args(["monitor", "--once", "--json", "--timeout", "20", "--connect", &ep, "--tls"])
-        .arg(&pki)
+        .args(["monitor", "--once", "--json", "--timeout", "20", "--connect", &ep])
+        .arg(&cell)
         .output()
         .unwrap();
     assert!(ok.status.success(), "the monitor identity after the refusals: {ok:?}");

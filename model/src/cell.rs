@@ -45,6 +45,9 @@ pub struct Cell {
     pub reach: Vec<Vec<Result<Reach, Unreachable>>>,
     /// SHA-256 (hex) of the cell format and every file the cell reads: plans are tied to it.
     pub hash: String,
+    /// The cell's TLS certificate directory (`[zenoh] tls`, resolved against the cell file's
+    /// directory), if it names one.
+    pub zenoh_tls: Option<PathBuf>,
 }
 
 impl Cell {
@@ -177,6 +180,19 @@ impl Cell {
             }
         }
         let hash = hasher.finalize().iter().map(|b| format!("{b:02x}")).collect();
+        let zenoh_tls = match (&raw.zenoh, &files) {
+            (None, _) => None,
+            (Some(z), _) if z.tls.trim().is_empty() => {
+                return Err(CellError::new(
+                    ErrorKind::Invalid,
+                    &cell_file,
+                    Some("zenoh.tls".into()),
+                    "an empty directory name",
+                ));
+            }
+            (Some(z), Files::Disk(dir)) => Some(dir.join(&z.tls)),
+            (Some(z), Files::Embedded { .. }) => Some(PathBuf::from(&z.tls)),
+        };
         Ok(Cell {
             name: raw.name,
             file: cell_file,
@@ -187,6 +203,7 @@ impl Cell {
             joints,
             reach,
             hash,
+            zenoh_tls,
         })
     }
 

@@ -32,6 +32,19 @@ pub struct RawCell {
     pub tools: Vec<RawTool>,
     /// The robots.
     pub robots: Vec<RawRobot>,
+    /// Zenoh settings for a cell across hosts (optional table).
+    #[serde(default)]
+    pub zenoh: Option<RawZenoh>,
+}
+
+/// `[zenoh]`: where the cell's TLS certificates are.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawZenoh {
+    /// Directory of the cell's certificates (as `weldcell certs DIR` writes them), relative to
+    /// the `cell.toml`: every role that loads the cell then talks Zenoh over TLS with mutual
+    /// authentication, as with `--tls DIR` (which, given, wins).
+    pub tls: String,
 }
 
 /// Process parameters, as in the paper where it gives them.
