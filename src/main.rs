@@ -264,7 +264,7 @@ enum Command {
         /// Fault injection (weldcell-rogue only): `ignore-leases` (moves on whatever the coordinator says),
         /// `report-jump` (reports an impossible pose), `claim-other-id` (sends poses as the
         /// other robot too), `crash` (aborts in an air move), `clock-skew=K` (its clock runs K
-        /// times as fast).
+        /// times as fast), `clock-jump=S` (after its third weld its clock jumps S s).
         #[arg(long, hide = true)]
         fault: Option<String>,
         /// Write the true simulated trajectory to this file (one line per tick).
@@ -802,9 +802,14 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 Some((_, Some(("clock-skew", k)))) if k.parse::<f64>().is_ok_and(|k| k > 0.0) => {
                     Some(weldcell_robot_agents::Fault::ClockSkew(k.parse().unwrap_or(1.0)))
                 }
+                Some((_, Some(("clock-jump", k))))
+                    if k.parse::<f64>().is_ok_and(|k| k.is_finite() && k != 0.0) =>
+                {
+                    Some(weldcell_robot_agents::Fault::ClockJump(k.parse().unwrap_or(1.0)))
+                }
                 Some((f, _)) => {
                     eprintln!(
-                        "error: --fault {f}: expected ignore-leases, report-jump, claim-other-id, crash or clock-skew=K (K > 0)"
+                        "error: --fault {f}: expected ignore-leases, report-jump, claim-other-id, crash, clock-skew=K (K > 0) or clock-jump=S (S ≠ 0 s)"
                     );
                     return Ok(ExitCode::from(EXIT_BAD_INPUT));
                 }

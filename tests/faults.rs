@@ -6,6 +6,11 @@
 //!   stated bound (on recorded timestamps);
 //! - (I3) no weld is lost or done twice, across restarts;
 //! - (I4) every process exits cleanly or is reported, and no stale shared memory is left.
+//!
+//! The audit (`harness::audit`) counts and removes what iceoryx2 left of a scenario's prefix in
+//! /dev/shm and, recursively, under /tmp/iceoryx2 (`nodes/`, `services/`): a cell started process
+//! by process leaves exactly its node counter (`…_node.0_10_0.global_mgmt`, which iceoryx2 makes
+//! without an owner), `weldcell run` nothing; anything else fails the scenario.
 
 #[path = "faults/harness.rs"]
 mod harness;
@@ -30,6 +35,9 @@ mod s6_message_faults;
 
 #[path = "faults/s7_clock_skew.rs"]
 mod s7_clock_skew;
+
+#[path = "faults/s7b_clock_jump.rs"]
+mod s7b_clock_jump;
 
 #[path = "faults/s8_forged_poses.rs"]
 mod s8_forged_poses;

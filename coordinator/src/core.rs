@@ -808,7 +808,12 @@ impl Core {
 
     fn fresh(&self, r: usize, now: f64) -> bool {
         let s = &self.robots[r];
-        !s.lost && s.session.is_some() && s.last.is_some_and(|(t, _)| now - t <= self.cfg.deadline)
+        // An untrusted robot (impossible motion, a clock off ours) is known no better than a
+        // silent one: no Go for it, and whoever could meet it holds.
+        !s.lost
+            && !s.untrusted
+            && s.session.is_some()
+            && s.last.is_some_and(|(t, _)| now - t <= self.cfg.deadline)
     }
 
     /// Processes one event at time `now` (coordinator clock, s) and returns the commands.

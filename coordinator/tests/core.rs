@@ -464,8 +464,8 @@ fn inside_the_margin_the_mover_slows_so_that_it_can_stop_short_of_d_safe() {
 }
 
 /// A pose that needs a joint faster than its speed limit (on the agent's own clock) is not
-/// trusted: rejected, counted, an `Untrusted` event once, and the robot's last good pose goes
-/// stale, so the other robot is held.
+/// trusted: rejected, counted, an `Untrusted` event once; from that pose on the robot gets no
+/// Go and the other robot is held (not only once its last good pose has gone stale).
 #[test]
 fn an_impossible_motion_is_rejected_and_the_robot_counts_as_silent() {
     let c = cell();
@@ -482,9 +482,12 @@ fn an_impossible_motion_is_rejected_and_the_robot_counts_as_silent() {
     let mut now = 0.001;
     for seq in 2..40 {
         now += 0.002;
-        events.extend(
-            core.step(c, Event::Pose { robot: 0, pose: pose(10, seq, q, 10.0, 0.0) }, now).events,
-        );
+        let out = core.step(c, Event::Pose { robot: 0, pose: pose(10, seq, q, 10.0, 0.0) }, now);
+        // From the first untrusted pose on, no Go for it, and the other robot may not go
+        // either (robot 0 is known no better than a silent robot): not one deadline later.
+        assert!(!go(lease_of(&core, &out, 0)), "a Go answered an untrusted pose (seq {seq})");
+        assert!(!go(lease_of(&core, &out, 1)), "robot 1 went beside an untrusted robot");
+        events.extend(out.events);
         events.extend(
             core.step(
                 c,

@@ -90,6 +90,10 @@ pub enum Fault {
     /// After its third weld, in its next air move, the process aborts (a crashed agent: no
     /// goodbye, its resources left behind, as under SIGKILL).
     Crash,
+    /// After its third weld its clock jumps by this many seconds of cell time (forward if
+    /// positive, back if negative), once: poses carry the jumped time and leases are counted on
+    /// it from then on.
+    ClockJump(f64),
 }
 
 /// How many ticks the reporting faults last.
@@ -882,7 +886,9 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         Some(Fault::ClockSkew(k)) => k,
         _ => 1.0,
     };
-    let clock = || true_clock() * skew;
+    // A jump (fault `ClockJump`) is added once, after the third weld.
+    let jump = std::cell::Cell::new(0.0f64);
+    let clock = || true_clock() * skew + jump.get();
     let mut trace = args.trace.as_deref().map(Trace::open).transpose()?;
     let mut fault_ticks = 0u32;
     let period = Duration::from_secs_f64(1.0 / args.rate_hz.max(1.0));
@@ -1102,6 +1108,13 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         if faulty && args.fault == Some(Fault::ReportJump) {
             reported[0] += 1.0;
             fault_ticks += 1;
+        }
+        if let Some(Fault::ClockJump(k)) = args.fault
+            && welds >= 3
+            && jump.get() == 0.0
+        {
+            eprintln!("[agent {}] fault injected: the clock jumps {k:+} s", args.robot);
+            jump.set(k);
         }
         if welds >= 3 && args.fault == Some(Fault::Crash) && state == MotionState::Moving {
             eprintln!("[agent {}] fault injected: crashing mid-move", args.robot);

@@ -18,10 +18,35 @@ use std::time::{Duration, Instant};
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 
 pub const BIN: &str = env!("CARGO_BIN_EXE_weldcell");
+/// The fault-injection build of the same CLI (`src/bin/weldcell-rogue.rs`): the only one that
+/// accepts `--fault` and `--inject`.
+pub const ROGUE: &str = env!("CARGO_BIN_EXE_weldcell-rogue");
 /// Time scale of every scenario.
 pub const SCALE: f64 = 3.0;
 /// Lease (cell time, s) — `coordinator::core::Config::for_cell`.
 pub const LEASE: f64 = 0.03;
+/// The lease in wall time (ns): 10 ms at time scale 3.
+pub const LEASE_WALL_NS: u64 = (LEASE / SCALE * 1e9) as u64;
+/// The coordinator's deadline for a robot's poses (cell time, s; `Config::for_cell`), and in
+/// wall time (ns): 10 ms at time scale 3.
+pub const DEADLINE: f64 = 0.03;
+pub const DEADLINE_WALL_NS: u64 = (DEADLINE / SCALE * 1e9) as u64;
+/// An agent's tick (ns, wall): its default pose rate, 500 Hz.
+pub const TICK_NS: u64 = 2_000_000;
+/// A tick's trace line carries the wall time of its writing, a little after the tick read its
+/// clock and judged its lease (tens of µs: recorded tick intervals jitter by ±0.05 ms). A
+/// lease is exactly five ticks long, so the tick at its end often finds it a hair from
+/// running out; this allowance (a quarter tick) keeps that recording latency from deciding
+/// a bound.
+pub const TRACE_SLACK_NS: u64 = 500_000;
+/// How long a robot brakes on a `Hold` (ns, wall): `HOLD_STOP_TIME` (50 ms of cell time) at
+/// time scale 3, 16.7 ms.
+pub const HOLD_STOP_WALL_NS: u64 = (weldcell_robot_agents::HOLD_STOP_TIME / SCALE * 1e9) as u64;
+/// Trace states (`MotionState`).
+pub const MOVING: u8 = 1;
+pub const AT_JOINT: u8 = 2;
+pub const HELD: u8 = 3;
+pub const STOPPED: u8 = 4;
 
 /// Scenarios run one at a time: each measures its bounds on a machine not shared with
 /// another cell of this suite (2 cores), and a timing far from the plan's is not made by the
@@ -96,7 +121,7 @@ impl Cell {
 
     pub fn start_agent(&mut self, robot: &str, extra: &[&str]) {
         let n = std::fs::read_dir(self.dir.path()).unwrap().count();
-        let a = Command::new(BIN)
+        let a = Command::new(if extra.contains(&"--fault") { ROGUE } else { BIN })
             .args(["agent", "--robot", robot, "--plan"])
             .arg(&self.plan)
             .args(if extra.contains(&"--prefix") { vec![] } else { vec!["--prefix", &self.prefix] })
@@ -164,31 +189,96 @@ impl Cell {
     }
 }
 
-/// What iceoryx2 left of a prefix (I4), removed.
+/// What iceoryx2 left of a prefix (I4), removed. iceoryx2 0.10 names every file of a prefix
+/// `<prefix><name><suffix>` (its `global.prefix` is prepended to each resource's file name;
+/// directories carry no prefix): in /dev/shm the services' dynamic configs, data segments and
+/// connections and the prefix's node counter; under /tmp/iceoryx2 the events' sockets
+/// (`<prefix><hash>.event`), the `services/` static configs (`<prefix><hash>.service`), the
+/// `nodes/<prefix><id>.node_monitor…` tokens and, in each
+/// node's own directory `nodes/<id>/`, its `<prefix>node.details` and tags. A prefix that
+/// starts with this one (a remote agent's `<prefix>remote_`) counts as this one's.
 #[derive(Debug, Default)]
 pub struct Audit {
-    /// Files in /dev/shm of the prefix besides the per-prefix management segment.
+    /// Files in /dev/shm of the prefix, the node counters not included.
     pub shm: usize,
-    /// Entries under /tmp/iceoryx2 naming the prefix.
+    /// Files anywhere under /tmp/iceoryx2 (recursively) named with the prefix.
     pub tmp: usize,
+    /// Node counters `<prefix><hash>_node.0_10_0.global_mgmt` in /dev/shm: iceoryx2 creates one per
+    /// prefix without an owner (`GlobalManagementSegment`, `has_ownership(false)`), so no node
+    /// removes it when it ends; only `ice::cleanup` does, which `weldcell run` calls at its end
+    /// and a cell started process by process (this harness) never does. A cleanly ended
+    /// harness cell leaves exactly one per prefix that had a node; a `weldcell run` cell none.
+    pub node_counters: usize,
+    /// Every path found (and removed).
+    pub found: Vec<String>,
 }
 
-pub fn audit(prefix: &str) -> Audit {
-    let mut a = Audit::default();
-    for (dir, count) in [("/dev/shm", &mut a.shm), ("/tmp/iceoryx2", &mut a.tmp)] {
-        let Ok(rd) = std::fs::read_dir(dir) else { continue };
-        for e in rd.flatten() {
-            let n = e.file_name().to_string_lossy().to_string();
-            if n.starts_with(prefix) {
-                // iceoryx2 keeps one 16-byte management segment per prefix by design.
-                if !n.ends_with("global_mgmt") {
-                    *count += 1;
-                }
-                let _ =
-                    std::fs::remove_file(e.path()).or_else(|_| std::fs::remove_dir_all(e.path()));
+impl Audit {
+    /// I4 for a cell started process by process: nothing left but one node counter per prefix
+    /// that had a node (`counters`).
+    #[track_caller]
+    pub fn assert_clean(&self, counters: usize) {
+        assert_eq!(
+            (self.shm, self.tmp, self.node_counters),
+            (0, 0, counters),
+            "I4: iceoryx2 left (shm, tmp, node counters) = ({}, {}, {}), expected (0, 0, {counters}): {:?}",
+            self.shm,
+            self.tmp,
+            self.node_counters,
+            self.found
+        );
+    }
+}
+
+/// Files under `dir` (recursively) whose name starts with `prefix`; with `remove`, removes
+/// them and any directory they leave empty (a node's `nodes/<id>/`), never `dir` itself.
+fn sweep(dir: &Path, prefix: &str, remove: bool, found: &mut Vec<PathBuf>) {
+    let Ok(rd) = std::fs::read_dir(dir) else { return };
+    for e in rd.flatten() {
+        let path = e.path();
+        let named = e.file_name().to_string_lossy().starts_with(prefix);
+        let is_dir = e.file_type().is_ok_and(|t| t.is_dir());
+        if is_dir && !named {
+            let before = found.len();
+            sweep(&path, prefix, remove, found);
+            if remove && found.len() > before {
+                // Only empties what this prefix's files were in: `remove_dir` fails otherwise.
+                let _ = std::fs::remove_dir(&path);
+            }
+        } else if named {
+            found.push(path.clone());
+            if remove {
+                let _ = std::fs::remove_file(&path).or_else(|_| std::fs::remove_dir_all(&path));
             }
         }
     }
+}
+
+/// The audit: what iceoryx2 left of `prefix`, counted and removed.
+pub fn audit(prefix: &str) -> Audit {
+    look(prefix, true)
+}
+
+/// What iceoryx2 has of `prefix` now, counted, nothing removed (of a running cell).
+pub fn survey(prefix: &str) -> Audit {
+    look(prefix, false)
+}
+
+fn look(prefix: &str, remove: bool) -> Audit {
+    let mut a = Audit::default();
+    let mut shm = Vec::new();
+    sweep(Path::new("/dev/shm"), prefix, remove, &mut shm);
+    let mut tmp = Vec::new();
+    sweep(Path::new("/tmp/iceoryx2"), prefix, remove, &mut tmp);
+    for p in &shm {
+        if p.to_string_lossy().ends_with(".global_mgmt") {
+            a.node_counters += 1;
+        } else {
+            a.shm += 1;
+        }
+    }
+    a.tmp = tmp.len();
+    a.found = shm.iter().chain(&tmp).map(|p| p.display().to_string()).collect();
     a
 }
 
@@ -446,8 +536,10 @@ pub fn tasks(plan: &Path) -> HashMap<String, u32> {
         .collect()
 }
 
-/// Wall time (ns) of the last tick at which the robot moved at or before... the first tick
-/// after `from_ns` from which on its configuration stays the same until `until_ns`.
+/// Wall time (ns) from which on the robot stood still up to `until_ns`: of the ticks recorded
+/// in `[from_ns, until_ns]`, the first of the run at the end that all have the last one's
+/// configuration — the tick that recorded the robot's last bit of motion (or the window's
+/// first tick, if it did not move in the window). `None` if no tick lies in the window.
 pub fn stopped_at(ticks: &[Tick], from_ns: u64, until_ns: u64) -> Option<u64> {
     let window: Vec<&Tick> =
         ticks.iter().filter(|t| t.wall_ns >= from_ns && t.wall_ns <= until_ns).collect();
@@ -460,6 +552,81 @@ pub fn stopped_at(ticks: &[Tick], from_ns: u64, until_ns: u64) -> Option<u64> {
         stop = t.wall_ns;
     }
     Some(stop)
+}
+
+/// How a robot whose leases stopped coming stood (I2 on its own trace), [`lease_stop`].
+#[derive(Clone, Copy, Debug)]
+pub struct LeaseStop {
+    /// Wall time of the robot's last tick recorded at or before the cut: no lease can rest on
+    /// a later pose of it (a `Go` runs out one lease after the pose it was decided on, on the
+    /// agent's own clock, however late it arrives).
+    pub basis_ns: u64,
+    /// The first tick of its standing tail ([`stopped_at`]).
+    pub stop_ns: u64,
+    /// The recorded interval of that tick from the one before: the tick in which the lease
+    /// ran out (nominally [`TICK_NS`]); the trace sees the stop at the first tick after it.
+    pub tick_ns: u64,
+    /// The robot's state at that tick: `STOPPED` when its lease ran out; `HELD` when a `Hold`
+    /// (or `Stop`) came first; a moving state when it stood at a joint (welding) under its Go.
+    pub state: u8,
+    /// The cut (ns, wall).
+    pub cut_ns: u64,
+}
+
+impl LeaseStop {
+    /// Stop after the last pose a lease can rest on (ms).
+    pub fn ms(&self) -> f64 {
+        self.stop_ns.saturating_sub(self.basis_ns) as f64 * 1e-6
+    }
+    /// The bound (ns after `basis_ns`): the lease plus the one tick in which it ran out (its
+    /// recorded interval), plus [`TRACE_SLACK_NS`]; for a robot a `Hold` braked instead, that
+    /// Hold came at the latest at the robot's tick after the cut, and the braking lasts
+    /// [`HOLD_STOP_WALL_NS`], seen a tick later.
+    pub fn bound_ns(&self) -> u64 {
+        TRACE_SLACK_NS
+            + if self.state == HELD {
+                (self.cut_ns - self.basis_ns) + TICK_NS + HOLD_STOP_WALL_NS + self.tick_ns
+            } else {
+                LEASE_WALL_NS + self.tick_ns
+            }
+    }
+    /// Asserts the bound.
+    #[track_caller]
+    pub fn assert_within(&self, robot: &str) {
+        assert!(
+            self.stop_ns <= self.basis_ns + self.bound_ns(),
+            "I2: {robot} stood {:.2} ms after its last answerable pose, over the bound {:.2} ms: {self:?}",
+            self.ms(),
+            self.bound_ns() as f64 * 1e-6
+        );
+    }
+}
+
+/// I2 for a robot left without leases from `cut_ns` at the latest (its coordinator dead, its
+/// link down, its relay stalled — `cut_ns` taken once that is certain): where its own trace
+/// says it stood, up to `until_ns`. The trace records no lease receipt, so the last lease's
+/// basis is bounded by the last pose the robot sent before the cut.
+pub fn lease_stop(ticks: &[Tick], cut_ns: u64, until_ns: u64) -> LeaseStop {
+    let basis = ticks.iter().rev().find(|t| t.wall_ns <= cut_ns).expect("a tick before the cut");
+    let stop_ns = stopped_at(ticks, basis.wall_ns, until_ns).expect("ticks after the cut");
+    let i = ticks.iter().position(|t| t.wall_ns == stop_ns).unwrap();
+    LeaseStop {
+        basis_ns: basis.wall_ns,
+        stop_ns,
+        tick_ns: if i > 0 { stop_ns - ticks[i - 1].wall_ns } else { 0 },
+        state: ticks[i].state,
+        cut_ns,
+    }
+}
+
+/// The first event `ev` of `robot` logged at or after `from_ns` (its wall time).
+pub fn event_at(events: &[serde_json::Value], ev: &str, robot: &str, from_ns: u64) -> Option<u64> {
+    events
+        .iter()
+        .find(|x| {
+            x["event"] == ev && x["robot"] == robot && x["wall_ns"].as_u64().unwrap_or(0) >= from_ns
+        })
+        .and_then(|x| x["wall_ns"].as_u64())
 }
 
 pub fn now_ns() -> u64 {

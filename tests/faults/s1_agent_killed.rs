@@ -4,14 +4,17 @@
 //! (a new session) is started on the same state file.
 //!
 //! Proves: the coordinator declares r2 lost and holds r1 (I2: r1 stands within 250 ms wall of
-//! the kill, on r1's own trace; detection ≤ 200 ms); the restarted agent starts exactly where
+//! the kill, on r1's own trace; detection ≤ 200 ms; measured: `agent_lost` 10.0 ms, r1
+//! standing 28.8–28.9 ms after the SIGKILL — the 10 ms deadline plus r1's 16.7 ms Hold braking and
+//! ticks); the restarted agent starts exactly where
 //! the killed one left the arm (its first tick is the persisted pose, within one tick of the
 //! last one before the kill) and on the planned path — the path the planner checked — so it
 //! rejoins by a checked path (its new session takes over only after the old one's silence)
 //! and resumes after its last completed weld: no weld lost or done twice across the restart
 //! (I3 on the two processes' joined trace: the count steps up by one to the plan's); I1 over
-//! the whole run; I4 (the killed agent is reported by its signal, every other process exits 0,
-//! no shared memory is left).
+//! the whole run; I4 (the killed agent is reported by its signal, every other process exits 0;
+//! the audit finds nothing of the prefix in /dev/shm or under /tmp/iceoryx2 — the dead node's
+//! files were removed by iceoryx2's stale-node cleanup — but its node counter).
 
 use crate::harness::*;
 
@@ -39,7 +42,7 @@ fn s1_a_killed_agent_restarts_where_the_arm_stands_and_resumes_after_its_last_we
     }
     let mut killed = c.agents.remove("r2").unwrap();
     let t_kill = now_ns();
-    signal(killed.id(), "KILL");
+    killed.kill().unwrap(); // SIGKILL
     let status = killed.wait().unwrap();
     assert_eq!(status.code(), None, "killed by a signal");
     let before = trace(&c.path("trace-r2.csv"));
@@ -114,18 +117,23 @@ fn s1_a_killed_agent_restarts_where_the_arm_stands_and_resumes_after_its_last_we
     println!("S1: oracle's smallest distance {min:.4} m");
     // The coordinator and r1 exit 0 (the killed r2 was reported above); the new r2 too.
     assert_eq!(codes, vec![Some(0), Some(0), Some(0)]);
-    assert_eq!(audit.shm, 0);
+    audit.assert_clean(1);
 }
 
-/// **S1b — an agent killed mid-weld, then restarted.** r2's agent is killed while its gun
-/// dwells on a joint (its persisted arm state says so; a kill that lands just outside a dwell
-/// is restarted and tried again at a later weld).
+/// **S1b — an agent killed mid-weld, then restarted.** r2's agent is killed (one SIGKILL, no
+/// retry) while its gun dwells on a joint: the test reads r2's persisted arm state, rewritten
+/// every tick, and kills once the work done lies more than three ticks into a weld dwell and
+/// short of its middle (at least 83 ms wall of the 167 ms dwell left); the state the killed
+/// agent left is then asserted to lie inside that dwell (measured: 21 ms of cell time into
+/// weld 1's 500 ms dwell).
 ///
 /// Proves the weld-interrupted rule across a restart (I3 for a weld cut off): the restarted
 /// agent does not redo the interrupted weld and does not count it; the coordinator logs
 /// exactly one `weld_interrupted` for r2, naming that weld; every other weld of r2 is logged
 /// done once, and r2's joined trace counts one by one up to the plan's tasks less the one
-/// interrupted; r1 finishes all of its welds; I1 over the whole run; I4.
+/// interrupted; r1 finishes all of its welds; I1 over the whole run; I4 (every process but the
+/// killed one exits 0; nothing of the prefix left but its node counter). No timing bound: the
+/// invariant is the count (I2 after a kill is S1's).
 #[test]
 fn s1b_a_weld_cut_off_by_a_kill_is_reported_interrupted_neither_counted_nor_redone() {
     let _serial = serial();
@@ -141,51 +149,49 @@ fn s1b_a_weld_cut_off_by_a_kill_is_reported_interrupted_neither_counted_nor_redo
     c.start_coordinator(&[]);
     c.start_agent("r1", &[]);
     c.start_agent("r2", &["--state", &state_arg]);
+    // Kill r2 inside a weld dwell, by its persisted arm state (its place on the timeline,
+    // rewritten every tick): past three ticks of work into the dwell (6 ms of cell time each),
+    // so the coordinator has poses from inside it, and short of its middle, so that at least
+    // half of the dwell (0.5 s of cell time, 83 ms wall) is left when the SIGKILL is sent.
+    let half = cell().process.weld_time / 2.0;
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
-    let mut cut: Option<u32> = None;
-    let mut kills = 0;
-    while cut.is_none() {
-        assert!(kills < 6, "no kill landed inside a weld dwell in {kills} tries");
-        // Wait until r2 stands at a joint (three ticks at the joint with the same pose: at
-        // least two into the dwell, so the coordinator has a pose from inside it).
-        loop {
-            let t = trace(&c.path("trace-r2.csv"));
-            let n = t.len();
-            if n > 3 && t[n - 3..].iter().all(|x| x.state == 2 && x.q == t[n - 1].q) {
-                break;
-            }
-            assert!(std::time::Instant::now() < deadline, "r2 never dwelt at a joint");
-            std::thread::yield_now();
+    let inside = |done: f64, early: f64, late: f64| {
+        dwells.iter().position(|&(a, e)| done > a + early && done < e - late)
+    };
+    let mut killed = c.agents.remove("r2").unwrap();
+    let t_kill = loop {
+        let st = std::fs::read_to_string(&state)
+            .ok()
+            .and_then(|t| weldcell_robot_agents::ArmState::decode(&t).ok());
+        if st.is_some_and(|st| inside(st.done, 0.02, half).is_some()) {
+            let t = now_ns();
+            killed.kill().unwrap(); // SIGKILL
+            break t;
         }
-        let mut killed = c.agents.remove("r2").unwrap();
-        let t_kill = now_ns();
-        signal(killed.id(), "KILL");
-        killed.wait().unwrap();
-        kills += 1;
-        let st = weldcell_robot_agents::ArmState::decode(&std::fs::read_to_string(&state).unwrap())
-            .unwrap();
-        if dwells.iter().any(|&(a, e)| st.done > a + 1e-6 && st.done < e - 1e-6) {
-            cut = Some(st.welds + 1);
-        }
-        c.wait_for("r2 lost", |e| {
-            e.iter().any(|x| {
-                x["event"] == "agent_lost"
-                    && x["robot"] == "r2"
-                    && x["wall_ns"].as_u64().unwrap_or(0) >= t_kill
-            })
-        });
-        c.start_agent("r2", &["--state", &state_arg]);
-        // The new agent must have published before the next try looks at the trace.
-        let t_start = now_ns();
-        c.wait_for("r2 rejoined", |e| {
-            e.iter().any(|x| {
-                x["event"] == "agent_joined"
-                    && x["robot"] == "r2"
-                    && x["wall_ns"].as_u64().unwrap_or(0) >= t_start
-            })
-        });
-    }
-    let cut = cut.unwrap();
+        assert!(std::time::Instant::now() < deadline, "r2 never dwelt at a joint");
+        std::thread::yield_now();
+    };
+    killed.wait().unwrap();
+    // Where the killed agent left the arm: inside that dwell (asserted, not retried).
+    let st =
+        weldcell_robot_agents::ArmState::decode(&std::fs::read_to_string(&state).unwrap()).unwrap();
+    let k = inside(st.done, 1e-6, 1e-6).unwrap_or_else(|| {
+        panic!("the kill did not land inside a weld dwell: {st:?}, dwells {dwells:?}")
+    });
+    let cut = st.welds + 1;
+    println!(
+        "S1b: killed {:.0} ms of cell time into weld {cut}'s dwell ({:.0} ms long)",
+        (st.done - dwells[k].0) * 1e3,
+        (dwells[k].1 - dwells[k].0) * 1e3
+    );
+    c.wait_for("r2 lost", |e| {
+        e.iter().any(|x| {
+            x["event"] == "agent_lost"
+                && x["robot"] == "r2"
+                && x["wall_ns"].as_u64().unwrap_or(0) >= t_kill
+        })
+    });
+    c.start_agent("r2", &["--state", &state_arg]);
     c.wait_for("the end", |e| e.iter().any(|x| x["event"] == "end"));
     let events = c.events();
     let plan_path = c.plan.clone();
@@ -194,7 +200,7 @@ fn s1b_a_weld_cut_off_by_a_kill_is_reported_interrupted_neither_counted_nor_redo
     let r2 = trace(&dir.path().join("trace-r2.csv"));
     let tasks = tasks(&plan_path);
     let interrupted: Vec<_> = events.iter().filter(|x| x["event"] == "weld_interrupted").collect();
-    println!("S1b: {kills} kill(s); weld {cut} of r2 cut off: {interrupted:?}");
+    println!("S1b: weld {cut} of r2 cut off: {interrupted:?}");
     assert_eq!(interrupted.len(), 1, "one weld interrupted: {interrupted:?}");
     assert_eq!(interrupted[0]["robot"], "r2");
     assert_eq!(interrupted[0]["weld"].as_u64(), Some(u64::from(cut)));
@@ -206,5 +212,5 @@ fn s1b_a_weld_cut_off_by_a_kill_is_reported_interrupted_neither_counted_nor_redo
     let min = check_i1(&Oracle::new().timeline(&r1, &r2), &events, 100_000_000);
     println!("S1b: oracle's smallest distance {min:.4} m");
     assert!(codes.iter().all(|c| *c == Some(0)), "{codes:?}");
-    assert_eq!(audit.shm, 0);
+    audit.assert_clean(1);
 }

@@ -1,13 +1,24 @@
 //! **S3 — the coordinator killed (SIGKILL) mid-run, then restarted.**
 //!
-//! Proves: with no coordinator, every robot stops when its lease runs out (I2, bound = the
-//! lease, 30 ms of cell time = 10 ms wall at time scale 3, plus one agent tick and scheduling:
-//! asserted ≤ 60 ms wall after the kill on each agent's own trace); a restarted coordinator
+//! Proves: with no coordinator, every robot stops when its lease runs out (I2). A `Go` runs out
+//! one lease (30 ms of cell time, 10 ms wall at time scale 3) after the pose it was decided on,
+//! on the agent's own clock, however late it arrives, and the agent moves only up to that
+//! moment; its trace sees the stop at the tick after (one tick, 2 ms at 500 Hz). The trace does
+//! not record lease receipts, so the last lease's pose is bounded by the agent's last tick
+//! recorded before the coordinator was reaped (SIGKILL, then `wait`): asserted on each agent's
+//! own trace, the first tick of its standing tail lies at most one lease plus that tick's
+//! recorded interval after that pose, plus 0.5 ms for the trace's recording latency
+//! (`TRACE_SLACK_NS`: a lease is exactly five ticks, so the tick at its end often finds it a
+//! hair from running out): bound 12.5 ms; measured over three runs 7.1–12.0 ms, each time in
+//! state `Stopped`, i.e. the lease ran out (a robot a `Hold` braked instead would be allowed
+//! its 16.7 ms braking, `LeaseStop::bound_ns`). A restarted coordinator
 //! recovers its progress from the event log (`recovered` with the welds logged so far, event
 //! numbers continue) and finishes the cell; no weld is lost or done twice (I3: each trace's
 //! welds step up by one to the plan's count; no `weld_done` repeats a recovered count); I1;
-//! I4 (the killed coordinator is reported by its exit status, the rest exit 0; after the
-//! cell's cleanup no shared memory is left).
+//! I4 (the killed coordinator is reported by its exit status, the rest exit 0; its dead node's
+//! files were removed by iceoryx2's own stale-node cleanup when the new coordinator started:
+//! the audit finds nothing of the prefix in /dev/shm or under /tmp/iceoryx2 but its node
+//! counter).
 
 use crate::harness::*;
 
@@ -19,14 +30,16 @@ fn s3_without_a_coordinator_every_robot_stops_within_its_lease_and_a_restart_fin
     c.wait_for("a few welds", |e| e.iter().filter(|x| x["event"] == "weld_done").count() >= 5);
     let mut coord = c.coordinator.take().unwrap();
     let t_kill = now_ns();
-    signal(coord.id(), "KILL");
+    coord.kill().unwrap(); // SIGKILL
     let killed = coord.wait().unwrap();
+    // Reaped: from here on no lease can be decided, so none rests on a later pose.
+    let t_dead = now_ns();
     // Wait until both robots have stood still for 0.3 s (their own traces).
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
     loop {
         let now = now_ns();
         let still = ["r1", "r2"].iter().all(|r| {
-            stopped_at(&trace(&c.path(&format!("trace-{r}.csv"))), t_kill, now)
+            stopped_at(&trace(&c.path(&format!("trace-{r}.csv"))), t_dead, now)
                 .is_some_and(|s| now - s > 300_000_000)
         });
         if still {
@@ -50,16 +63,21 @@ fn s3_without_a_coordinator_every_robot_stops_within_its_lease_and_a_restart_fin
     c.wait_for("the end", |e| e.iter().any(|x| x["event"] == "end"));
     let events = c.events();
     let plan = c.plan.clone();
-    let prefix = c.prefix.clone();
-    let (codes, _, dir) = c.finish();
+    let (codes, audit, dir) = c.finish();
     // I2 on the agents' own traces.
     let r1 = trace(&dir.path().join("trace-r1.csv"));
     let r2 = trace(&dir.path().join("trace-r2.csv"));
     for (name, t) in [("r1", &r1), ("r2", &r2)] {
-        let stop = stopped_at(t, t_kill, t_restart).unwrap();
-        let ms = stop.saturating_sub(t_kill) as f64 * 1e-6;
-        println!("S3: {name} stood {ms:.1} ms after the kill");
-        assert!(ms <= 60.0, "I2: {name} moved {ms} ms after the coordinator died");
+        let s = lease_stop(t, t_dead, t_restart);
+        println!(
+            "S3: {name} stood {:.2} ms after its last pose before the kill (bound {:.2} ms: state {}, tick {:.2} ms; {:.2} ms after the kill was sent)",
+            s.ms(),
+            s.bound_ns() as f64 * 1e-6,
+            s.state,
+            s.tick_ns as f64 * 1e-6,
+            s.stop_ns.saturating_sub(t_kill) as f64 * 1e-6
+        );
+        s.assert_within(name);
     }
     // Recovery from the log.
     let rec = events.iter().find(|x| x["event"] == "recovered").expect("a recovered event");
@@ -86,11 +104,9 @@ fn s3_without_a_coordinator_every_robot_stops_within_its_lease_and_a_restart_fin
     // I4: the killed coordinator is reported (no exit code: a signal), the rest exit 0.
     assert_eq!(killed.code(), None);
     assert_eq!(codes, vec![Some(0), Some(0), Some(0)]);
-    let cleaned = weldcell_proto::ice::cleanup(&prefix).unwrap();
-    println!(
-        "S3: cleanup removed {} dead nodes' resources, {} shm files",
-        cleaned.dead_nodes, cleaned.shm_files
-    );
-    let audit = audit(&prefix);
-    assert_eq!(audit.shm, 0, "I4: shared memory left after cleanup: {audit:?}");
+    // The killed coordinator's node was found dead, and its resources removed, by iceoryx2's
+    // own stale-node cleanup when the new coordinator's node was made: nothing of it is left,
+    // only the prefix's node counter (which no process of a cell started by hand removes).
+    println!("S3: iceoryx2 left {audit:?}");
+    audit.assert_clean(1);
 }

@@ -11,10 +11,22 @@
 //! commands; every duplicate, reordered or replayed pose is rejected (the coordinator's
 //! `rejected` lies between duplicated + reordered + replayed and that plus the delayed ones),
 //! the replayed commands of the earlier session are refused as addressed to another agent
-//! session (`addressee` = what the relay sent addressed to another session), duplicates and reordered ones as out of order; drops and
-//! delays are tolerated (leases expire, the robot waits). No robot moves unsafely: no
-//! violation and the oracle agrees (I1); every weld once (I3); every process exits 0 and no
-//! shared memory is left (I4). In phase 1 r2 never moved (held without r1: the oracle's trace).
+//! session (`addressee` = what the relay sent addressed to another session), duplicates and
+//! reordered ones as out of order; drops and delays are tolerated (leases expire, the robot
+//! waits). No robot moves unsafely: no violation and the oracle agrees (I1); every weld once (I3); every process exits 0 and
+//! nothing of the prefix is left but its node counter (I4). In phase 1 r2 never moved (held
+//! without r1: the oracle's trace).
+//!
+//! I2, in a stall: the seeded faults hit single samples (a 3 % drop never silences r2 for the
+//! 10 ms deadline), so once in phase 2, while r2 moves, the relay is frozen (SIGSTOP) — every
+//! sample either way held back, a burst delay — and thawed (SIGCONT) once both robots have
+//! stood 100 ms, inside Zenoh's 1 s link lease. r2 stops by its lease, on its own trace from its
+//! last tick recorded before the freeze was certain (bound, as S3: one lease, 10 ms wall, plus
+//! the tick that saw the stop and the 0.5 ms trace allowance, 12.5 ms; measured 7.8–8.0 ms,
+//! `Stopped`); the coordinator declares r2 lost (10.9–12.8 ms after the freeze) and holds r1
+//! until r2 is trusted again after the thaw (r1 standing ≤ 250 ms wall after the freeze, as in
+//! S1, S2, S5; measured 30.8–32.8 ms: the 10 ms deadline, the 16.7 ms Hold braking, ticks); r2
+//! trusted again 2.3–3.9 ms after the thaw.
 
 use crate::harness::*;
 
@@ -116,6 +128,42 @@ fn s6_message_faults_are_rejected_or_tolerated_counted_and_never_move_a_robot_un
     );
     c.start_agent("r1", &[]);
     c.start_agent("r2", &["--prefix", &remote_prefix, "--connect", &format!("tcp/127.0.0.1:{b}")]);
+    // The stall (I2): the relay frozen (SIGSTOP) while r2 moves, so that every sample either
+    // way is held back as long — a burst delay in the path: r2's poses stop arriving and its
+    // leases stop coming. Thawed (SIGCONT) once both robots have stood 100 ms by their own
+    // traces, well inside Zenoh's 1 s link lease, so both of the relay's sessions survive and
+    // the held-back samples go on through the relay's faults, counted as the rest.
+    c.wait_for("r2's second weld", |e| {
+        e.iter().filter(|x| x["event"] == "weld_done" && x["robot"] == "r2").count() >= 2
+    });
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    loop {
+        let t = trace(&c.path("trace-r2.csv"));
+        if t.len() > 2 && t[t.len() - 1].state == MOVING && t[t.len() - 1].q != t[t.len() - 2].q {
+            break;
+        }
+        assert!(std::time::Instant::now() < deadline, "r2 never moved");
+        std::thread::yield_now();
+    }
+    let t_stall = now_ns();
+    signal(p2.id(), "STOP");
+    // Frozen once `kill` has returned: no pose of r2 sent later gets through before the thaw.
+    let t_stalled = now_ns();
+    c.wait_for("r2 lost", |e| event_at(e, "agent_lost", "r2", t_stall).is_some());
+    loop {
+        let now = now_ns();
+        let still = ["r1", "r2"].iter().all(|r| {
+            stopped_at(&trace(&c.path(&format!("trace-{r}.csv"))), t_stall, now)
+                .is_some_and(|s| now - s > 100_000_000)
+        });
+        if still {
+            break;
+        }
+        assert!(std::time::Instant::now() < deadline, "a robot kept moving with the relay stalled");
+        std::thread::yield_now();
+    }
+    let t_thaw = now_ns();
+    signal(p2.id(), "CONT");
     c.wait_for("the end", |e| e.iter().any(|x| x["event"] == "end"));
     // The relay's last report (it rewrites it every 100 ms; nothing flows after the end).
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
@@ -181,6 +229,24 @@ fn s6_message_faults_are_rejected_or_tolerated_counted_and_never_move_a_robot_un
     check_i3(&r2, tasks["r2"], "r2");
     let min = check_i1(&Oracle::new().timeline(&r1, &r2), &events, 100_000_000);
     println!("S6: oracle's smallest distance {min:.4} m");
+    // I2 for the stall: r2 stands by its lease (on its own trace), r1 is held from the stall
+    // until r2 is trusted again after the thaw (on r1's trace).
+    let lost = event_at(&events, "agent_lost", "r2", t_stall).unwrap();
+    let back = event_at(&events, "agent_joined", "r2", lost).expect("r2 rejoined after the thaw");
+    assert!(back >= t_thaw, "r2 trusted again before the thaw");
+    let r2_stop = lease_stop(&r2, t_stalled, t_thaw);
+    let r1_stood = stopped_at(&r1, t_stall, back).unwrap().saturating_sub(t_stall) as f64 * 1e-6;
+    println!(
+        "S6: stall: r2 lost {:.1} ms after it; r2 standing {:.2} ms after its last pose before it (bound {:.2} ms: state {}, tick {:.2} ms), r1 {r1_stood:.2} ms after it; r2 trusted again {:.1} ms after the thaw",
+        (lost - t_stall) as f64 * 1e-6,
+        r2_stop.ms(),
+        r2_stop.bound_ns() as f64 * 1e-6,
+        r2_stop.state,
+        r2_stop.tick_ns as f64 * 1e-6,
+        (back - t_thaw) as f64 * 1e-6
+    );
+    r2_stop.assert_within("r2");
+    assert!(r1_stood <= 250.0, "I2: r1 stood only {r1_stood} ms after the stall");
     assert_eq!(codes, vec![Some(0), Some(0), Some(0)]);
-    assert_eq!(audit.shm, 0);
+    audit.assert_clean(1);
 }
