@@ -936,7 +936,10 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
     let rise_time = cell.process.ramp_time();
     let mut go_speed = 0.0f64;
     let mut stopped_time = 0.0;
-    let mut last = clock();
+    // Physics runs on true time: a skewed or jumped clock changes timestamps and lease
+    // counting, never how far the arm moves or how long the torch dwells in a tick.
+    let mut last_true = true_clock();
+    let mut last = last_true * skew + jump.get();
     let mut done_since: Option<f64> = None;
     let mut end_seen = false;
     // Whether a lease decided on one of our poses came back yet (before, the coordinator is
@@ -957,13 +960,17 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
                 clock()
             );
         }
-        let now = clock();
+        // One reading of the true clock for both (the agent's clock is a function of it).
+        let now_true = true_clock();
+        let now = now_true * skew + jump.get();
+        let true_dt = (now_true - last_true).max(0.0);
+        last_true = now_true;
         // Motion since the last tick, under the lease that was in force: only up to its expiry.
         let dt = now - last;
-        // Work advances in true time (a skewed clock changes timestamps and lease counting,
-        // not physics): the skewed interval divided by the skew.
+        // Work advances in true time (a skewed or jumped clock changes timestamps and lease
+        // counting, not physics).
         let moved_dt = if args.fault == Some(Fault::IgnoreLeases) && gate.last_seq() > 0 {
-            dt.max(0.0) / skew
+            true_dt
         } else {
             let b = last + (now.min(go_until) - last).clamp(0.0, dt.max(0.0));
             let go = go_speed * rise.map_or(b - last, |tr| rising(tr, rise_time, last, b));
@@ -974,7 +981,9 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
                     ((last - t0).clamp(0.0, HOLD_STOP_TIME), (now - t0).clamp(0.0, HOLD_STOP_TIME));
                 f0 * ((b - a) - (b * b - a * a) / (2.0 * HOLD_STOP_TIME))
             });
-            (go + ramp) / skew
+            // At most the true time elapsed (a clock that jumped ahead would otherwise spend
+            // the rest of its lease in one tick).
+            ((go + ramp) / skew).min(true_dt)
         };
         last = now;
         // Leases: strict, in sequence, one coordinator session, addressed to this agent.
@@ -1053,7 +1062,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
                 );
                 interrupted += 1;
             } else {
-                burn = (dt.max(0.0) / skew).min(secs - in_piece);
+                burn = true_dt.min(secs - in_piece);
             }
         }
         let moved_dt = moved_dt.max(burn);

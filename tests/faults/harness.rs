@@ -523,6 +523,53 @@ pub fn check_i3(ticks: &[Tick], tasks: u32, robot: &str) {
     );
 }
 
+/// I3 from the joint angles alone, not the agent's weld counter: in `robot`'s true trace,
+/// each task's weld configuration (from the plan file) is reached in at most one visit — a
+/// robot that left a weld pose never comes back to it, so no weld is done twice — and the
+/// visits that dwell the cell's whole weld time are exactly `done` (the others, cut short,
+/// are returned). Dwell time is summed over consecutive ticks at the pose on the trace's own
+/// clock, a restarted agent's clock starting again.
+pub fn check_dwells(ticks: &[Tick], plan: &Path, robot: &str, done: u32) -> u32 {
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(plan).unwrap()).unwrap();
+    let rp = v["robots"].as_array().unwrap().iter().find(|r| r["robot"] == robot).unwrap();
+    let weld_time = cell().process.weld_time;
+    // The slack: one tick of cell time either side (ticks are 2 ms wall at time scale 3).
+    let slack = 2.0 * TICK_NS as f64 * 1e-9 * SCALE;
+    let (mut full, mut cut) = (0u32, 0u32);
+    for t in rp["tasks"].as_array().unwrap() {
+        let w: Vec<f64> =
+            t["weld_q"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        let at = |k: &Tick| (0..6).all(|i| (k.q[i] - w[i]).abs() < 1e-6);
+        let (mut visits, mut dwell, mut inside) = (0u32, 0.0f64, false);
+        for (i, k) in ticks.iter().enumerate() {
+            if at(k) {
+                if !inside {
+                    visits += 1;
+                }
+                if inside && i > 0 && ticks[i].t > ticks[i - 1].t {
+                    dwell += ticks[i].t - ticks[i - 1].t;
+                }
+            }
+            inside = at(k);
+        }
+        assert!(
+            visits <= 1,
+            "I3: {robot} came back to joint {}'s weld pose ({visits} visits)",
+            t["joint"]
+        );
+        if visits == 1 && dwell >= weld_time - slack {
+            full += 1;
+        } else if visits == 1 {
+            cut += 1;
+        }
+    }
+    assert_eq!(
+        full, done,
+        "I3 by the joint angles: {robot} dwelt the whole weld time at {full} joints"
+    );
+    cut
+}
+
 /// Tasks per robot in the plan file.
 pub fn tasks(plan: &Path) -> HashMap<String, u32> {
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(plan).unwrap()).unwrap();
