@@ -435,7 +435,8 @@ fn bad_input_is_refused_and_nothing_is_written() {
     // does not reach, a robot the cell does not have. No robot may move on them.
     let good: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&plan_file).unwrap()).unwrap();
-    let tampered: [(&str, Box<dyn Fn(&mut serde_json::Value)>, &str); 5] = [
+    type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+    let tampered: [(&str, Edit, &str); 5] = [
         (
             "off-joint",
             Box::new(|v| v["robots"][0]["tasks"][0]["weld_q"][1] = (0.05).into()),
