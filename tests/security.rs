@@ -216,7 +216,10 @@ fn zenoh_tls_admits_only_the_cells_identities_and_each_only_on_its_own_keys() {
     // among r2's.
     let r1 = session(&ep, &pki, "agent-r1").expect("agent identity connects");
     let admin = session(&ep, &pki, "coordinator").expect("coordinator identity");
-    let poses = monitor
+    // Watched from a session of its own: a session's puts reach its own subscribers inside
+    // the process, past any router, so the forgers must not be the watcher.
+    let watcher = session(&ep, &pki, "monitor").expect("a second monitor session");
+    let poses = watcher
         .declare_subscriber(zen::pose_key("default", 1))
         .with(zenoh::handlers::FifoChannel::new(1 << 16))
         .wait()
@@ -293,7 +296,7 @@ fn zenoh_tls_admits_only_the_cells_identities_and_each_only_on_its_own_keys() {
     assert!(ok.status.success(), "the monitor identity after the refusals: {ok:?}");
     let snap: serde_json::Value = serde_json::from_slice(&ok.stdout).unwrap();
     assert_eq!(snap["ended"], false, "the control attached to a cell still running: {snap}");
-    drop((admin, r1, observer, monitor));
+    drop((admin, r1, observer, monitor, watcher));
 
     let out = run.wait_with_output().unwrap();
     let stderr = std::fs::read_to_string(&err_path).unwrap();
