@@ -264,7 +264,7 @@ enum Command {
         /// Fault injection (weldcell-rogue only): `ignore-leases` (moves on whatever the coordinator says),
         /// `report-jump` (reports an impossible pose), `claim-other-id` (sends poses as the
         /// other robot too), `crash` (aborts in an air move), `clock-skew=K` (its clock runs K
-        /// times as fast), `clock-jump=S` (after its third weld its clock jumps S s).
+        /// times as fast), `clock-jump=S` (mid-dwell of its fourth weld its clock jumps S s).
         #[arg(long, hide = true)]
         fault: Option<String>,
         /// Write the true simulated trajectory to this file (one line per tick).

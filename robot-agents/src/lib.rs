@@ -90,9 +90,9 @@ pub enum Fault {
     /// After its third weld, in its next air move, the process aborts (a crashed agent: no
     /// goodbye, its resources left behind, as under SIGKILL).
     Crash,
-    /// After its third weld its clock jumps by this many seconds of cell time (forward if
-    /// positive, back if negative), once: poses carry the jumped time and leases are counted on
-    /// it from then on.
+    /// In the dwell of its fourth weld its clock jumps by this many seconds of cell time
+    /// (forward if positive, back if negative), once: poses carry the jumped time and leases
+    /// are counted on it from then on (the torch dwells on true time, as before).
     ClockJump(f64),
 }
 
@@ -1121,6 +1121,8 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         if let Some(Fault::ClockJump(k)) = args.fault
             && welds >= 3
             && jump.get() == 0.0
+            && in_piece > 0.0
+            && matches!(line.get(piece), Some(Piece::Dwell { weld: true, .. }))
         {
             eprintln!("[agent {}] fault injected: the clock jumps {k:+} s", args.robot);
             jump.set(k);

@@ -527,45 +527,54 @@ pub fn check_i3(ticks: &[Tick], tasks: u32, robot: &str) {
 /// each task's weld configuration (from the plan file) is reached in at most one visit — a
 /// robot that left a weld pose never comes back to it, so no weld is done twice — and the
 /// visits that dwell the cell's whole weld time are exactly `done` (the others, cut short,
-/// are returned). Dwell time is summed over consecutive ticks at the pose on the trace's own
-/// clock, a restarted agent's clock starting again.
+/// are returned). A visit's dwell is bounded by the true time from the tick before its first
+/// tick at the pose to the tick after its last (a tick's motion may end the approach and begin
+/// the dwell): a tick is 2 ms, a weld 500 ms, so a cut weld cannot pass; a restarted agent's
+/// clock starting again counts no time.
 pub fn check_dwells(ticks: &[Tick], plan: &Path, robot: &str, done: u32) -> u32 {
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(plan).unwrap()).unwrap();
     let rp = v["robots"].as_array().unwrap().iter().find(|r| r["robot"] == robot).unwrap();
     let weld_time = cell().process.weld_time;
-    // The slack: one tick of cell time either side (ticks are 2 ms wall at time scale 3).
-    let slack = 2.0 * TICK_NS as f64 * 1e-9 * SCALE;
+    // The interval of true time between two ticks (a restarted agent's clock starts again).
+    let gap = |i: usize| {
+        if i > 0 && ticks[i].t > ticks[i - 1].t { ticks[i].t - ticks[i - 1].t } else { 0.0 }
+    };
     let (mut full, mut cut) = (0u32, 0u32);
+    let mut short = Vec::new();
     for t in rp["tasks"].as_array().unwrap() {
         let w: Vec<f64> =
             t["weld_q"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
         let at = |k: &Tick| (0..6).all(|i| (k.q[i] - w[i]).abs() < 1e-6);
-        let (mut visits, mut dwell, mut inside) = (0u32, 0.0f64, false);
+        // Each visit: the ticks at the pose, first..=last. The dwell lies within the true time
+        // from the tick before the first to the tick after the last (a tick's motion may end
+        // in the approach and begin the dwell, or end the dwell and begin the retract).
+        let mut visits: Vec<(usize, usize)> = Vec::new();
         for (i, k) in ticks.iter().enumerate() {
             if at(k) {
-                if !inside {
-                    visits += 1;
-                }
-                if inside && i > 0 && ticks[i].t > ticks[i - 1].t {
-                    dwell += ticks[i].t - ticks[i - 1].t;
+                match visits.last_mut() {
+                    Some((_, last)) if *last + 1 == i => *last = i,
+                    _ => visits.push((i, i)),
                 }
             }
-            inside = at(k);
         }
         assert!(
-            visits <= 1,
-            "I3: {robot} came back to joint {}'s weld pose ({visits} visits)",
-            t["joint"]
+            visits.len() <= 1,
+            "I3: {robot} came back to joint {}'s weld pose ({} visits)",
+            t["joint"],
+            visits.len()
         );
-        if visits == 1 && dwell >= weld_time - slack {
+        let Some(&(first, last)) = visits.first() else { continue };
+        let upper: f64 = (first..=(last + 1).min(ticks.len() - 1)).map(gap).sum();
+        if upper >= weld_time - 1e-9 {
             full += 1;
-        } else if visits == 1 {
+        } else {
             cut += 1;
+            short.push((t["joint"].clone(), upper));
         }
     }
     assert_eq!(
         full, done,
-        "I3 by the joint angles: {robot} dwelt the whole weld time at {full} joints"
+        "I3 by the joint angles: {robot} dwelt the whole weld time at {full} joints; short: {short:?}"
     );
     cut
 }

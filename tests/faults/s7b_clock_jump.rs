@@ -1,14 +1,18 @@
-//! **S7b — an agent clock that jumps**: after its third weld, r2's agent clock (its pose
-//! timestamps and its lease counting) jumps once, 5 s of cell time forward or back, as a wall
-//! clock stepped by NTP would; its physics is unchanged.
+//! **S7b — an agent clock that jumps**: in the dwell of its fourth weld, r2's agent clock (its
+//! pose timestamps and its lease counting) jumps once, 5 s of cell time forward or back, as a
+//! wall clock stepped by NTP would; its physics (motion, the torch's dwell) is unchanged. The
+//! weld under way is still dwelt in full (I3 by the joint angles: with the dwell counted on
+//! the agent's clock, as before session 14, the forward jump cut joint 28's weld to 24 ms and
+//! counted it — this test failed so).
 //!
 //! Proves: the coordinator does not trust r2 across the jump (`untrusted`: a step back makes
 //! its next moving pose impossible motion — time went backwards while it moved; a step forward
 //! shows as the clock window's step, reason `clock`); from the first untrusted pose r2 gets no
 //! Go and r1 holds, so both stand (I2, bound 250 ms wall after the `untrusted` event, measured
 //! on both traces: lease, Hold braking 16.7 ms, ticks; measured 2026-12-18: forward, verdict
-//! `clock`, r1 18.9 ms and r2 10.0 ms, trusted again 668 ms later; back, verdict
-//! `impossible_motion`, r1 18.9 ms and r2 9.9 ms, trusted again 390 ms later);
+//! `clock`, r1 1.0 ms and r2 2.1 ms (both were already standing at the joint), trusted again
+//! 668 ms later; back, verdict `impossible_motion`, r1 19.0 ms and r2 10.0 ms, trusted again
+//! 118 ms later);
 //! a step back cannot stretch a lease (the coordinator answers with Hold at once, so the stale
 //! Go whose expiry now lies 5 s ahead on r2's clock is overridden); once r2's clock runs even
 //! again it is trusted (`agent_joined`) and the cell finishes; I1; I3 (every weld once);
@@ -28,7 +32,7 @@ fn jump(secs: f64, name: &str) {
     let (codes, audit, dir) = c.finish();
     let r1 = trace(&dir.path().join("trace-r1.csv"));
     let r2 = trace(&dir.path().join("trace-r2.csv"));
-    // The jump comes after r2's third weld: the first `untrusted` of r2 after it.
+    // The jump comes in r2's fourth weld: the first `untrusted` of r2 after its third.
     let third = r2.iter().find(|t| t.welds >= 3).expect("r2 welded three times").wall_ns;
     let bad = events
         .iter()
