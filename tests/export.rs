@@ -430,13 +430,22 @@ fn bad_input_is_refused_and_nothing_is_written() {
         check(o, &["plan.json", "made for cell"]);
     }
 
-    // Plans with the right hash but not what the planner makes for this cell: a weld
-    // configuration off its joint, a waypoint jump, a joint welded twice, a joint the robot
-    // does not reach, a robot the cell does not have. No robot may move on them.
+    // Plans with the right hash but not what the planner makes for this cell: an air move that
+    // does not start where the robot stands (the agents interpolate within a piece only), a
+    // weld configuration off its joint, a waypoint jump, a joint welded twice, a joint the
+    // robot does not reach, a robot the cell does not have. No robot may move on them.
     let good: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&plan_file).unwrap()).unwrap();
     type Edit = Box<dyn Fn(&mut serde_json::Value)>;
-    let tampered: [(&str, Edit, &str); 5] = [
+    let tampered: [(&str, Edit, &str); 6] = [
+        (
+            "seam",
+            Box::new(|v| {
+                let q = &mut v["robots"][0]["tasks"][1]["path"][0]["q"][2];
+                *q = (q.as_f64().unwrap() + 0.001).into();
+            }),
+            "does not start where the robot stands",
+        ),
         (
             "off-joint",
             Box::new(|v| v["robots"][0]["tasks"][0]["weld_q"][1] = (0.05).into()),

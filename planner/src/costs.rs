@@ -318,7 +318,8 @@ pub enum Source {
 
 /// A cost model read back from cache file bytes, if it is whole and is the one for `cell`
 /// under `key`: JSON of the right shape, the key, the cell's robots in order, joints that the
-/// robot reaches by the cell's own reach table, moves between those joints (or home) with
+/// robot reaches by the cell's own reach table, moves between those joints (or home) that
+/// begin and end exactly at their configurations, with
 /// finite, non-negative lengths and times and finite joint samples within the joint limits,
 /// each pair at most once. Anything else is an error naming what is wrong: the caller plans
 /// afresh instead of trusting a damaged or foreign file.
@@ -346,6 +347,12 @@ pub fn decode_cache(bytes: &[u8], cell: &Cell, key: &str) -> Result<CostModel, S
             Node::Home => true,
             Node::Joint(j) => reached.binary_search(&j).is_ok(),
         };
+        // Where a move must begin and end: home, or the joint's approach configuration.
+        let config = |n: Node| match n {
+            Node::Home => Some(robot.home),
+            Node::Joint(j) => cell.reach[j][r].as_ref().ok().map(|x| x.approach),
+        };
+        let at = |q: Option<&Joints>, n: Node| matches!((q, config(n)), (Some(q), Some(c)) if (0..6).all(|i| (q[i] - c[i]).abs() <= 1e-9));
         let mut pairs = std::collections::HashSet::new();
         for e in &rc.edges {
             let ok = known(e.from)
@@ -356,6 +363,8 @@ pub fn decode_cache(bytes: &[u8], cell: &Cell, key: &str) -> Result<CostModel, S
                 && e.length >= 0.0
                 && e.time >= 0.0
                 && e.samples.len() >= 2
+                && at(e.samples.first(), e.from)
+                && at(e.samples.last(), e.to)
                 && e.samples
                     .iter()
                     .all(|q| q.iter().all(|x| x.is_finite()) && robot.within_limits(q));

@@ -773,7 +773,9 @@ pub const MAX_PLAN_STEP: f64 = 0.25;
 /// of the plan is the cell's, at most once; every task welds a joint of the cell that this
 /// robot reaches, and no joint is welded twice; every configuration is within the robot's joint
 /// limits; the weld configuration puts the TCP on the joint and the approach configuration on
-/// its approach point (within 1 mm); and each robot's configurations, in the order it moves
+/// its approach point (within 1 mm); every air move begins exactly where the robot stands and
+/// ends exactly at the approach configuration (the agents interpolate within a piece, never
+/// between pieces); and each robot's configurations, in the order it moves
 /// through them, change no joint by more than [`MAX_PLAN_STEP`] (whole turns of the last
 /// joint excepted when the gun is axisymmetric about the flange axis: an in-place spin). An error names the robot, the
 /// task and what is wrong: no robot moves on such a plan.
@@ -816,6 +818,10 @@ pub fn check_plan(cell: &Cell, plan: &Plan) -> anyhow::Result<()> {
             Ok(())
         };
         step(&rp.start, "start")?;
+        // Where the robot stands before each air move: the agents do not interpolate between
+        // pieces, so each piece must begin exactly where the one before it ended.
+        let mut stand = rp.start;
+        let joins = |a: &Joints, b: &Joints| (0..6).all(|i| (a[i] - b[i]).abs() <= 1e-9);
         for (k, t) in rp.tasks.iter().enumerate() {
             let at = format!("task {k} (joint '{}')", t.joint);
             let Some(j) = cell.joints.iter().position(|x| x.id == t.joint) else {
@@ -827,6 +833,24 @@ pub fn check_plan(cell: &Cell, plan: &Plan) -> anyhow::Result<()> {
             if let Some(other) = welded.insert(j, rp.robot.clone()) {
                 anyhow::bail!("robot '{}', {at}: welded twice (also by '{other}')", rp.robot);
             }
+            match (t.path.first(), t.path.last()) {
+                (Some(first), Some(last)) => {
+                    if !joins(&first.q, &stand) {
+                        anyhow::bail!(
+                            "robot '{}', {at}: the air move does not start where the robot stands",
+                            rp.robot
+                        );
+                    }
+                    if !joins(&last.q, &t.approach_q) {
+                        anyhow::bail!(
+                            "robot '{}', {at}: the air move does not end at the approach configuration",
+                            rp.robot
+                        );
+                    }
+                }
+                _ => anyhow::bail!("robot '{}', {at}: no air move", rp.robot),
+            }
+            stand = t.approach_q;
             for (w, p) in t.path.iter().enumerate() {
                 step(&p.q, &format!("{at}, waypoint {w}"))?;
             }
@@ -848,6 +872,12 @@ pub fn check_plan(cell: &Cell, plan: &Plan) -> anyhow::Result<()> {
                     rp.robot
                 );
             }
+        }
+        if rp.end.first().is_some_and(|p| !joins(&p.q, &stand)) {
+            anyhow::bail!(
+                "robot '{}': the move home does not start where the robot stands",
+                rp.robot
+            );
         }
         for (w, p) in rp.end.iter().enumerate() {
             step(&p.q, &format!("end, waypoint {w}"))?;
@@ -886,7 +916,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         Some(Fault::ClockSkew(k)) => k,
         _ => 1.0,
     };
-    // A jump (fault `ClockJump`) is added once, after the third weld.
+    // A jump (fault `ClockJump`) is added once, in the dwell of the fourth weld.
     let jump = std::cell::Cell::new(0.0f64);
     let clock = || true_clock() * skew + jump.get();
     let mut trace = args.trace.as_deref().map(Trace::open).transpose()?;

@@ -527,10 +527,11 @@ pub fn check_i3(ticks: &[Tick], tasks: u32, robot: &str) {
 /// each task's weld configuration (from the plan file) is reached in at most one visit — a
 /// robot that left a weld pose never comes back to it, so no weld is done twice — and the
 /// visits that dwell the cell's whole weld time are exactly `done` (the others, cut short,
-/// are returned). A visit's dwell is bounded by the true time from the tick before its first
-/// tick at the pose to the tick after its last (a tick's motion may end the approach and begin
-/// the dwell): a tick is 2 ms, a weld 500 ms, so a cut weld cannot pass; a restarted agent's
-/// clock starting again counts no time.
+/// are returned). A counted visit's dwell is bounded by the true time from the tick before its
+/// first tick at the pose to the tick at which the counter rose (a tick's motion may end the
+/// approach and begin the dwell): a tick is 2 ms, a weld 500 ms, so a weld counted short
+/// cannot pass, and time held at the pose after the count is not taken for welding; a visit
+/// never counted is a cut weld. A restarted agent's clock starting again counts no time.
 pub fn check_dwells(ticks: &[Tick], plan: &Path, robot: &str, done: u32) -> u32 {
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(plan).unwrap()).unwrap();
     let rp = v["robots"].as_array().unwrap().iter().find(|r| r["robot"] == robot).unwrap();
@@ -564,17 +565,28 @@ pub fn check_dwells(ticks: &[Tick], plan: &Path, robot: &str, done: u32) -> u32 
             visits.len()
         );
         let Some(&(first, last)) = visits.first() else { continue };
-        let upper: f64 = (first..=(last + 1).min(ticks.len() - 1)).map(gap).sum();
-        if upper >= weld_time - 1e-9 {
-            full += 1;
-        } else {
-            cut += 1;
-            short.push((t["joint"].clone(), upper));
+        // Counted or not: the tick of this visit (or the one after it) at which the weld
+        // counter rose. A visit the agent never counted is a cut weld, however long the robot
+        // then stood there; a counted one must have dwelt the whole weld time before the count
+        // (time held at the pose after it is not welding).
+        let before = ticks[first.saturating_sub(1)].welds;
+        let end = (last + 1).min(ticks.len() - 1);
+        match (first..=end).find(|&k| ticks[k].welds > before) {
+            Some(k) => {
+                let upper: f64 = (first..=k).map(gap).sum();
+                if upper >= weld_time - 1e-9 {
+                    full += 1;
+                } else {
+                    short.push((t["joint"].clone(), upper));
+                }
+            }
+            None => cut += 1,
         }
     }
+    assert!(short.is_empty(), "I3: {robot} counted welds it did not dwell in full: {short:?}");
     assert_eq!(
         full, done,
-        "I3 by the joint angles: {robot} dwelt the whole weld time at {full} joints; short: {short:?}"
+        "I3 by the joint angles: {robot} dwelt the whole weld time at {full} joints"
     );
     cut
 }

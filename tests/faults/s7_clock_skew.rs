@@ -47,6 +47,7 @@ fn s7_a_skewed_agent_clock_is_caught_and_both_robots_stand() {
         signal(p, "INT");
     }
     let events = c.events();
+    let c_plan = c.plan.clone();
     let (codes, audit, dir) = c.finish();
     let r1 = trace(&dir.path().join("trace-r1.csv"));
     let r2 = trace(&dir.path().join("trace-r2.csv"));
@@ -62,6 +63,9 @@ fn s7_a_skewed_agent_clock_is_caught_and_both_robots_stand() {
             t.windows(2).all(|w| w[1].welds == w[0].welds || w[1].welds == w[0].welds + 1),
             "I3: {name}"
         );
+        // By the joint angles: every weld counted was dwelt in full, none visited twice.
+        let counted = t.last().map_or(0, |k| k.welds);
+        check_dwells(t, &c_plan, name, counted);
     }
     let min = check_i1(&Oracle::new().timeline(&r1, &r2), &events, 100_000_000);
     println!("S7: oracle's smallest distance {min:.4} m; exit codes {codes:?}");

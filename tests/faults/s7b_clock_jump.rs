@@ -1,21 +1,21 @@
 //! **S7b — an agent clock that jumps**: in the dwell of its fourth weld, r2's agent clock (its
-//! pose timestamps and its lease counting) jumps once, 5 s of cell time forward or back, as a
+//! pose timestamps and its lease counting) jumps once, 5 s of cell time forward or 2 s back, as a
 //! wall clock stepped by NTP would; its physics (motion, the torch's dwell) is unchanged. The
 //! weld under way is still dwelt in full (I3 by the joint angles: with the dwell counted on
 //! the agent's clock, as before session 14, the forward jump cut joint 28's weld to 24 ms and
 //! counted it — this test failed so).
 //!
-//! Proves: the coordinator does not trust r2 across the jump (`untrusted`: a step back makes
-//! its next moving pose impossible motion — time went backwards while it moved; a step forward
-//! shows as the clock window's step, reason `clock`); from the first untrusted pose r2 gets no
-//! Go and r1 holds, so both stand (I2, bound 250 ms wall after the `untrusted` event, measured
-//! on both traces: lease, Hold braking 16.7 ms, ticks; measured 2026-12-18: forward, verdict
-//! `clock`, r1 1.0 ms and r2 2.1 ms (both were already standing at the joint), trusted again
-//! 668 ms later; back, verdict `impossible_motion`, r1 19.0 ms and r2 10.0 ms, trusted again
-//! 118 ms later);
-//! a step back cannot stretch a lease (the coordinator answers with Hold at once, so the stale
-//! Go whose expiry now lies 5 s ahead on r2's clock is overridden); once r2's clock runs even
-//! again it is trusted (`agent_joined`) and the cell finishes; I1; I3 (every weld once);
+//! Proves: the coordinator does not trust r2 across the jump (`untrusted`, reason `clock` from
+//! the clock window's step, or `impossible_motion` where a pose moved while its time went
+//! back); from the first untrusted pose r2 gets no Go and r1 holds, so both stand (I2, bound
+//! one lease + Hold braking + two ticks + 10 ms = 40.7 ms wall after the `untrusted` event,
+//! the window until r2 is trusted again asserted longer than it, so the check can fail;
+//! measured on both traces 2026-12-18: both directions verdict `clock` at the window's end,
+//! r1 1.0 ms and r2 2.0 ms after it (both already standing, r2 at the joint), trusted again
+//! 668 ms later). A step back cannot stretch a lease: from the verdict the coordinator sends
+//! no Go, so a Go whose expiry the step put further ahead on r2's clock is overridden at the
+//! next lease. Once r2's clock runs even again it is trusted (`agent_joined`) and the cell
+//! finishes; I1; I3 (every weld once, by counter and by joint angles);
 //! I4 (every process exits 0, nothing left but the node counter).
 
 use crate::harness::*;
@@ -45,6 +45,10 @@ fn jump(secs: f64, name: &str) {
     let t_bad = bad["wall_ns"].as_u64().unwrap();
     let back = event_at(&events, "agent_joined", "r2", t_bad)
         .unwrap_or_else(|| panic!("{name}: r2 was never trusted again: {events:#?}"));
+    // The bound: one lease, the Hold's braking, two ticks and 10 ms of scheduling; the window
+    // until r2 is trusted again must be longer, or the check could not fail.
+    let bound_ns = LEASE_WALL_NS + HOLD_STOP_WALL_NS + 2 * TICK_NS + 10_000_000;
+    assert!(back - t_bad > bound_ns, "{name}: r2 trusted again too soon to judge I2");
     for (robot, t) in [("r1", &r1), ("r2", &r2)] {
         let stood = stopped_at(t, t_bad, back).unwrap();
         let ms = stood.saturating_sub(t_bad) as f64 * 1e-6;
@@ -53,7 +57,11 @@ fn jump(secs: f64, name: &str) {
             bad["reason"],
             (back - t_bad) as f64 * 1e-6
         );
-        assert!(ms <= 250.0, "I2: {robot} moved {ms} ms after r2's clock jump was caught");
+        assert!(
+            stood.saturating_sub(t_bad) <= bound_ns,
+            "I2: {robot} moved {ms} ms after r2's clock jump was caught (bound {} ms)",
+            bound_ns as f64 * 1e-6
+        );
     }
     let min = check_i1(&Oracle::new().timeline(&r1, &r2), &events, 100_000_000);
     println!("{name}: oracle's smallest distance {min:.4} m");
@@ -75,5 +83,7 @@ fn s7b_a_clock_that_jumps_forward_is_not_trusted_across_the_jump() {
 
 #[test]
 fn s7b_a_clock_that_jumps_back_is_not_trusted_across_the_jump_and_stretches_no_lease() {
-    jump(-5.0, "s7b_back");
+    // Back by less than the cell time elapsed at the fourth weld (about 4.4 s), so that the
+    // stamps really run backwards (a clock stamped below zero would read as 0: frozen).
+    jump(-2.0, "s7b_back");
 }
