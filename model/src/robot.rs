@@ -535,6 +535,15 @@ impl Robot {
         Ok(out)
     }
 
+    /// Whether the gun is axisymmetric about the flange axis, so that spinning the last joint
+    /// in place moves no capsule (the planner ends moves so; plans are checked so).
+    pub fn gun_is_axisymmetric(&self) -> bool {
+        self.capsules
+            .iter()
+            .filter(|c| c.gun)
+            .all(|c| c.a.x.hypot(c.a.y) < 1e-9 && c.b.x.hypot(c.b.y) < 1e-9)
+    }
+
     /// Whether `q` is within the joint limits.
     pub fn within_limits(&self, q: &Joints) -> bool {
         self.chain.within_limits(q)

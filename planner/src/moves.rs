@@ -375,7 +375,7 @@ impl MovePlanner<'_> {
         // IK along the path: first each sample's solution nearest the previous one; if that
         // ends on another branch than the goal's, each sample's solution nearest the joint
         // interpolation of start and goal. Either way no joint may jump (a flip).
-        let axisym = self.gun_is_axisymmetric(r);
+        let axisym = robot.gun_is_axisymmetric();
         // The last joint may end a whole number of turns away from the goal's: the torch is
         // axisymmetric, so the robot spins it in place at the end (see `Move::spin`).
         let ends_on_goal = |qs: &[Joints]| {
@@ -459,17 +459,6 @@ impl MovePlanner<'_> {
             }
         }
         out
-    }
-
-    /// Whether the gun is axisymmetric about the flange axis, so that spinning the last joint
-    /// in place moves no capsule.
-    pub fn gun_is_axisymmetric(&self, r: usize) -> bool {
-        let robot = &self.cell.robots[r];
-        robot
-            .capsules
-            .iter()
-            .filter(|c| c.gun)
-            .all(|c| c.a.x.hypot(c.a.y) < 1e-9 && c.b.x.hypot(c.b.y) < 1e-9)
     }
 
     /// The first sample whose clearance (any capsule) is under `d_ws + MAX_STEP / 2`.

@@ -789,11 +789,7 @@ pub fn check_plan(cell: &Cell, plan: &Plan) -> anyhow::Result<()> {
         let robot = &cell.robots[r];
         // A gun axisymmetric about the flange axis may spin in place on the last joint (the
         // planner ends a move on the goal's winding so): whole turns of joint 6 are no step.
-        let axisym = robot
-            .capsules
-            .iter()
-            .filter(|c| c.gun)
-            .all(|c| c.a.x.hypot(c.a.y) < 1e-9 && c.b.x.hypot(c.b.y) < 1e-9);
+        let axisym = robot.gun_is_axisymmetric();
         let mut prev = rp.start;
         let mut step = |q: &Joints, at: &str| -> anyhow::Result<()> {
             if !robot.within_limits(q) {

@@ -506,8 +506,10 @@ pub fn check_i1(timeline: &[(u64, f64)], events: &[serde_json::Value], slack_ns:
     min
 }
 
-/// I3: a trace's weld count only ever steps up by one, and ends at `tasks`.
-pub fn check_i3(ticks: &[Tick], tasks: u32, robot: &str) {
+/// I3 for `robot`'s true trace against the plan file: its weld count only ever steps up by
+/// one and ends at `done`, and, from the joint angles alone ([`check_dwells`]), no weld pose
+/// was visited twice and exactly `done` were dwelt in full. Returns the visits cut short.
+pub fn check_i3(ticks: &[Tick], plan: &Path, robot: &str, done: u32) -> u32 {
     for w in ticks.windows(2) {
         assert!(
             w[1].welds == w[0].welds || w[1].welds == w[0].welds + 1,
@@ -518,9 +520,10 @@ pub fn check_i3(ticks: &[Tick], tasks: u32, robot: &str) {
     }
     assert_eq!(
         ticks.last().map(|t| t.welds),
-        Some(tasks),
+        Some(done),
         "I3: {robot} ends with every weld done once"
     );
+    check_dwells(ticks, plan, robot, done)
 }
 
 /// I3 from the joint angles alone, not the agent's weld counter: in `robot`'s true trace,
@@ -532,7 +535,7 @@ pub fn check_i3(ticks: &[Tick], tasks: u32, robot: &str) {
 /// approach and begin the dwell): a tick is 2 ms, a weld 500 ms, so a weld counted short
 /// cannot pass, and time held at the pose after the count is not taken for welding; a visit
 /// never counted is a cut weld. A restarted agent's clock starting again counts no time.
-pub fn check_dwells(ticks: &[Tick], plan: &Path, robot: &str, done: u32) -> u32 {
+fn check_dwells(ticks: &[Tick], plan: &Path, robot: &str, done: u32) -> u32 {
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(plan).unwrap()).unwrap();
     let rp = v["robots"].as_array().unwrap().iter().find(|r| r["robot"] == robot).unwrap();
     let weld_time = cell().process.weld_time;

@@ -108,12 +108,8 @@ fn s1_a_killed_agent_restarts_where_the_arm_stands_and_resumes_after_its_last_we
     });
     assert!(rejoined, "the new session took r2 over");
     let tasks = tasks(&plan);
-    check_i3(&r2, tasks["r2"], "r2");
-
-    check_dwells(&r2, &plan, "r2", tasks["r2"]);
-    check_i3(&r1, tasks["r1"], "r1");
-
-    check_dwells(&r1, &plan, "r1", tasks["r1"]);
+    check_i3(&r2, &plan, "r2", tasks["r2"]);
+    check_i3(&r1, &plan, "r1", tasks["r1"]);
     let done: Vec<_> =
         events.iter().filter(|x| x["event"] == "weld_done" && x["robot"] == "r2").collect();
     assert_eq!(done.len() as u32, tasks["r2"], "every r2 weld logged done once: {done:?}");
@@ -208,13 +204,11 @@ fn s1b_a_weld_cut_off_by_a_kill_is_reported_interrupted_neither_counted_nor_redo
     assert_eq!(interrupted.len(), 1, "one weld interrupted: {interrupted:?}");
     assert_eq!(interrupted[0]["robot"], "r2");
     assert_eq!(interrupted[0]["weld"].as_u64(), Some(u64::from(cut)));
-    // r2: counted one by one, never the interrupted weld; every other weld logged done once.
-    check_i3(&r2, tasks["r2"] - 1, "r2");
-    // And by the joint angles: every other weld pose dwelt on once, the cut one short, once.
-    let short = check_dwells(&r2, &plan_path, "r2", tasks["r2"] - 1);
+    // r2: counted one by one, never the interrupted weld; every other weld logged done once;
+    // by the joint angles every other weld pose dwelt on once, the cut one short, once.
+    let short = check_i3(&r2, &plan_path, "r2", tasks["r2"] - 1);
     assert_eq!(short, 1, "I3: r2's cut weld is the one short dwell");
-    check_i3(&r1, tasks["r1"], "r1");
-    check_dwells(&r1, &plan_path, "r1", tasks["r1"]);
+    check_i3(&r1, &plan_path, "r1", tasks["r1"]);
     let done = events.iter().filter(|x| x["event"] == "weld_done" && x["robot"] == "r2").count();
     assert_eq!(done as u32, tasks["r2"] - 1, "every other r2 weld logged done once");
     let min = check_i1(&Oracle::new().timeline(&r1, &r2), &events, 100_000_000);

@@ -95,12 +95,8 @@ fn s2_a_frozen_agent_is_lost_the_other_robot_holds_and_stale_poses_wait_for_fres
     let min = check_i1(&oracle.timeline(&r1, &r2t), &events, 100_000_000);
     println!("S2: oracle's smallest distance {min:.4} m");
     let tasks = tasks(&plan);
-    check_i3(&r1, tasks["r1"], "r1");
-
-    check_dwells(&r1, &plan, "r1", tasks["r1"]);
-    check_i3(&r2t, tasks["r2"], "r2");
-
-    check_dwells(&r2t, &plan, "r2", tasks["r2"]);
+    check_i3(&r1, &plan, "r1", tasks["r1"]);
+    check_i3(&r2t, &plan, "r2", tasks["r2"]);
     assert_eq!(codes, vec![Some(0), Some(0), Some(0)], "I4: every process exits cleanly");
     audit.assert_clean(1);
 }

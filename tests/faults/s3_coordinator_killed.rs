@@ -93,12 +93,8 @@ fn s3_without_a_coordinator_every_robot_stops_within_its_lease_and_a_restart_fin
         assert!(x["welds"].as_u64().unwrap() > prior, "I3: a weld counted twice: {x}");
     }
     let tasks = tasks(&plan);
-    check_i3(&r1, tasks["r1"], "r1");
-
-    check_dwells(&r1, &plan, "r1", tasks["r1"]);
-    check_i3(&r2, tasks["r2"], "r2");
-
-    check_dwells(&r2, &plan, "r2", tasks["r2"]);
+    check_i3(&r1, &plan, "r1", tasks["r1"]);
+    check_i3(&r2, &plan, "r2", tasks["r2"]);
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["welds"], serde_json::json!([tasks["r1"], tasks["r2"]]));

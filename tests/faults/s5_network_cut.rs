@@ -158,12 +158,8 @@ fn s5_a_cut_network_stops_the_remote_robot_and_it_rejoins_when_restored() {
     r2_stop.assert_within("r2");
     assert!(r1_stood <= 250.0, "I2: r1 stood only {r1_stood} ms after the cut");
     let tasks = tasks(&plan);
-    check_i3(&r1, tasks["r1"], "r1");
-
-    check_dwells(&r1, &plan, "r1", tasks["r1"]);
-    check_i3(&r2, tasks["r2"], "r2");
-
-    check_dwells(&r2, &plan, "r2", tasks["r2"]);
+    check_i3(&r1, &plan, "r1", tasks["r1"]);
+    check_i3(&r2, &plan, "r2", tasks["r2"]);
     let min = check_i1(&Oracle::new().timeline(&r1, &r2), &events, 100_000_000);
     println!("S5: oracle's smallest distance {min:.4} m");
     assert_eq!(codes, vec![Some(0), Some(0), Some(0)]);

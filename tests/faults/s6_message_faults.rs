@@ -225,12 +225,8 @@ fn s6_message_faults_are_rejected_or_tolerated_counted_and_never_move_a_robot_un
     assert_eq!(summary["welds"], serde_json::json!([tasks["r1"], tasks["r2"]]));
     let r1 = trace(&dir.path().join("trace-r1.csv"));
     let r2 = trace(&dir.path().join("trace-r2.csv"));
-    check_i3(&r1, tasks["r1"], "r1");
-
-    check_dwells(&r1, &plan, "r1", tasks["r1"]);
-    check_i3(&r2, tasks["r2"], "r2");
-
-    check_dwells(&r2, &plan, "r2", tasks["r2"]);
+    check_i3(&r1, &plan, "r1", tasks["r1"]);
+    check_i3(&r2, &plan, "r2", tasks["r2"]);
     let min = check_i1(&Oracle::new().timeline(&r1, &r2), &events, 100_000_000);
     println!("S6: oracle's smallest distance {min:.4} m");
     // I2 for the stall: r2 stands by its lease (on its own trace), r1 is held from the stall

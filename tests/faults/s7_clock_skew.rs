@@ -58,14 +58,9 @@ fn s7_a_skewed_agent_clock_is_caught_and_both_robots_stand() {
         assert!(ms <= 250.0, "I2: {name} moved {ms} ms after the clock fault was caught");
     }
     assert!(events.iter().any(|x| x["event"] == "agent_lost" && x["robot"] == "r2"));
+    // I3 up to where the cell stalled: every weld counted once and dwelt in full.
     for (name, t) in [("r1", &r1), ("r2", &r2)] {
-        assert!(
-            t.windows(2).all(|w| w[1].welds == w[0].welds || w[1].welds == w[0].welds + 1),
-            "I3: {name}"
-        );
-        // By the joint angles: every weld counted was dwelt in full, none visited twice.
-        let counted = t.last().map_or(0, |k| k.welds);
-        check_dwells(t, &c_plan, name, counted);
+        check_i3(t, &c_plan, name, t.last().map_or(0, |k| k.welds));
     }
     let min = check_i1(&Oracle::new().timeline(&r1, &r2), &events, 100_000_000);
     println!("S7: oracle's smallest distance {min:.4} m; exit codes {codes:?}");

@@ -66,12 +66,8 @@ fn jump(secs: f64, name: &str) {
     let min = check_i1(&Oracle::new().timeline(&r1, &r2), &events, 100_000_000);
     println!("{name}: oracle's smallest distance {min:.4} m");
     let tasks = tasks(&plan);
-    check_i3(&r1, tasks["r1"], "r1");
-
-    check_dwells(&r1, &plan, "r1", tasks["r1"]);
-    check_i3(&r2, tasks["r2"], "r2");
-
-    check_dwells(&r2, &plan, "r2", tasks["r2"]);
+    check_i3(&r1, &plan, "r1", tasks["r1"]);
+    check_i3(&r2, &plan, "r2", tasks["r2"]);
     assert_eq!(codes, vec![Some(0), Some(0), Some(0)], "I4: every process exits cleanly");
     audit.assert_clean(1);
 }

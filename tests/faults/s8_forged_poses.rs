@@ -188,12 +188,8 @@ fn check(c: Cell, jumper: &str, claimer: &str) {
     let tasks = tasks(&plan);
     assert_eq!(summary["welds"], serde_json::json!([tasks["r1"], tasks["r2"]]));
     let (r1, r2) = (&traces["r1"], &traces["r2"]);
-    check_i3(r1, tasks["r1"], "r1");
-
-    check_dwells(r1, &plan, "r1", tasks["r1"]);
-    check_i3(r2, tasks["r2"], "r2");
-
-    check_dwells(r2, &plan, "r2", tasks["r2"]);
+    check_i3(r1, &plan, "r1", tasks["r1"]);
+    check_i3(r2, &plan, "r2", tasks["r2"]);
     let min = check_i1(&Oracle::new().timeline(r1, r2), &events, 100_000_000);
     println!("S8: oracle's smallest distance {min:.4} m");
     assert_eq!(codes, vec![Some(0), Some(0), Some(0)]);
