@@ -331,8 +331,7 @@ fn csv_trajectories_follow_the_timeline() {
         for rp in &fx.plan.robots {
             let r = robot_index(&fx.cell, &rp.robot);
             let limits = fx.cell.robots[r].chain.limits;
-            let total =
-                weldcell_robot_agents::Timeline::new(&fx.cell, r, rp, fx.plan.time_model).total();
+            let total = weldcell_safety::Timeline::new(&fx.cell, r, rp, fx.plan.time_model).total();
             let text = std::fs::read_to_string(out.join(format!("{}.csv", rp.robot))).unwrap();
             let mut lines = text.lines();
             assert_eq!(lines.next(), Some("t_s,q1_rad,q2_rad,q3_rad,q4_rad,q5_rad,q6_rad,state"));

@@ -282,8 +282,8 @@ fn a_forced_violation_shows_the_same_count_in_the_monitor_the_log_the_mcap_and_a
     // d_safe raised to RAISED_D_SAFE (a copy of the default cell), so that the plan leans on
     // its waits; and both agents ignore their leases: each drives its plan on its nominal
     // timeline, through the waits — whichever robot the plan makes wait. (At the default
-    // 0.15 m the session-8 plan's nominal timelines keep 0.29 m apart: no violation to show.
-    // Raised, session 8: one violation, closest 0.098 m.)
+    // 0.15 m the plan's nominal timelines keep 0.29 m apart: no violation to show. Raised:
+    // one violation, closest 0.098 m.)
     let cell = raised_d_safe_cell(dir.path());
     let child = start(
         dir.path(),

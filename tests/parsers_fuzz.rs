@@ -121,7 +121,7 @@ proptest! {
         }
         std::fs::write(&log, &text).unwrap();
         let cell = cell();
-        if let Err(e) = weldcell_coordinator::run::recover(cell, &log) {
+        if let Err(e) = weldcell_coordinator::recover(cell, &log) {
             prop_assert!(names(&e, "events.jsonl"), "{e}");
         }
         let out = dir.path().join("out");
@@ -322,7 +322,7 @@ proptest! {
         let c = cell();
         if let Ok(p) = weldcell_proto::Plan::decode(&bytes, &c.hash) {
             // Decoded: what every role runs next, before a robot moves; an error is a sentence.
-            if let Err(e) = weldcell_robot_agents::check_plan(c, &p) {
+            if let Err(e) = weldcell_safety::check_plan(c, &p) {
                 let why = format!("{e:#}");
                 prop_assert!(why.contains("robot") || why.contains("plan"), "{}", why);
             }

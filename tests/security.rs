@@ -16,7 +16,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use weldcell_proto::wire::LeaseSample;
-use weldcell_proto::zen;
+use weldcell_transport::zen;
 use zenoh::Wait;
 
 const BIN: &str = env!("CARGO_BIN_EXE_weldcell");

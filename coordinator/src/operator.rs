@@ -9,9 +9,9 @@ use std::time::{Duration, Instant};
 
 use weldcell_proto::status::{EventKind, EventSample};
 use weldcell_proto::wire::OperatorSample;
-use weldcell_proto::{ice, zen};
+use weldcell_transport::{ice, zen};
 
-use crate::core::OperatorCommand;
+use weldcell_safety::OperatorCommand;
 
 /// Where the cell is.
 #[derive(Clone, Debug)]

@@ -13,24 +13,20 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use weldcell_model::Cell;
-use weldcell_proto::ice;
 use weldcell_proto::plan::Plan;
-use weldcell_proto::status::{
-    ENDED, EventKind, EventSample, INTERRUPTED, MAX_ROBOTS, NONE, RobotState, RobotStatus,
-    StatusSample, wall_ns,
-};
-use weldcell_proto::wire::{LeaseSample, MotionState, OperatorSample, PoseSample};
+use weldcell_proto::status::{ENDED, EventKind, EventSample, INTERRUPTED, NONE, wall_ns};
+use weldcell_proto::wire::{MotionState, OperatorSample, PoseSample};
+use weldcell_transport::ice;
 
-use weldcell_robot_agents::{SpeedBound, Timeline};
+use weldcell_safety::timeline::{SPEED_HORIZON, SPEED_STEP};
+use weldcell_safety::{SpeedBound, Timeline};
 
-use crate::core::{CellEvent, Config, Core, Event, Lease, Motion, Pose};
+use weldcell_safety::{Config, Core, Event, Lease, Motion, Pose};
 
-/// Sampling step (s of planned work) of the planned speed bound.
-pub const SPEED_STEP: f64 = 0.002;
-/// Look-ahead (s of planned work) of the planned speed bound: a robot moves at most one lease
-/// past the pose the core judged and then stops within the stopping time (30 + 50 ms by
-/// default), so 100 ms of its plan ahead bound what it can do before it stands.
-pub const SPEED_HORIZON: f64 = 0.1;
+use crate::event_log::*;
+use crate::outbox::*;
+use crate::summary::RunSummary;
+use weldcell_proto::event_log::{LogEvent, LogRecord};
 
 /// The deadline tick: the loop's longest wait for a pose before it judges silence.
 pub const TICK: Duration = Duration::from_millis(1);
@@ -57,7 +53,7 @@ pub struct CoordArgs {
     /// Zenoh endpoints to listen on for remote agents (empty: iceoryx2 only).
     pub listen: Vec<String>,
     /// TLS material (`weldcell certs`): with it, Zenoh runs TLS with mutual authentication and
-    /// the coordinator routes under access control ([`weldcell_proto::zen::access_control`]).
+    /// the coordinator routes under access control ([`weldcell_transport::zen::access_control`]).
     pub tls: Option<PathBuf>,
     /// Spin on the wake-up event instead of blocking in the WaitSet: a pose is taken the moment
     /// it lands and the loop's caches stay warm, at the price of one core kept busy the whole
@@ -66,535 +62,12 @@ pub struct CoordArgs {
     pub busy_poll: bool,
 }
 
-/// What the run did.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RunSummary {
-    /// Welds reported done, per robot of the plan.
-    pub welds: Vec<u32>,
-    /// Cell time when every robot was done (s).
-    pub cell_time: f64,
-    /// The limits the run was judged against (m): robot–robot, and arm and gun to the
-    /// workpiece in air moves.
-    pub d_safe: f64,
-    /// See `d_safe`.
-    pub d_ws: f64,
-    /// Waits started.
-    pub waits: u64,
-    /// Time spent waiting, both robots' added (s, cell time).
-    pub wait_s: f64,
-    /// Welds reported interrupted (cut off mid-dwell).
-    pub welds_interrupted: u64,
-    /// Violations.
-    pub violations: u64,
-    /// Smallest robot–robot clearance (m).
-    pub min_robot_clearance: f64,
-    /// Smallest gun–gun clearance (m).
-    pub min_gun_clearance: f64,
-    /// Smallest gun/arm–workpiece clearance in air moves (m).
-    pub min_workpiece_clearance: f64,
-    /// Samples rejected by CRC/version checks.
-    pub corrupt: u64,
-    /// Poses rejected by the core (session, order).
-    pub rejected: u64,
-    /// Poses processed.
-    pub poses: u64,
-    /// Leases sent.
-    pub leases: u64,
-    /// The run was interrupted (SIGINT/SIGTERM): every robot was sent Stop.
-    pub interrupted: bool,
-    /// The loop spun on its wake-up event (`--busy-poll`) instead of blocking.
-    pub busy_poll: bool,
-    /// An operator stopped the cell (`weldcell stop`): every robot was sent Stop, then End.
-    pub stopped_by_operator: bool,
-    /// The core's time per pose decision (ns): median and 99th percentile.
-    pub step_ns: (u64, u64),
-    /// The same over the poses whose joint angles changed since the robot's previous pose
-    /// (the decisions that compute geometry; a robot standing still reuses its last).
-    pub step_moved_ns: (u64, u64),
-    /// Of those, the part before the leases are sent ([`crate::core::Core::step_leases`]; the
-    /// workpiece judgement follows them).
-    pub lease_moved_ns: (u64, u64),
-    /// CPU time of the coordinator process (s, user + system, every thread).
-    pub cpu_s: f64,
-}
-
-impl RunSummary {
-    /// The summary as JSON (`summary.json`); non-finite numbers (nothing measured) are null.
-    pub fn to_json(&self, predicted_cell_time: f64) -> String {
-        let v = serde_json::json!({
-            "cell_time_s": self.cell_time,
-            "d_safe_m": self.d_safe,
-            "d_ws_m": self.d_ws,
-            "predicted_cell_time_s": predicted_cell_time,
-            "welds": self.welds,
-            "waits": self.waits,
-            "wait_s": self.wait_s,
-            "welds_interrupted": self.welds_interrupted,
-            "violations": self.violations,
-            "min_robot_clearance_m": self.min_robot_clearance,
-            "min_gun_clearance_m": self.min_gun_clearance,
-            "min_workpiece_clearance_m": self.min_workpiece_clearance,
-            "corrupt": self.corrupt,
-            "rejected": self.rejected,
-            "poses": self.poses,
-            "leases": self.leases,
-            "interrupted": self.interrupted,
-            "busy_poll": self.busy_poll,
-            "stopped_by_operator": self.stopped_by_operator,
-            "step_ns_p50": self.step_ns.0,
-            "step_ns_p99": self.step_ns.1,
-            "step_moved_ns_p50": self.step_moved_ns.0,
-            "step_moved_ns_p99": self.step_moved_ns.1,
-            "lease_moved_ns_p50": self.lease_moved_ns.0,
-            "lease_moved_ns_p99": self.lease_moved_ns.1,
-            "coordinator_cpu_s": self.cpu_s,
-        });
-        v.to_string()
-    }
-}
-
-fn event_json(cell: &Cell, seq: u64, wall: u64, e: &CellEvent) -> serde_json::Value {
-    let id = |r: usize| cell.robots[r].id.clone();
-    let mut v = match e {
-        CellEvent::Violation { a, b, distance, limit, t } => serde_json::json!({
-            "event": "violation", "t": t, "robot": id(*a), "other": b.map(id).unwrap_or_else(|| "workpiece".into()),
-            "distance_m": distance, "limit_m": limit
-        }),
-        CellEvent::ViolationEnd { a, b, min_distance, t } => serde_json::json!({
-            "event": "violation_end", "t": t, "robot": id(*a), "other": b.map(id).unwrap_or_else(|| "workpiece".into()),
-            "min_distance_m": min_distance
-        }),
-        CellEvent::WaitStart { robot, for_robot, clearance, reason, remaining, t } => {
-            serde_json::json!({"event": "wait_start", "t": t, "robot": id(*robot), "for": id(*for_robot), "clearance_m": clearance,
-                "reason": reason.name(), "remaining_s": remaining.0, "other_remaining_s": remaining.1})
-        }
-        CellEvent::WaitEnd { robot, t } => {
-            serde_json::json!({"event": "wait_end", "t": t, "robot": id(*robot)})
-        }
-        CellEvent::AgentLost { robot, t } => {
-            serde_json::json!({"event": "agent_lost", "t": t, "robot": id(*robot)})
-        }
-        CellEvent::AgentJoined { robot, t } => {
-            serde_json::json!({"event": "agent_joined", "t": t, "robot": id(*robot)})
-        }
-        CellEvent::Deadlock { t } => serde_json::json!({"event": "deadlock", "t": t}),
-        CellEvent::WeldDone { robot, welds, t } => {
-            serde_json::json!({"event": "weld_done", "t": t, "robot": id(*robot), "welds": welds})
-        }
-        CellEvent::WeldInterrupted { robot, weld, t } => {
-            serde_json::json!({"event": "weld_interrupted", "t": t, "robot": id(*robot), "weld": weld})
-        }
-        CellEvent::Untrusted { robot, reason, t } => {
-            serde_json::json!({"event": "untrusted", "t": t, "robot": id(*robot), "reason": reason})
-        }
-        CellEvent::Operator { command, seq, t } => {
-            serde_json::json!({"event": "operator", "t": t, "command": command.name(), "command_seq": seq})
-        }
-    };
-    v["seq"] = seq.into();
-    v["wall_ns"] = wall.into();
-    v
-}
-
-/// The event's wire sample.
-fn event_sample(session: u64, seq: u64, wall: u64, violations: u64, e: &CellEvent) -> EventSample {
-    let idx = |r: usize| r.min(254) as u8;
-    let other = |b: &Option<usize>| b.map_or(NONE, idx);
-    let (kind, robot, oth, t, value, limit, count) = match e {
-        CellEvent::Violation { a, b, distance, limit, t } => {
-            (EventKind::Violation, idx(*a), other(b), *t, *distance, *limit, violations)
-        }
-        CellEvent::ViolationEnd { a, b, min_distance, t } => {
-            (EventKind::ViolationEnd, idx(*a), other(b), *t, *min_distance, f64::NAN, 0)
-        }
-        CellEvent::WaitStart { robot, for_robot, clearance, t, .. } => {
-            (EventKind::WaitStart, idx(*robot), idx(*for_robot), *t, *clearance, f64::NAN, 0)
-        }
-        CellEvent::WaitEnd { robot, t } => {
-            (EventKind::WaitEnd, idx(*robot), NONE, *t, f64::NAN, f64::NAN, 0)
-        }
-        CellEvent::AgentLost { robot, t } => {
-            (EventKind::AgentLost, idx(*robot), NONE, *t, f64::NAN, f64::NAN, 0)
-        }
-        CellEvent::AgentJoined { robot, t } => {
-            (EventKind::AgentJoined, idx(*robot), NONE, *t, f64::NAN, f64::NAN, 0)
-        }
-        CellEvent::Deadlock { t } => (EventKind::Deadlock, NONE, NONE, *t, f64::NAN, f64::NAN, 0),
-        CellEvent::WeldDone { robot, welds, t } => {
-            (EventKind::WeldDone, idx(*robot), NONE, *t, f64::NAN, f64::NAN, u64::from(*welds))
-        }
-        CellEvent::WeldInterrupted { robot, weld, t } => (
-            EventKind::WeldInterrupted,
-            idx(*robot),
-            NONE,
-            *t,
-            f64::NAN,
-            f64::NAN,
-            u64::from(*weld),
-        ),
-        CellEvent::Untrusted { robot, reason, t } => (
-            EventKind::Untrusted,
-            idx(*robot),
-            NONE,
-            *t,
-            f64::NAN,
-            f64::NAN,
-            u64::from(*reason == "clock"),
-        ),
-        CellEvent::Operator { command, seq, t } => {
-            (EventKind::Operator, NONE, command.wire() as u8, *t, f64::NAN, f64::NAN, *seq)
-        }
-    };
-    EventSample {
-        event: kind as u8,
-        robot,
-        other: oth,
-        session,
-        seq,
-        t_ns: (t.max(0.0) * 1e9) as u64,
-        wall_ns: wall,
-        value,
-        limit,
-        count,
-        ..Default::default()
-    }
-    .sealed()
-}
-
-type IcePub<T> = iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>;
-
-/// Where the coordinator's output goes: the event log first (flushed), then the event service
-/// on iceoryx2 and Zenoh, the leases, and the status for monitors.
-struct Outbox<'a> {
-    cell: &'a Cell,
-    session: u64,
-    robots: Vec<usize>,
-    log: std::fs::File,
-    events: IcePub<EventSample>,
-    status: IcePub<StatusSample>,
-    leases: Vec<IcePub<LeaseSample>>,
-    /// Notified after each lease to the robot (its agent may wait on it).
-    leased: Vec<iceoryx2::port::notifier::Notifier<ipc::Service>>,
-    zen: Option<ZenOut>,
-    event_seq: u64,
-    lease_seq: Vec<u64>,
-    sessions: Vec<Option<u64>>,
-    /// Per robot, whether its agent's accepted poses come over Zenoh (`Some(true)`) or
-    /// iceoryx2 (`Some(false)`); its leases go out on that transport only (both until known),
-    /// so a local robot's leases cost no Zenoh put and its wake-up competes with no Zenoh
-    /// thread.
-    remote: Vec<Option<bool>>,
-    leases_sent: u64,
-    status_seq: u64,
-    last_status: Option<Instant>,
-}
-
-struct ZenOut {
-    leases: Vec<zenoh::pubsub::Publisher<'static>>,
-    events: zenoh::pubsub::Publisher<'static>,
-    status: zenoh::pubsub::Publisher<'static>,
-}
-
-impl Outbox<'_> {
-    /// Writes `out` down and sends it. `decided_on`: the robot and pose time (`t_ns`) this
-    /// step judged, if it judged a pose; that robot's lease carries the pose's time as its
-    /// basis, a Go's as its expiry basis and a Hold's or Stop's as the decision's reference
-    /// (the agent matches its round trips on it).
-    fn apply(
-        &mut self,
-        out: crate::core::Output,
-        violations: u64,
-        decided_on: Option<(usize, u64)>,
-    ) -> anyhow::Result<()> {
-        if !out.events.is_empty() {
-            let wall = wall_ns();
-            let mut samples = Vec::with_capacity(out.events.len());
-            for e in &out.events {
-                self.event_seq += 1;
-                writeln!(self.log, "{}", event_json(self.cell, self.event_seq, wall, e))?;
-                samples.push(event_sample(self.session, self.event_seq, wall, violations, e));
-            }
-            // Written down before anyone is told.
-            self.log.flush()?;
-            for s in samples {
-                self.publish_event(s)?;
-            }
-        }
-        for (r, l) in out.leases {
-            let Some(k) = self.robots.iter().position(|&x| x == r) else { continue };
-            self.lease_seq[k] += 1;
-            let (command, duration_ns, basis_t_ns, speed) = match l {
-                Lease::Go { duration, basis, speed } => {
-                    (0u8, (duration * 1e9) as u64, (basis * 1e9).round() as u64, speed)
-                }
-                Lease::Hold => (1, 0, pose_basis(decided_on, r), 0.0),
-                Lease::Stop => (2, 0, pose_basis(decided_on, r), 0.0),
-                Lease::End => (3, 0, 0, 0.0),
-            };
-            let s = LeaseSample {
-                robot: r as u32,
-                session: self.session,
-                seq: self.lease_seq[k],
-                command,
-                duration_ns,
-                basis_t_ns,
-                agent_session: self.sessions[k].unwrap_or(0),
-                speed,
-                ..Default::default()
-            }
-            .sealed();
-            let zen = self.zen.as_ref().filter(|_| self.remote[k] != Some(false));
-            publish(
-                &self.leases[k],
-                Some(&self.leased[k]),
-                zen.map(|z| &z.leases[k]),
-                s,
-                s.encode(),
-            )?;
-            self.leases_sent += 1;
-        }
-        Ok(())
-    }
-
-    fn publish_event(&mut self, s: EventSample) -> anyhow::Result<()> {
-        publish(&self.events, None, self.zen.as_ref().map(|z| &z.events), s, s.encode())
-    }
-
-    /// Publishes the status at most every `period` (always when `force`).
-    fn status(
-        &mut self,
-        core: &Core,
-        c: &Counters,
-        tasks: &[u32],
-        now: f64,
-        flags: u16,
-        force: bool,
-    ) -> anyhow::Result<()> {
-        if !force && self.last_status.is_some_and(|t| t.elapsed() < STATUS_PERIOD) {
-            return Ok(());
-        }
-        self.last_status = Some(Instant::now());
-        self.status_seq += 1;
-        // A monitor that attached since the last event gets the event history now, not at the
-        // next event.
-        {
-            use iceoryx2::port::update_connections::UpdateConnections;
-            let _ = self.events.update_connections();
-        }
-        let n = core.now();
-        let fin = |v: f64| if v.is_finite() { v } else { f64::NAN };
-        let mut s = StatusSample {
-            n_robots: self.cell.robots.len().min(MAX_ROBOTS) as u16,
-            flags,
-            session: self.session,
-            seq: self.status_seq,
-            t_ns: (now * 1e9) as u64,
-            wall_ns: wall_ns(),
-            violations: core.violations,
-            waits: core.waits,
-            events: self.event_seq,
-            rejected: core.rejected.session
-                + core.rejected.sequence
-                + core.rejected.impossible
-                + core.rejected.clock,
-            corrupt: c.corrupt,
-            poses: c.poses,
-            robot_clearance: fin(n.robot_clearance),
-            gun_clearance: fin(n.gun_clearance),
-            min_robot_clearance: fin(core.min_robot_clearance),
-            min_gun_clearance: fin(core.min_gun_clearance),
-            d_safe: core.config().d_safe,
-            margin: n.margin,
-            ..Default::default()
-        };
-        for r in 0..self.cell.robots.len().min(MAX_ROBOTS) {
-            let v = core.view(r);
-            let k = self.robots.iter().position(|&x| x == r);
-            let state = if !v.joined {
-                RobotState::Idle
-            } else if v.lost {
-                RobotState::Lost
-            } else if k.is_some_and(|k| c.done[k]) {
-                RobotState::Done
-            } else if v.stopped || matches!(v.lease, Some(Lease::Stop | Lease::End)) {
-                RobotState::Stopped
-            } else if v.waiting_for.is_some() {
-                RobotState::Waiting
-            } else if matches!(v.lease, Some(Lease::Hold) | None) {
-                RobotState::Held
-            } else {
-                match v.motion {
-                    Some(Motion::Air) => RobotState::Moving,
-                    Some(Motion::AtJoint) => RobotState::AtJoint,
-                    _ => RobotState::Idle,
-                }
-            };
-            s.robots[r] = RobotStatus {
-                state: state as u8,
-                lease: match v.lease {
-                    Some(Lease::Go { .. }) => 0,
-                    Some(Lease::Hold) => 1,
-                    Some(Lease::Stop | Lease::End) => 2,
-                    None => NONE,
-                },
-                waiting_for: v.waiting_for.map_or(NONE, |w| w.min(254) as u8),
-                welds: v.welds,
-                tasks: k.map_or(0, |k| tasks[k]),
-                speed: match v.lease {
-                    Some(Lease::Go { speed, .. }) => speed,
-                    _ => 0.0,
-                },
-                workpiece_clearance: fin(v.workpiece_clearance),
-                progress: v.progress,
-                remaining: v.remaining,
-                ..Default::default()
-            };
-        }
-        let s = s.sealed();
-        publish(&self.status, None, self.zen.as_ref().map(|z| &z.status), s, s.encode())
-    }
-}
-
-/// The thread that turns Zenoh arrivals into iceoryx2 wake-ups; stopped and joined on drop,
-/// so its node is gone before the process ends (no stale node left behind).
-struct Waker {
-    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
-    thread: Option<std::thread::JoinHandle<()>>,
-}
-
-impl Drop for Waker {
-    fn drop(&mut self) {
-        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
-}
-
-/// The pose time a Hold or Stop for robot `r` was decided on (0: none, as the wire says).
-fn pose_basis(decided_on: Option<(usize, u64)>, r: usize) -> u64 {
-    decided_on.filter(|&(x, _)| x == r).map_or(0, |(_, t)| t)
-}
-
-/// One sample out on iceoryx2 (its listeners woken through `notify`, before anything else
-/// goes out) and, when the cell serves Zenoh, in its encoding there.
-fn publish<T: std::fmt::Debug + ZeroCopySend + Copy>(
-    ice: &IcePub<T>,
-    notify: Option<&iceoryx2::port::notifier::Notifier<ipc::Service>>,
-    zen: Option<&zenoh::pubsub::Publisher<'static>>,
-    s: T,
-    encoded: Vec<u8>,
-) -> anyhow::Result<()> {
-    use zenoh::Wait;
-    ice.loan_uninit()
-        .map_err(|e| anyhow::anyhow!("loan: {e:?}"))?
-        .write_payload(s)
-        .send()
-        .map_err(|e| anyhow::anyhow!("send: {e:?}"))?;
-    if let Some(n) = notify {
-        let _ = n.notify();
-    }
-    if let Some(z) = zen {
-        z.put(encoded).wait().map_err(|e| anyhow::anyhow!("zenoh put: {e}"))?;
-    }
-    Ok(())
-}
-
-/// This process's CPU time (user + system, all threads) from /proc/self/stat, in seconds
-/// (clock ticks of 10 ms, Linux's USER_HZ); NaN where that cannot be read.
-fn own_cpu_seconds() -> f64 {
-    std::fs::read_to_string("/proc/self/stat")
-        .ok()
-        .and_then(|s| {
-            // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
-            let rest = s.rsplit_once(')')?.1;
-            let f: Vec<&str> = rest.split_whitespace().collect();
-            let ut: f64 = f.get(11)?.parse().ok()?;
-            let st: f64 = f.get(12)?.parse().ok()?;
-            Some((ut + st) / 100.0)
-        })
-        .unwrap_or(f64::NAN)
-}
-
-/// What an earlier coordinator of this run left in the log.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Recovered {
-    /// The last event number.
-    pub last_seq: u64,
-    /// Welds logged done, per robot of the cell.
-    pub welds: Vec<u32>,
-}
-
-/// Reads the event log of an earlier coordinator of this run, if any: its last sequence
-/// number and each robot's welds done. A line that is not a JSON event is an error naming the
-/// line (the log is ours, append-only: corruption must be seen, not skipped); a torn last line
-/// (a crash mid-write) is ignored.
-pub fn recover(cell: &Cell, log: &std::path::Path) -> anyhow::Result<Recovered> {
-    let mut out = Recovered { last_seq: 0, welds: vec![0; cell.robots.len()] };
-    let Ok(text) = std::fs::read_to_string(log) else { return Ok(out) };
-    let lines: Vec<&str> = text.lines().collect();
-    for (i, line) in lines.iter().enumerate() {
-        let v: serde_json::Value = match serde_json::from_str(line) {
-            Ok(v) => v,
-            Err(_) if i + 1 == lines.len() && !text.ends_with('\n') => break,
-            Err(e) => anyhow::bail!("{}: line {}: not an event ({e})", log.display(), i + 1),
-        };
-        out.last_seq = out.last_seq.max(v["seq"].as_u64().unwrap_or(0));
-        if v["event"] == "weld_done"
-            && let (Some(id), Some(w)) = (v["robot"].as_str(), v["welds"].as_u64())
-            && let Some(r) = cell.robots.iter().position(|x| x.id == id)
-        {
-            out.welds[r] = out.welds[r].max(w as u32);
-        }
-    }
-    Ok(out)
-}
-
-/// Counters of the adapter.
-struct Counters {
-    corrupt: u64,
-    poses: u64,
-    done: Vec<bool>,
-}
-
-/// How often the status goes out (wall clock), besides after every event.
-pub const STATUS_PERIOD: Duration = Duration::from_millis(10);
-
-/// The cell indices of the plan's robot parts, in the plan's order, or the first id the cell
-/// does not have.
-pub fn plan_robots(cell: &Cell, plan: &Plan) -> Result<Vec<usize>, String> {
-    plan.robots
-        .iter()
-        .map(|rp| cell.robots.iter().position(|r| r.id == rp.robot).ok_or_else(|| rp.robot.clone()))
-        .collect()
-}
-
-/// The plan's gates (its coordination diagram's waits) for the core, by cell index; `robots`
-/// from [`plan_robots`].
-pub fn plan_gates(cell: &Cell, plan: &Plan, robots: &[usize]) -> Vec<crate::core::Gate> {
-    let index = |id: &str| cell.robots.iter().position(|r| r.id == id);
-    plan.robots
-        .iter()
-        .zip(robots)
-        .flat_map(|(rp, &r)| {
-            rp.gates.iter().filter_map(move |g| {
-                Some(crate::core::Gate {
-                    robot: r,
-                    at: g.at,
-                    other: index(&g.other)?,
-                    until: g.until,
-                })
-            })
-        })
-        .collect()
-}
-
 /// Runs the coordinator until every robot of the plan reports done.
 pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSummary> {
     // Before anything is opened or logged: robots never follow a plan they cannot follow.
     plan.check_executable()?;
-    let robots = plan_robots(cell, plan)
-        .map_err(|id| anyhow::anyhow!("plan robot '{id}' is not in the cell"))?;
+    let robots =
+        weldcell_safety::gates::robot_indices(cell, plan).map_err(|e| anyhow::anyhow!("{e}"))?;
     let node = ice::node("coordinator", &args.prefix)
         .map_err(|e| anyhow::anyhow!("iceoryx2 node: {e}"))?;
     let mut subs = Vec::new();
@@ -624,12 +97,12 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
     } else {
         use zenoh::Wait;
         let cfg = match &args.tls {
-            None => weldcell_proto::zen::config(&args.listen, &[]),
-            Some(dir) => weldcell_proto::zen::Tls::new(dir, "coordinator").and_then(|t| {
+            None => weldcell_transport::zen::config(&args.listen, &[]),
+            Some(dir) => weldcell_transport::zen::Tls::new(dir, "coordinator").and_then(|t| {
                 let ids: Vec<(usize, String)> =
                     robots.iter().map(|&r| (r, cell.robots[r].id.clone())).collect();
-                let acl = weldcell_proto::zen::access_control(&cell.name, &ids);
-                weldcell_proto::zen::secure_config(&args.listen, &[], Some(&t), Some(acl))
+                let acl = weldcell_transport::zen::access_control(&cell.name, &ids);
+                weldcell_transport::zen::secure_config(&args.listen, &[], Some(&t), Some(acl))
             }),
         }
         .map_err(|e| anyhow::anyhow!(e))?;
@@ -701,26 +174,26 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         };
         let mut leases = Vec::new();
         for &r in &robots {
-            leases.push(publisher(weldcell_proto::zen::command_key(&cell.name, r))?);
+            leases.push(publisher(weldcell_transport::zen::command_key(&cell.name, r))?);
         }
         let out = ZenOut {
             leases,
-            events: publisher(weldcell_proto::zen::event_key(&cell.name))?,
-            status: publisher(weldcell_proto::zen::status_key(&cell.name))?,
+            events: publisher(weldcell_transport::zen::event_key(&cell.name))?,
+            status: publisher(weldcell_transport::zen::status_key(&cell.name))?,
         };
         let token = session
             .liveliness()
-            .declare_token(weldcell_proto::zen::alive_key(&cell.name, "coordinator", "0"))
+            .declare_token(weldcell_transport::zen::alive_key(&cell.name, "coordinator", "0"))
             .wait()
             .map_err(|e| anyhow::anyhow!("zenoh liveliness: {e}"))?;
         let ops = session
-            .declare_subscriber(weldcell_proto::zen::operator_key(&cell.name))
+            .declare_subscriber(weldcell_transport::zen::operator_key(&cell.name))
             .wait()
             .map_err(|e| anyhow::anyhow!("zenoh subscriber: {e}"))?;
         // The plan, for remote agents started without a plan file.
         let plan_bytes = plan.encode();
         let plan_queryable = session
-            .declare_queryable(weldcell_proto::zen::plan_key(&cell.name))
+            .declare_queryable(weldcell_transport::zen::plan_key(&cell.name))
             .callback(move |q| {
                 let _ = q.reply(q.key_expr().clone(), plan_bytes.clone()).wait();
             })
@@ -781,7 +254,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
     for (r, w) in recovered.welds.iter().enumerate() {
         core.recover_welds(r, *w);
     }
-    core.set_gates(plan_gates(cell, plan, &robots));
+    core.set_gates(weldcell_safety::gates::gates_of_plan(cell, plan, &robots));
     for (rp, &r) in plan.robots.iter().zip(&robots) {
         core.set_weld_dwells(r, Timeline::new(cell, r, rp, plan.time_model).weld_dwells());
     }
@@ -817,17 +290,30 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         .map_err(|e| anyhow::anyhow!("operator subscriber: {e:?}"))?;
     if recovered.last_seq > 0 {
         outbox.event_seq += 1;
-        let line = serde_json::json!({
-            "event": "recovered", "t": 0.0, "seq": outbox.event_seq, "wall_ns": wall_ns(),
-            "prior_events": recovered.last_seq,
-            "welds": cell.robots.iter().zip(&recovered.welds).map(|(r, w)| (r.id.clone(), serde_json::json!(w))).collect::<serde_json::Map<_, _>>(),
-        });
-        writeln!(outbox.log, "{line}")?;
+        let record = LogRecord {
+            event: LogEvent::Recovered {
+                t: 0.0,
+                prior_events: recovered.last_seq,
+                welds: cell
+                    .robots
+                    .iter()
+                    .zip(&recovered.welds)
+                    .map(|(r, w)| (r.id.clone(), *w))
+                    .collect(),
+            },
+            seq: outbox.event_seq,
+            wall_ns: wall_ns(),
+        };
+        write_record(&mut outbox.log, &record)?;
         outbox.log.flush()?;
-        eprintln!("[coordinator] recovered from {}: {line}", args.log.display());
+        eprintln!(
+            "[coordinator] recovered from {}: {}",
+            args.log.display(),
+            serde_json::to_string(&record).unwrap_or_default()
+        );
     }
     // The key prefix of remote poses, formatted once.
-    let pose_prefix = weldcell_proto::zen::robot_prefix(&cell.name);
+    let pose_prefix = weldcell_transport::zen::robot_prefix(&cell.name);
     let mut last_pass = Instant::now();
     loop {
         let terminated = if args.busy_poll {
@@ -877,7 +363,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
                 };
                 // The key names the robot; a sample claiming another robot's id is rejected.
                 let keyed =
-                    weldcell_proto::zen::robot_of_pose_key(&pose_prefix, s.key_expr().as_str());
+                    weldcell_transport::zen::robot_of_pose_key(&pose_prefix, s.key_expr().as_str());
                 match (PoseSample::decode(&s.payload().to_bytes()), keyed) {
                     (Ok(p), Some(kr)) if p.robot as usize == kr => {
                         match robots.iter().position(|&r| r == kr) {
@@ -981,7 +467,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
             }
         }
         for o in ops {
-            let Some(command) = crate::core::OperatorCommand::from_wire(o.command) else {
+            let Some(command) = weldcell_safety::OperatorCommand::from_wire(o.command) else {
                 continue;
             };
             if applied_ops.contains(&(o.session, o.seq)) {
@@ -1034,18 +520,19 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
     }
     // Tell every agent to stop: the cell is done (or interrupted, or failed).
     let now = clock();
-    let stop = crate::core::Output {
+    let stop = weldcell_safety::Output {
         leases: robots.iter().map(|&r| (r, Lease::End)).collect(),
         events: Vec::new(),
     };
     let _ = outbox.apply(stop, core.violations, None);
     outbox.event_seq += 1;
     let wall = wall_ns();
-    let end = serde_json::json!({
-        "event": "end", "t": now, "seq": outbox.event_seq, "wall_ns": wall,
-        "interrupted": interrupted, "failed": failure.is_some(),
-    });
-    let _ = writeln!(outbox.log, "{end}").and_then(|_| outbox.log.flush());
+    let end = LogRecord {
+        event: LogEvent::End { t: now, interrupted, failed: failure.is_some() },
+        seq: outbox.event_seq,
+        wall_ns: wall,
+    };
+    let _ = write_record(&mut outbox.log, &end).and_then(|_| outbox.log.flush());
     let end = EventSample {
         event: EventKind::End as u8,
         robot: NONE,
@@ -1096,7 +583,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
 }
 
 /// Median and 99th percentile of `v` (0 for none).
-fn p50_p99(v: &mut [u32]) -> (u64, u64) {
+pub(crate) fn p50_p99(v: &mut [u32]) -> (u64, u64) {
     v.sort_unstable();
     let q = |p: f64| v.get(((v.len() as f64 * p) as usize).min(v.len().saturating_sub(1)));
     (q(0.5).map_or(0, |&x| u64::from(x)), q(0.99).map_or(0, |&x| u64::from(x)))

@@ -3,7 +3,7 @@
 
 use weldcell_proto::status::{EventSample, StatusSample, wall_ns};
 use weldcell_proto::wire::PoseSample;
-use weldcell_proto::{ice, zen};
+use weldcell_transport::{ice, zen};
 
 /// One received sample, with the monitor's receipt time (Unix ns).
 #[derive(Clone, Copy, Debug)]

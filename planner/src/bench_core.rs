@@ -2,7 +2,7 @@
 //! real poses, in one process.
 //!
 //! Both robots follow the plan file through the agents' own timelines at the agents' pose rate
-//! (default 500 Hz), every pose goes through [`weldcell_coordinator::core::Core::step`] as the
+//! (default 500 Hz), every pose goes through [`weldcell_safety::Core::step`] as the
 //! coordinator would hand it over (the same gates, the same rules: [`crate::simulate::replay`]),
 //! and each step is timed, over all poses and over the poses that moved (a robot standing
 //! still — welding, held, waiting, two thirds of the default cell's poses — reports the same
@@ -21,12 +21,12 @@ use std::fmt::Write;
 use std::hint::black_box;
 use std::time::Instant;
 
-use weldcell_coordinator::core::{Config, Motion};
-use weldcell_coordinator::run::{plan_gates, plan_robots};
 use weldcell_model::Cell;
 use weldcell_model::clearance::{WorkpieceParts, robot_robot, robot_workpiece};
 use weldcell_model::robot::PosedRobot;
 use weldcell_proto::Plan;
+use weldcell_safety::gates::{gates_of_plan, robot_indices};
+use weldcell_safety::{Config, Motion};
 
 use crate::simulate::{Decision, replay};
 
@@ -34,8 +34,8 @@ use crate::simulate::{Decision, replay};
 #[derive(Debug, thiserror::Error)]
 pub enum BenchCoreError {
     /// The plan names a robot the cell does not have.
-    #[error("the plan's robot '{0}' is not in the cell")]
-    UnknownRobot(String),
+    #[error(transparent)]
+    UnknownRobot(#[from] weldcell_safety::PlanCheckError),
     /// The benchmark needs two robots.
     #[error("the plan has {0} robot part(s); the benchmark needs two")]
     Robots(usize),
@@ -108,11 +108,11 @@ pub fn bench_core(
     rounds: usize,
     between: &Between,
 ) -> Result<String, BenchCoreError> {
-    let robots = plan_robots(cell, plan).map_err(BenchCoreError::UnknownRobot)?;
+    let robots = robot_indices(cell, plan)?;
     if robots.len() != 2 {
         return Err(BenchCoreError::Robots(robots.len()));
     }
-    let gates = plan_gates(cell, plan, &robots);
+    let gates = gates_of_plan(cell, plan, &robots);
     let dt = 1.0 / rate.max(1.0);
     let mut decisions: Vec<Decision> = Vec::new();
     let t0 = Instant::now();

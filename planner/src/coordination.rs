@@ -1,6 +1,6 @@
 //! The coordination diagram of two robots' planned paths, and the schedule it gives.
 //!
-//! Each robot follows its timeline ([`weldcell_robot_agents::Timeline`]) parametrised by
+//! Each robot follows its timeline ([`weldcell_safety::Timeline`]) parametrised by
 //! planned work time `p`. The diagram is the plane of both robots' work times `(p1, p2)`,
 //! sampled every [`STEP`] seconds of work: a state is *blocked* when the two robots, posed at
 //! `p1` and `p2`, would come within the coordinator's hold margin of each other
@@ -18,7 +18,7 @@
 //!
 //! The path's waits become **gates**: "robot A holds at work time `at` until robot B's work
 //! time reaches `until`". The plan file carries them, the coordinator's core enforces them
-//! ([`weldcell_coordinator::core::Gate`]) before its reactive rules, and the planner's
+//! ([`weldcell_safety::Gate`]) before its reactive rules, and the planner's
 //! simulation runs the same core with the same gates, so the predicted cell time counts them.
 //! Gates taken from one monotone path cannot wait on each other (a later gate of B waits for
 //! A beyond the point where A's earlier gate held A), so they add no deadlock; the reactive
@@ -27,11 +27,11 @@
 //! Ties between equally short paths go to moving both robots, then to the paper's rule: the
 //! robot with less remaining work waits.
 
-use weldcell_coordinator::core::{Config, Gate, MIN_SPEED, SPEED_MEMORY};
 use weldcell_model::Cell;
 use weldcell_model::clearance::robot_robot;
 use weldcell_model::robot::PosedRobot;
-use weldcell_robot_agents::{SpeedBound, Timeline};
+use weldcell_safety::{Config, Gate, MIN_SPEED, SPEED_MEMORY};
+use weldcell_safety::{SpeedBound, Timeline};
 
 /// Sampling step of the diagram (s of planned work).
 pub const STEP: f64 = 0.02;
@@ -372,7 +372,7 @@ impl Schedule {
     }
 }
 
-/// What [`plan_gates`] found.
+/// What [`coordinate`] found.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Coordination {
     /// The gates, for the core and the plan file.
@@ -389,7 +389,7 @@ pub struct Coordination {
 /// earlier, so that no gate of the other robot waiting for this one's progress comes to wait
 /// for a progress this one now holds before). `None` when the plan has not two robots, or no
 /// schedule passes its conflicts.
-pub fn plan_gates(cell: &Cell, plan: &weldcell_proto::Plan) -> Option<Coordination> {
+pub fn coordinate(cell: &Cell, plan: &weldcell_proto::Plan) -> Option<Coordination> {
     if plan.robots.len() != 2 {
         return None;
     }

@@ -18,7 +18,7 @@ use weldcell_model::Cell;
 use weldcell_model::kinematics::Joints;
 use weldcell_model::motion::profiled_duration;
 use weldcell_proto::plan::TimeModel;
-use weldcell_robot_agents::{approach_time, planned_ramp, step_time};
+use weldcell_safety::timeline::{approach_time, planned_ramp, step_time};
 
 use crate::grid::{DEFAULT_MAX_CELLS, GridError, GridParams, VoxelGrid};
 use crate::moves::{Avoidance, MovePlanner, gun_clearance_radius};
@@ -194,7 +194,7 @@ fn move_time(
     tm: TimeModel,
 ) -> f64 {
     let p = &cell.process;
-    // The one time model of planner and agents (weldcell_robot_agents::step_time,
+    // The one time model of planner and agents (weldcell_safety::timeline::step_time,
     // planned_ramp, approach_time): under `Limits` each sample step at the TCP speed and
     // within every joint's speed limit, each move from rest to rest; under `Paper` L / v.
     let ramp = planned_ramp(cell, tm);

@@ -82,7 +82,7 @@ use weldcell_model::kinematics::{DOF, Joints};
 use weldcell_model::robot::Robot;
 use weldcell_proto::plan::{Plan, RobotPlan};
 use weldcell_proto::wire::MotionState;
-use weldcell_robot_agents::Timeline;
+use weldcell_safety::Timeline;
 
 /// Which output.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -17,7 +17,6 @@
 
 pub mod bench_core;
 pub mod cellplan;
-pub mod cli;
 pub mod conflicts;
 pub mod coordination;
 pub mod costs;

@@ -4,8 +4,8 @@
 //! The plan's gates (its coordination diagram's planned waits, [`crate::coordination`]) are
 //! set in the core as the coordinator sets them. Both robots follow their plan-file parts
 //! through the agents' own
-//! [`weldcell_robot_agents::Timeline`] on a common clock in steps of [`SIM_DT`]; each step each
-//! robot reports its pose to a [`weldcell_coordinator::core::Core`] and advances only while
+//! [`weldcell_safety::Timeline`] on a common clock in steps of [`SIM_DT`]; each step each
+//! robot reports its pose to a [`weldcell_safety::Core`] and advances only while
 //! its lease says `Go` (a `Hold` stops it in place — the runtime's agents decelerate on the
 //! path, which the margin's stopping term covers). Moves run at the travel speed along the
 //! TCP path, the approach, weld dwell and retract at each joint and the reversal dwell before
@@ -14,12 +14,12 @@
 
 use std::time::Instant;
 
-use weldcell_coordinator::core::{CellEvent, Config, Core, Event, Gate, Lease, Motion, Pose};
 use weldcell_model::Cell;
+use weldcell_safety::{CellEvent, Config, Core, Event, Gate, Lease, Motion, Pose};
 
 use weldcell_proto::Plan;
 use weldcell_proto::wire::MotionState;
-use weldcell_robot_agents::Timeline;
+use weldcell_safety::Timeline;
 
 use crate::cellplan::{CellPlan, plan_file};
 use crate::costs::CostModel;
@@ -93,16 +93,16 @@ pub fn replay(
         .collect();
     let total: Vec<f64> = lines.iter().map(Timeline::total).collect();
     let dwells: Vec<Vec<(f64, f64)>> = lines.iter().map(Timeline::weld_dwells).collect();
-    let bounds: Vec<weldcell_robot_agents::SpeedBound> = robots
+    let bounds: Vec<weldcell_safety::SpeedBound> = robots
         .iter()
         .zip(&lines)
         .map(|(&r, line)| {
-            weldcell_robot_agents::SpeedBound::new(
+            weldcell_safety::SpeedBound::new(
                 cell,
                 r,
                 line,
-                weldcell_coordinator::run::SPEED_STEP,
-                weldcell_coordinator::run::SPEED_HORIZON,
+                weldcell_safety::timeline::SPEED_STEP,
+                weldcell_safety::timeline::SPEED_HORIZON,
             )
         })
         .collect();

@@ -541,7 +541,7 @@ mod dual_robot_plan {
     #[test]
     fn the_coordination_diagram_s_bounds_give_the_zones_of_computing_every_state() {
         use weldcell_planner::coordination::Diagram;
-        use weldcell_robot_agents::Timeline;
+        use weldcell_safety::Timeline;
         let c = cell();
         let p = plan(c, costs(), &params(3)).unwrap();
         let f = plan_file(c, costs(), &p);

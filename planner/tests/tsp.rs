@@ -501,8 +501,8 @@ fn gcpso_on_edge_sets_reaches_a_small_circle_without_local_search() {
 
 /// Pins the swap reading's runs: the cell planner sequences with it, and the edge reading
 /// shares its loop, so a change in the order of its random draws would change every cell plan
-/// unnoticed. The values are those of the code before the edge reading was added (session 12's
-/// `Algorithm::GcPso`), on an asymmetric open-path instance; change them only on purpose.
+/// unnoticed. The values are those of `Algorithm::GcPso` before the edge reading was added, on
+/// an asymmetric open-path instance; change them only on purpose.
 #[test]
 fn the_swap_reading_runs_as_before_the_edge_reading_was_added() {
     let p = TourProblem::new(asymmetric(25, 9).with_start(Some(3)));

@@ -1,13 +1,13 @@
 //! Every type that crosses a weldcell process boundary.
 //!
-//! The plan file ([`plan`]); the runtime's wire samples: poses and leases ([`wire`]), the
-//! coordinator's status and cell events for monitors ([`status`]); their iceoryx2 services
-//! ([`ice`]) and Zenoh keys ([`zen`]).
+//! The plan file ([`plan`]); the runtime's wire samples: poses, leases and operator commands
+//! ([`wire`]), the coordinator's status and cell events for monitors ([`status`]), the event log
+//! ([`event_log`]). Pure data and
+//! codecs: the transports that carry them are `weldcell-transport`'s.
 
-pub mod ice;
+pub mod event_log;
 pub mod plan;
 pub mod status;
 pub mod wire;
-pub mod zen;
 
 pub use plan::{PLAN_FORMAT, Plan, PlanError, RobotPlan, Task, Waypoint};

@@ -4,7 +4,7 @@
 //! hash (`weldcell_model::Cell::hash`): a plan made for another cell, or for an edited one,
 //! is refused. Decoding is strict: unknown fields, a wrong version, non-finite numbers and
 //! trailing bytes are errors. (Whether a decoded plan is one the planner could have made for
-//! the cell — its joints, limits and steps — is `weldcell_robot_agents::check_plan`, which
+//! the cell — its joints, limits and steps — is `weldcell_safety::check_plan`, which
 //! every role runs before a robot moves.)
 //!
 //! ```json

@@ -42,6 +42,7 @@
 //! count u64 @56 (welds done for `weld_done`, the episode number for `violation`), crc32 of bytes
 //! 0..64 u32 @64, padding u32 @68.
 
+#[cfg(feature = "shm")]
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::wire::{R, W, WIRE_VERSION, WireError};
@@ -176,8 +177,8 @@ impl EventKind {
 }
 
 /// One robot in a [`StatusSample`].
-#[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("weldcell::RobotStatus")]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "shm", derive(ZeroCopySend), type_name("weldcell::RobotStatus"))]
 #[repr(C)]
 pub struct RobotStatus {
     /// [`RobotState`] as u8.
@@ -205,8 +206,8 @@ pub struct RobotStatus {
 }
 
 /// The coordinator's status.
-#[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("weldcell::StatusSample")]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "shm", derive(ZeroCopySend), type_name("weldcell::StatusSample"))]
 #[repr(C)]
 pub struct StatusSample {
     /// [`WIRE_VERSION`].
@@ -408,8 +409,8 @@ impl StatusSample {
 }
 
 /// One cell event.
-#[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("weldcell::EventSample")]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "shm", derive(ZeroCopySend), type_name("weldcell::EventSample"))]
 #[repr(C)]
 pub struct EventSample {
     /// [`WIRE_VERSION`].

@@ -45,6 +45,7 @@
 //!
 //! Decoding is strict: a wrong length, version, kind, CRC or a non-zero padding byte is an error.
 
+#[cfg(feature = "shm")]
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of the wire samples.
@@ -56,9 +57,48 @@ pub const LEASE_BYTES: usize = 72;
 /// Encoded size of an [`OperatorSample`].
 pub const OPERATOR_BYTES: usize = 32;
 
+/// What an operator can tell the cell.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OperatorCommand {
+    /// Every robot holds until resumed.
+    Pause,
+    /// The pause ends.
+    Resume,
+    /// Every robot stops; the cell ends.
+    Stop,
+}
+
+impl OperatorCommand {
+    /// From the wire (1 pause, 2 resume, 3 stop).
+    pub fn from_wire(v: u32) -> Option<OperatorCommand> {
+        match v {
+            1 => Some(OperatorCommand::Pause),
+            2 => Some(OperatorCommand::Resume),
+            3 => Some(OperatorCommand::Stop),
+            _ => None,
+        }
+    }
+    /// The wire value.
+    pub fn wire(self) -> u32 {
+        match self {
+            OperatorCommand::Pause => 1,
+            OperatorCommand::Resume => 2,
+            OperatorCommand::Stop => 3,
+        }
+    }
+    /// Its name in the event log.
+    pub fn name(self) -> &'static str {
+        match self {
+            OperatorCommand::Pause => "pause",
+            OperatorCommand::Resume => "resume",
+            OperatorCommand::Stop => "stop",
+        }
+    }
+}
+
 /// An operator's command to the cell, through the coordinator.
-#[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("weldcell::OperatorSample")]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "shm", derive(ZeroCopySend), type_name("weldcell::OperatorSample"))]
 #[repr(C)]
 pub struct OperatorSample {
     /// [`WIRE_VERSION`].
@@ -177,8 +217,8 @@ impl MotionState {
 }
 
 /// A pose report.
-#[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("weldcell::PoseSample")]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "shm", derive(ZeroCopySend), type_name("weldcell::PoseSample"))]
 #[repr(C)]
 pub struct PoseSample {
     /// [`WIRE_VERSION`].
@@ -218,8 +258,8 @@ pub struct PoseSample {
 }
 
 /// A lease command.
-#[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("weldcell::LeaseSample")]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "shm", derive(ZeroCopySend), type_name("weldcell::LeaseSample"))]
 #[repr(C)]
 pub struct LeaseSample {
     /// [`WIRE_VERSION`].

@@ -1,5 +1,5 @@
 //! Every network and file decoder of `proto` (pose, lease, status, event and operator samples,
-//! the robot index in a received pose key, the plan file), fuzzed by property tests: arbitrary bytes and
+//! the plan file), fuzzed by property tests: arbitrary bytes and
 //! mutated valid encodings never panic, and a mutated encoding is never accepted as a
 //! different sample than the one sent (the CRC and the strict checks see it).
 
@@ -9,7 +9,6 @@ use weldcell_proto::status::{EVENT_BYTES, EventKind, EventSample, STATUS_BYTES, 
 use weldcell_proto::wire::{
     LEASE_BYTES, LeaseSample, OPERATOR_BYTES, OperatorSample, POSE_BYTES, PoseSample,
 };
-use weldcell_proto::zen;
 
 fn pose() -> PoseSample {
     PoseSample {
@@ -100,23 +99,6 @@ proptest! {
         let _ = EventSample::decode(&b);
         let _ = OperatorSample::decode(&b);
         let _ = Plan::decode(&b, "0");
-    }
-
-    #[test]
-    fn received_pose_keys_name_a_robot_only_when_well_formed(
-        k in "[ -~]{0,40}",
-        n in any::<usize>(),
-    ) {
-        let prefix = zen::robot_prefix("default");
-        // Arbitrary text after the prefix: a robot only for digits then "/pose".
-        let key = format!("{prefix}{k}");
-        let got = zen::robot_of_pose_key(&prefix, &key);
-        let digits = k.strip_suffix("/pose").filter(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()));
-        prop_assert_eq!(got.is_some(), digits.is_some_and(|d| d.parse::<usize>().is_ok()));
-        // A real pose key names its robot; another cell's, or a command key, none.
-        prop_assert_eq!(zen::robot_of_pose_key(&prefix, &zen::pose_key("default", n)), Some(n));
-        prop_assert_eq!(zen::robot_of_pose_key(&prefix, &zen::pose_key("other", n)), None);
-        prop_assert_eq!(zen::robot_of_pose_key(&prefix, &zen::command_key("default", n)), None);
     }
 
     #[test]

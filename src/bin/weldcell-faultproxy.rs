@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 use clap::Parser;
 use rand::{Rng, SeedableRng};
 use weldcell_proto::wire::WIRE_VERSION;
-use weldcell_proto::zen;
+use weldcell_transport::zen;
 use zenoh::Wait;
 
 #[derive(Parser)]

@@ -41,7 +41,7 @@ pub const TICK_NS: u64 = 2_000_000;
 pub const TRACE_SLACK_NS: u64 = 500_000;
 /// How long a robot brakes on a `Hold` (ns, wall): `HOLD_STOP_TIME` (50 ms of cell time) at
 /// time scale 3, 16.7 ms.
-pub const HOLD_STOP_WALL_NS: u64 = (weldcell_robot_agents::HOLD_STOP_TIME / SCALE * 1e9) as u64;
+pub const HOLD_STOP_WALL_NS: u64 = (weldcell_safety::timeline::HOLD_STOP_TIME / SCALE * 1e9) as u64;
 /// Trace states (`MotionState`).
 pub const MOVING: u8 = 1;
 pub const AT_JOINT: u8 = 2;

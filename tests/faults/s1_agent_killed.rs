@@ -144,8 +144,8 @@ fn s1b_a_weld_cut_off_by_a_kill_is_reported_interrupted_neither_counted_nor_redo
     let plan = weldcell_proto::Plan::decode(&bytes, &cell().hash).unwrap();
     let k = plan.robots.iter().position(|r| r.robot == "r2").unwrap();
     let r = cell().robots.iter().position(|x| x.id == "r2").unwrap();
-    let dwells = weldcell_robot_agents::Timeline::new(cell(), r, &plan.robots[k], plan.time_model)
-        .weld_dwells();
+    let dwells =
+        weldcell_safety::Timeline::new(cell(), r, &plan.robots[k], plan.time_model).weld_dwells();
     c.start_coordinator(&[]);
     c.start_agent("r1", &[]);
     c.start_agent("r2", &["--state", &state_arg]);

@@ -1,9 +1,9 @@
 //! **S7b — an agent clock that jumps**: in the dwell of its fourth weld, r2's agent clock (its
 //! pose timestamps and its lease counting) jumps once, 5 s of cell time forward or 2 s back, as a
 //! wall clock stepped by NTP would; its physics (motion, the torch's dwell) is unchanged. The
-//! weld under way is still dwelt in full (I3 by the joint angles: with the dwell counted on
-//! the agent's clock, as before session 14, the forward jump cut joint 28's weld to 24 ms and
-//! counted it — this test failed so).
+//! weld under way is still dwelt in full (I3 by the joint angles: the dwell is timed by the
+//! agent's physics, not its clock; timed by the clock, the forward jump would cut joint 28's
+//! weld to 24 ms and still count it, and this test fails).
 //!
 //! Proves: the coordinator does not trust r2 across the jump (`untrusted`, reason `clock` from
 //! the clock window's step, or `impossible_motion` where a pose moved while its time went

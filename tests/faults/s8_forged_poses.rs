@@ -103,7 +103,7 @@ fn check(c: Cell, jumper: &str, claimer: &str) {
     // speed limit cannot be told from motion — and the oracle counts that too.)
     let jr = cell().robots.iter().position(|x| x.id == jumper).unwrap();
     let limits = &cell().robots[jr].chain.limits;
-    let tol = weldcell_coordinator::core::SPEED_TOLERANCE;
+    let tol = weldcell_safety::SPEED_TOLERANCE;
     let t = &traces[jumper];
     let (mut last, mut rejected, mut episodes, mut open) =
         ((t[fj - 1].t, t[fj - 1].q), 0, 0, false);

@@ -1,19 +1,17 @@
 //! `weldcell bench planner`: the paper's Fig. 6 experiment on TSPLIB instances.
 //!
-//! For each instance and each local-search mode, every algorithm runs `runs` times (seeds
-//! `seed, seed + 1, …`; run `r` of every algorithm uses seed `seed + r`) with the same
-//! population and iteration count. The text returned holds one Markdown table per mode
-//! (best, mean, worst, standard deviation, gap of the mean to the known optimum, mean time per
-//! run), a GC-PSO-versus-baselines table per mode with a row for each of GC-PSO's two readings
-//! (swap sequences, our edge-set variant), and, with local search, the two-salesmen min-max table (both
-//! readings with local search on the real-distance matrix, depot = node 1). The mean
-//! convergence curves of both GC-PSO readings, PSO, GA and GAPSO are written as one SVG per
-//! instance and mode into the output directory.
+//! For each instance and each local-search mode, every algorithm runs `runs` times (seeds `seed,
+//! seed + 1, …`; run `r` of every algorithm uses seed `seed + r`) with the same population and
+//! iteration count. The text returned holds one Markdown table per mode (best, mean, worst,
+//! standard deviation, gap of the mean to the known optimum, mean time per run), a
+//! GC-PSO-versus-baselines table per mode with a row for each of GC-PSO's two readings, and, with
+//! local search, the two-salesmen min-max table (both readings with local search on the
+//! real-distance matrix, depot = node 1). The mean convergence curves of both GC-PSO readings, PSO,
+//! GA and GAPSO are written as one SVG per instance and mode into the output directory.
 //!
-//! Runs are spread over threads (`std::thread::scope`); each run's time is the CPU time of
-//! the thread that ran it (Linux `/proc/thread-self/schedstat`), which is what the run costs
-//! on one core whatever else runs beside it. Where that file is missing, wall-clock time is
-//! used and the tables say so.
+//! Runs are spread over threads (`std::thread::scope`); a run's time is its thread's CPU time
+//! (Linux `/proc/thread-self/schedstat`), what it costs on one core whatever runs beside it. Where
+//! that file is missing, wall-clock time is used and the tables say so.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -26,8 +24,7 @@ use super::instance::{Instance, InstanceError};
 use super::minmax::MinMax2;
 use super::{Algorithm, Matrix, Params, Problem, TourProblem, is_permutation};
 
-/// GC-PSO's rows in the comparison and min-max tables: the swap reading and our
-/// edge-set variant.
+/// GC-PSO's rows in the comparison and min-max tables: swap reading and edge-set variant.
 const READINGS: [(&str, Algorithm); 2] =
     [("swap sequences", Algorithm::GcPso), ("edge sets (variant)", Algorithm::GcPsoEdges)];
 
@@ -37,10 +34,9 @@ pub const DEFAULT_DIR: &str = "../shared/benchmarks/tsplib";
 /// The default instances (file stems in [`DEFAULT_DIR`]).
 pub const DEFAULT_INSTANCES: [&str; 3] = ["eil51", "berlin52", "eil76"];
 
-/// Known values by instance `NAME`: (TSPLIB optimum, two-salesmen min-max best known).
-///
-/// Optima: TSPLIB95. Two salesmen (mTSPLib convention: real distances, depot = node 1):
-/// eil51 222.73 and eil76 280.85 proven optimal (CPLEX), berlin52 4110.21 (LKH-3); see
+/// Known values by instance `NAME`: (TSPLIB optimum, two-salesmen min-max best known). Optima:
+/// TSPLIB95. Two salesmen (mTSPLib convention: real distances, depot = node 1): eil51 222.73 and
+/// eil76 280.85 proven optimal (CPLEX), berlin52 4110.21 (LKH-3); see
 /// `shared/benchmarks/README.md`.
 pub fn known(name: &str) -> (Option<f64>, Option<f64>) {
     match name {
@@ -372,7 +368,6 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
     bar.finish_and_clear();
     let results: Vec<Option<JobResult>> = results.into_inner().unwrap_or_default();
 
-    // Group results.
     let collect = |inst: usize, task: Task| -> Vec<&JobResult> {
         jobs.iter()
             .zip(&results)
@@ -461,7 +456,6 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
             }
         }
         let _ = writeln!(out, "\n¹ mean per run; {clock}.\n");
-        // GC-PSO versus the baselines.
         let _ = writeln!(
             out,
             "GC-PSO's mean final length against each baseline's (negative: GC-PSO shorter):\n"
@@ -490,7 +484,6 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
                 );
             }
         }
-        // Plots.
         std::fs::create_dir_all(&opts.out).map_err(|source| BenchError::Output {
             path: opts.out.display().to_string(),
             source,
@@ -565,8 +558,7 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
 /// Local searches timed per instance for the table.
 const LS_SAMPLES: usize = 2000;
 
-/// Mean time (µs, this thread's CPU time where available) and mean length of 2-opt + Or-opt
-/// from random tours.
+/// Mean time (µs, thread CPU time where available) and length of 2-opt + Or-opt from random tours.
 fn time_local_search(p: &TourProblem<Matrix>, seed: u64) -> (f64, f64) {
     let mut rng = super::rng::seeded(seed);
     let mut s = p.scratch();

@@ -1,7 +1,7 @@
 //! Edge sets: our variant reading of the paper's discrete operators (§5.2), used by
 //! [GC-PSO](super::gcpso) with [`Operators::Edges`](super::gcpso::Operators::Edges)
-//! ([`Algorithm::GcPsoEdges`](super::Algorithm::GcPsoEdges)). The issue's reading, and the
-//! default, is the swap sequences of [`super::swap`].
+//! ([`Algorithm::GcPsoEdges`](super::Algorithm::GcPsoEdges)). The default reading is the
+//! swap sequences of [`super::swap`].
 //!
 //! §5.2 calls a velocity "a set of particle exchange order" (the swap sequences of
 //! [`super::swap`]) but defines `+` as "the union of two edge sets", `−` as "the difference set

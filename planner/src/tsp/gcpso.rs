@@ -50,8 +50,8 @@
 //!    personal bests (asynchronous within an iteration).
 //! 8. **Canonical tours**: position 0 holds the problem's anchor node and no swap touches it
 //!    (see [`super`]); otherwise rotations of one tour would look far apart.
-//! 9. **A follower's attraction terms are partial moves** (session 9; sessions 3–8 scaled them
-//!    by choice 1, with both differences taken from the tour before the move).
+//! 9. **A follower's attraction terms are partial moves** (rather than scaled by choice 1 with
+//!    both differences taken from the tour before the move).
 //!    The swaps of a difference `p_j − x` depend on each other (the greedy sequence fixes one
 //!    position after another), so a random subset of them (choice 1) is not part of the way
 //!    to `p_j` but a scramble; and a difference taken from the tour before the move no longer
@@ -65,8 +65,8 @@
 //!    seeds 1–4: 21.48 / 21.56 / 23.06 / 21.51 s → 21.57 / 21.44 / 21.38 / 21.81 s. Prefixes
 //!    for the inertia term too helped the paper's setting more (eil51 732) but made every one
 //!    of those cell plans about 1 s slower, so the inertia stays choice 1.
-//! 10. **An edge-set variant** ([`Operators::Edges`], [`super::edges`]; the default and the
-//!     issue's reading is [`Operators::Swaps`], choices 1–9). §5.2 calls a velocity "a set of
+//! 10. **An edge-set variant** ([`Operators::Edges`], [`super::edges`]; the default, the
+//!     swap reading, is [`Operators::Swaps`], choices 1–9). §5.2 calls a velocity "a set of
 //!     particle exchange order" and `⊕` the conduct of those exchanges, which is the swap
 //!     reading; but it also defines `+` as "the union of two edge sets", `−` as a "difference
 //!     set" of two positions, and says the operators carry "the rule of particle crossover".
@@ -142,7 +142,7 @@ pub struct Config {
     /// With the local-search switch on, whether followers' new tours are searched too (default
     /// `false`: leaders only, see the module doc).
     pub search_followers: bool,
-    /// How §5.2's operators are read: on swap sequences (the default, the issue's reading) or
+    /// How §5.2's operators are read: on swap sequences (the default, the paper's swap reading) or
     /// on edge sets (our variant).
     pub operators: Operators,
 }

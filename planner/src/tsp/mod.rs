@@ -334,7 +334,7 @@ pub const ELITES: usize = 4;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Algorithm {
     /// The paper's group-competition PSO ([`gcpso`]) with §5.2's operators on swap sequences
-    /// ([`gcpso::Operators::Swaps`], the reading): the cell planner's sequencer.
+    /// ([`gcpso::Operators::Swaps`], the default reading): the cell planner's sequencer.
     GcPso,
     /// Our edge-set variant of GC-PSO ([`gcpso::Operators::Edges`]): the operators on edge
     /// sets, `⊕` a crossover of our design ([`edges`]).

@@ -1,0 +1,88 @@
+//! The run summary the coordinator prints (or writes) at the end of a run.
+
+/// What the run did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSummary {
+    /// Welds reported done, per robot of the plan.
+    pub welds: Vec<u32>,
+    /// Cell time when every robot was done (s).
+    pub cell_time: f64,
+    /// The limits the run was judged against (m): robot–robot, and arm and gun to the
+    /// workpiece in air moves.
+    pub d_safe: f64,
+    /// See `d_safe`.
+    pub d_ws: f64,
+    /// Waits started.
+    pub waits: u64,
+    /// Time spent waiting, both robots' added (s, cell time).
+    pub wait_s: f64,
+    /// Welds reported interrupted (cut off mid-dwell).
+    pub welds_interrupted: u64,
+    /// Violations.
+    pub violations: u64,
+    /// Smallest robot–robot clearance (m).
+    pub min_robot_clearance: f64,
+    /// Smallest gun–gun clearance (m).
+    pub min_gun_clearance: f64,
+    /// Smallest gun/arm–workpiece clearance in air moves (m).
+    pub min_workpiece_clearance: f64,
+    /// Samples rejected by CRC/version checks.
+    pub corrupt: u64,
+    /// Poses rejected by the core (session, order).
+    pub rejected: u64,
+    /// Poses processed.
+    pub poses: u64,
+    /// Leases sent.
+    pub leases: u64,
+    /// The run was interrupted (SIGINT/SIGTERM): every robot was sent Stop.
+    pub interrupted: bool,
+    /// The loop spun on its wake-up event (`--busy-poll`) instead of blocking.
+    pub busy_poll: bool,
+    /// An operator stopped the cell (`weldcell stop`): every robot was sent Stop, then End.
+    pub stopped_by_operator: bool,
+    /// The core's time per pose decision (ns): median and 99th percentile.
+    pub step_ns: (u64, u64),
+    /// The same over the poses whose joint angles changed since the robot's previous pose
+    /// (the decisions that compute geometry; a robot standing still reuses its last).
+    pub step_moved_ns: (u64, u64),
+    /// Of those, the part before the leases are sent ([`weldcell_safety::Core::step_leases`]; the
+    /// workpiece judgement follows them).
+    pub lease_moved_ns: (u64, u64),
+    /// CPU time of the coordinator process (s, user + system, every thread).
+    pub cpu_s: f64,
+}
+
+impl RunSummary {
+    /// The summary as JSON (`summary.json`); non-finite numbers (nothing measured) are null.
+    pub fn to_json(&self, predicted_cell_time: f64) -> String {
+        let v = serde_json::json!({
+            "cell_time_s": self.cell_time,
+            "d_safe_m": self.d_safe,
+            "d_ws_m": self.d_ws,
+            "predicted_cell_time_s": predicted_cell_time,
+            "welds": self.welds,
+            "waits": self.waits,
+            "wait_s": self.wait_s,
+            "welds_interrupted": self.welds_interrupted,
+            "violations": self.violations,
+            "min_robot_clearance_m": self.min_robot_clearance,
+            "min_gun_clearance_m": self.min_gun_clearance,
+            "min_workpiece_clearance_m": self.min_workpiece_clearance,
+            "corrupt": self.corrupt,
+            "rejected": self.rejected,
+            "poses": self.poses,
+            "leases": self.leases,
+            "interrupted": self.interrupted,
+            "busy_poll": self.busy_poll,
+            "stopped_by_operator": self.stopped_by_operator,
+            "step_ns_p50": self.step_ns.0,
+            "step_ns_p99": self.step_ns.1,
+            "step_moved_ns_p50": self.step_moved_ns.0,
+            "step_moved_ns_p99": self.step_moved_ns.1,
+            "lease_moved_ns_p50": self.lease_moved_ns.0,
+            "lease_moved_ns_p99": self.lease_moved_ns.1,
+            "coordinator_cpu_s": self.cpu_s,
+        });
+        v.to_string()
+    }
+}

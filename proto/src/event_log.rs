@@ -1,0 +1,235 @@
+//! The event log, `events.jsonl`: one JSON object per line, append-only, flushed before the
+//! event goes anywhere else. Each line is a [`LogRecord`]: the event's fields, tagged by its
+//! kind in the `"event"` field (the names of [`crate::status::EventKind::name`]), then `seq`
+//! (the coordinator's event number, increasing by one) and `wall_ns` (Unix time of writing).
+//! Robots are named by their cell id; `other` is a robot id or `"workpiece"`; times `t` are
+//! seconds of cell time; distances are metres.
+//!
+//! The coordinator writes these, and everything that reads a log (its own recovery, the
+//! monitors, `weldcell report`, the tests) reads them back as these types; a stock JSON reader
+//! (the Python client) reads the same fields by name.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+/// One event of a cell, by kind.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum LogEvent {
+    /// Two robots (or a robot and the workpiece) came under their limit: an episode starts.
+    Violation {
+        /// Cell time (s).
+        t: f64,
+        /// The robot.
+        robot: String,
+        /// The other robot, or `"workpiece"`.
+        other: String,
+        /// Their clearance (m).
+        distance_m: f64,
+        /// The limit it broke: d_safe, or d_ws for the workpiece (m).
+        limit_m: f64,
+    },
+    /// The episode ended: they are back above the limit.
+    ViolationEnd {
+        /// Cell time (s).
+        t: f64,
+        /// The robot.
+        robot: String,
+        /// The other robot, or `"workpiece"`.
+        other: String,
+        /// The smallest clearance of the episode (m).
+        min_distance_m: f64,
+    },
+    /// A robot is held to let another pass.
+    WaitStart {
+        /// Cell time (s).
+        t: f64,
+        /// The robot that waits.
+        robot: String,
+        /// The robot it waits for.
+        #[serde(rename = "for")]
+        for_robot: String,
+        /// Their clearance when the wait began (m).
+        clearance_m: f64,
+        /// Why this robot yields: `closing`, `less_remaining`, `swap` or `planned`.
+        reason: String,
+        /// Its remaining planned work (s).
+        remaining_s: f64,
+        /// The other's remaining planned work (s).
+        other_remaining_s: f64,
+    },
+    /// The wait ended.
+    WaitEnd {
+        /// Cell time (s).
+        t: f64,
+        /// The robot.
+        robot: String,
+    },
+    /// A robot's agent fell silent past its deadline: the robot is held.
+    AgentLost {
+        /// Cell time (s).
+        t: f64,
+        /// The robot.
+        robot: String,
+    },
+    /// An agent session took a robot over.
+    AgentJoined {
+        /// Cell time (s).
+        t: f64,
+        /// The robot.
+        robot: String,
+    },
+    /// The robots could not be separated: both are stopped.
+    Deadlock {
+        /// Cell time (s).
+        t: f64,
+    },
+    /// A robot finished a weld.
+    WeldDone {
+        /// Cell time (s).
+        t: f64,
+        /// The robot.
+        robot: String,
+        /// Its welds done so far.
+        welds: u32,
+    },
+    /// A weld was cut off mid-dwell: neither counted nor redone.
+    WeldInterrupted {
+        /// Cell time (s).
+        t: f64,
+        /// The robot.
+        robot: String,
+        /// Which of its welds (1-based).
+        weld: u32,
+    },
+    /// A robot's poses are not trusted (its clock, an impossible speed): it is held.
+    Untrusted {
+        /// Cell time (s).
+        t: f64,
+        /// The robot.
+        robot: String,
+        /// Why: `clock` or `speed`.
+        reason: String,
+    },
+    /// An operator command was applied.
+    Operator {
+        /// Cell time (s).
+        t: f64,
+        /// `pause`, `resume` or `stop`.
+        command: String,
+        /// The command's sequence number.
+        command_seq: u64,
+    },
+    /// A coordinator restarted within the run and took over from the log.
+    Recovered {
+        /// Cell time (s).
+        t: f64,
+        /// Events the log held before.
+        prior_events: u64,
+        /// Welds done, by robot id, as the log had them.
+        welds: BTreeMap<String, u32>,
+    },
+    /// The cell ended.
+    End {
+        /// Cell time (s).
+        t: f64,
+        /// Ended by Ctrl-C.
+        interrupted: bool,
+        /// Ended by a failure.
+        failed: bool,
+    },
+}
+
+/// One line of the event log.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LogRecord {
+    /// The event.
+    #[serde(flatten)]
+    pub event: LogEvent,
+    /// The coordinator's event number.
+    pub seq: u64,
+    /// Unix time of writing (ns).
+    pub wall_ns: u64,
+}
+
+impl LogEvent {
+    /// Its kind's name (the `"event"` field).
+    pub fn name(&self) -> &'static str {
+        match self {
+            LogEvent::Violation { .. } => "violation",
+            LogEvent::ViolationEnd { .. } => "violation_end",
+            LogEvent::WaitStart { .. } => "wait_start",
+            LogEvent::WaitEnd { .. } => "wait_end",
+            LogEvent::AgentLost { .. } => "agent_lost",
+            LogEvent::AgentJoined { .. } => "agent_joined",
+            LogEvent::Deadlock { .. } => "deadlock",
+            LogEvent::WeldDone { .. } => "weld_done",
+            LogEvent::WeldInterrupted { .. } => "weld_interrupted",
+            LogEvent::Untrusted { .. } => "untrusted",
+            LogEvent::Operator { .. } => "operator",
+            LogEvent::Recovered { .. } => "recovered",
+            LogEvent::End { .. } => "end",
+        }
+    }
+
+    /// Cell time of the event (s).
+    pub fn t(&self) -> f64 {
+        match self {
+            LogEvent::Violation { t, .. }
+            | LogEvent::ViolationEnd { t, .. }
+            | LogEvent::WaitStart { t, .. }
+            | LogEvent::WaitEnd { t, .. }
+            | LogEvent::AgentLost { t, .. }
+            | LogEvent::AgentJoined { t, .. }
+            | LogEvent::Deadlock { t }
+            | LogEvent::WeldDone { t, .. }
+            | LogEvent::WeldInterrupted { t, .. }
+            | LogEvent::Untrusted { t, .. }
+            | LogEvent::Operator { t, .. }
+            | LogEvent::Recovered { t, .. }
+            | LogEvent::End { t, .. } => *t,
+        }
+    }
+
+    /// The robot the event is about, if one.
+    pub fn robot(&self) -> Option<&str> {
+        match self {
+            LogEvent::Violation { robot, .. }
+            | LogEvent::ViolationEnd { robot, .. }
+            | LogEvent::WaitStart { robot, .. }
+            | LogEvent::WaitEnd { robot, .. }
+            | LogEvent::AgentLost { robot, .. }
+            | LogEvent::AgentJoined { robot, .. }
+            | LogEvent::WeldDone { robot, .. }
+            | LogEvent::WeldInterrupted { robot, .. }
+            | LogEvent::Untrusted { robot, .. } => Some(robot),
+            _ => None,
+        }
+    }
+}
+
+/// Why an event log cannot be read.
+#[derive(Debug, thiserror::Error)]
+#[error("line {line}: not an event ({source})")]
+pub struct LogError {
+    /// The line (1-based).
+    pub line: usize,
+    /// What the JSON reader said.
+    pub source: serde_json::Error,
+}
+
+/// The records of an event log's text, in order. A torn last line (a crash mid-write, no
+/// newline after it) is skipped; any other line that is not an event is an error naming it.
+pub fn parse_log(text: &str) -> Result<Vec<LogRecord>, LogError> {
+    let lines: Vec<&str> = text.lines().collect();
+    let mut out = Vec::with_capacity(lines.len());
+    for (i, line) in lines.iter().enumerate() {
+        match serde_json::from_str(line) {
+            Ok(r) => out.push(r),
+            Err(_) if i + 1 == lines.len() && !text.ends_with('\n') => break,
+            Err(source) => return Err(LogError { line: i + 1, source }),
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,221 @@
+//! The agent's transport to its coordinator, and its place on the host's tick grid.
+
+use std::time::{Duration, Instant};
+
+use weldcell_model::Cell;
+use weldcell_proto::wire::{LeaseSample, PoseSample};
+use weldcell_transport::{ice, zen};
+
+use crate::AgentArgs;
+
+/// The agent's transport: iceoryx2 on the same host, Zenoh to a remote coordinator.
+#[allow(clippy::large_enum_variant)] // one per process
+pub(crate) enum Link {
+    Ice {
+        node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+        publisher:
+            iceoryx2::port::publisher::Publisher<iceoryx2::prelude::ipc::Service, PoseSample, ()>,
+        commands: iceoryx2::port::subscriber::Subscriber<
+            iceoryx2::prelude::ipc::Service,
+            LeaseSample,
+            (),
+        >,
+        notifier: iceoryx2::port::notifier::Notifier<iceoryx2::prelude::ipc::Service>,
+        /// The lease event, when the agent waits for its leases event-driven (`--latency`).
+        leased: Option<iceoryx2::port::listener::Listener<iceoryx2::prelude::ipc::Service>>,
+    },
+    Zen {
+        _session: zenoh::Session,
+        publisher: zenoh::pubsub::Publisher<'static>,
+        commands:
+            zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+        _token: zenoh::liveliness::LivelinessToken,
+    },
+}
+
+impl Link {
+    pub(crate) fn open(cell: &Cell, r: usize, args: &AgentArgs) -> anyhow::Result<Link> {
+        use zenoh::Wait;
+        if args.connect.is_empty() {
+            let node = ice::node(&format!("agent_{}", args.robot), &args.prefix)
+                .map_err(|e| anyhow::anyhow!("iceoryx2 node: {e}"))?;
+            let publisher = ice::pose_publisher(&node, &cell.name, r)
+                .map_err(|e| anyhow::anyhow!("pose publisher: {e}"))?;
+            let commands = ice::command_subscriber(&node, &cell.name, r)
+                .map_err(|e| anyhow::anyhow!("command subscriber: {e}"))?;
+            let wake = ice::wake_service(&node, &cell.name)
+                .map_err(|e| anyhow::anyhow!("wake service: {e}"))?;
+            let notifier =
+                wake.notifier_builder().create().map_err(|e| anyhow::anyhow!("notifier: {e:?}"))?;
+            let leased = match &args.latency {
+                Some(_) => Some(
+                    ice::lease_event_service(&node, &cell.name, r)
+                        .map_err(|e| anyhow::anyhow!("lease event service: {e}"))?
+                        .listener_builder()
+                        .create()
+                        .map_err(|e| anyhow::anyhow!("lease listener: {e:?}"))?,
+                ),
+                None => None,
+            };
+            Ok(Link::Ice { node, publisher, commands, notifier, leased })
+        } else {
+            let cfg = match &args.tls {
+                None => zen::config(&[], &args.connect),
+                Some(dir) => zen::Tls::new(dir, &zen::agent_role(&args.robot))
+                    .and_then(|t| zen::secure_config(&[], &args.connect, Some(&t), None)),
+            }
+            .map_err(|e| anyhow::anyhow!(e))?;
+            let session =
+                zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("zenoh session: {e}"))?;
+            let publisher = session
+                .declare_publisher(zen::pose_key(&cell.name, r))
+                .wait()
+                .map_err(|e| anyhow::anyhow!("zenoh publisher: {e}"))?;
+            let commands = session
+                .declare_subscriber(zen::command_key(&cell.name, r))
+                .wait()
+                .map_err(|e| anyhow::anyhow!("zenoh subscriber: {e}"))?;
+            let token = session
+                .liveliness()
+                .declare_token(zen::alive_key(&cell.name, "agent", &args.robot))
+                .wait()
+                .map_err(|e| anyhow::anyhow!("zenoh liveliness: {e}"))?;
+            Ok(Link::Zen { _session: session, publisher, commands, _token: token })
+        }
+    }
+
+    /// Received leases: `Ok` decoded and verified, `Err` rejected.
+    pub(crate) fn receive(&self) -> anyhow::Result<Vec<Result<LeaseSample, ()>>> {
+        let mut out = Vec::new();
+        match self {
+            Link::Ice { commands, .. } => {
+                while let Some(s) =
+                    commands.receive().map_err(|e| anyhow::anyhow!("receive: {e:?}"))?
+                {
+                    let l: LeaseSample = *s;
+                    out.push(l.verify().map(|_| l).map_err(|_| ()));
+                }
+            }
+            Link::Zen { commands, .. } => {
+                while let Ok(Some(s)) = commands.try_recv() {
+                    out.push(LeaseSample::decode(&s.payload().to_bytes()).map_err(|_| ()));
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    pub(crate) fn send(&self, p: &PoseSample) -> anyhow::Result<()> {
+        use zenoh::Wait;
+        match self {
+            Link::Ice { publisher, notifier, .. } => {
+                publisher
+                    .loan_uninit()
+                    .map_err(|e| anyhow::anyhow!("loan: {e:?}"))?
+                    .write_payload(*p)
+                    .send()
+                    .map_err(|e| anyhow::anyhow!("send: {e:?}"))?;
+                let _ = notifier.notify_with_custom_event_id(ice::POSE_PUBLISHED);
+            }
+            Link::Zen { publisher, .. } => {
+                publisher.put(p.encode()).wait().map_err(|e| anyhow::anyhow!("zenoh put: {e}"))?
+            }
+        }
+        Ok(())
+    }
+
+    /// Waits up to `d` for leases, woken by their arrival (iceoryx2: the coordinator's lease
+    /// event; Zenoh: the subscriber's channel), and returns what came.
+    pub(crate) fn wait_lease(&self, d: Duration) -> anyhow::Result<Vec<Result<LeaseSample, ()>>> {
+        match self {
+            Link::Ice { leased: Some(l), .. } => {
+                l.timed_wait(|_| {}, d).map_err(|e| anyhow::anyhow!("lease wait: {e:?}"))?;
+            }
+            Link::Ice { node, .. } => {
+                let _ = node.wait(d);
+            }
+            Link::Zen { commands, .. } => {
+                if let Ok(Some(s)) = commands.recv_timeout(d) {
+                    let mut out =
+                        vec![LeaseSample::decode(&s.payload().to_bytes()).map_err(|_| ())];
+                    out.extend(self.receive()?);
+                    return Ok(out);
+                }
+            }
+        }
+        self.receive()
+    }
+
+    pub(crate) fn wait(&self, d: Duration) -> anyhow::Result<()> {
+        match self {
+            // A stop/continue (SIGSTOP, SIGCONT) interrupts the wait too: only Ctrl-C or
+            // SIGTERM end the agent.
+            // (`termination_requested` consumes the signal: a `TerminationRequest` has seen it.)
+            Link::Ice { node, .. } => match node.wait(d) {
+                Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) => {
+                    Err(anyhow::anyhow!("interrupted (SIGINT or SIGTERM)"))
+                }
+                Err(_) if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() => {
+                    Err(anyhow::anyhow!("interrupted (SIGINT or SIGTERM)"))
+                }
+                _ => Ok(()),
+            },
+            Link::Zen { .. } => {
+                std::thread::sleep(d);
+                Ok(())
+            }
+        }
+    }
+}
+
+/// Nanoseconds from monotonic time `mono_ns` back to the last tick at or before it of robot
+/// `slot.0` of `slot.1` on a grid of period `p_ns`: the agents of one host tick at the same
+/// rate, offset by `p / robots` from each other on the shared monotonic clock.
+pub(crate) fn since_grid_tick(mono_ns: u64, p_ns: u64, slot: (usize, usize)) -> u64 {
+    let p = p_ns.max(1);
+    let offset = p * slot.0 as u64 / slot.1.max(1) as u64;
+    (mono_ns % p + p - offset % p) % p
+}
+
+/// The last tick at or before `now` of robot `slot.0` of `slot.1` on this host's tick grid
+/// ([`since_grid_tick`]), so that the two agents' poses do not reach the coordinator at the
+/// same moment and neither decision waits for the other's (an agent on another host has its
+/// own clock, hence its own phase; nothing depends on it but latency). `now` itself when the
+/// clock cannot be read.
+pub(crate) fn last_grid_tick(period: Duration, slot: (usize, usize), now: Instant) -> Instant {
+    use iceoryx2_bb_posix::clock::{ClockType, Time};
+    let Ok(t) = Time::now_with_clock(ClockType::Monotonic) else { return now };
+    let back = since_grid_tick(t.as_duration().as_nanos() as u64, period.as_nanos() as u64, slot);
+    now.checked_sub(Duration::from_nanos(back)).unwrap_or(now)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn agents_of_one_host_tick_half_a_period_apart() {
+        let p = 2_000_000u64;
+        // On the grid of slot 0 (multiples of p), slot 0 is at its tick and slot 1 half a
+        // period past its own.
+        assert_eq!(since_grid_tick(10 * p, p, (0, 2)), 0);
+        assert_eq!(since_grid_tick(10 * p, p, (1, 2)), p / 2);
+        // Half a period later it is the other way round.
+        assert_eq!(since_grid_tick(10 * p + p / 2, p, (0, 2)), p / 2);
+        assert_eq!(since_grid_tick(10 * p + p / 2, p, (1, 2)), 0);
+        // Always within one period back; a robot alone has no offset.
+        for t in [0, 1, p - 1, p, 123_456_789_012] {
+            for slot in [(0, 1), (0, 2), (1, 2), (2, 3)] {
+                assert!(since_grid_tick(t, p, slot) < p);
+            }
+            assert_eq!(since_grid_tick(t, p, (0, 1)), t % p);
+        }
+        // Three robots, a third of a period apart.
+        assert_eq!(since_grid_tick(0, 3_000, (1, 3)), 2_000);
+        assert_eq!(since_grid_tick(0, 3_000, (2, 3)), 1_000);
+        // The instant form: at or before now, by less than a period.
+        let now = Instant::now();
+        let t = last_grid_tick(Duration::from_nanos(p), (1, 2), now);
+        assert!(t <= now && now - t < Duration::from_nanos(p));
+    }
+}

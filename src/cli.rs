@@ -1,0 +1,496 @@
+//! The command line of `weldcell`: every subcommand, flag and default, as clap derive types.
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+
+/// Planner and runtime for multi-robot welding cells.
+#[derive(Parser)]
+#[command(name = "weldcell", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Which running cell an operator command goes to.
+#[derive(clap::Args)]
+pub struct OperatorTarget {
+    /// A cell.toml, or a directory holding one (default: the embedded cell).
+    pub cell: Option<PathBuf>,
+    /// iceoryx2 prefix of the cell (default: `wc_<cell name>_`, as `weldcell run` uses).
+    #[arg(long)]
+    pub prefix: Option<String>,
+    /// Go over Zenoh to the coordinator at this endpoint instead of iceoryx2.
+    #[arg(long)]
+    pub connect: Vec<String>,
+    /// TLS material (`weldcell certs`): present the `operator` identity.
+    #[arg(long, value_name = "DIR")]
+    pub tls: Option<PathBuf>,
+    /// Give up after this many seconds without the coordinator's answer.
+    #[arg(long, default_value_t = 5.0)]
+    pub timeout: f64,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// Load and validate a cell and print a summary (the embedded default cell without CELL).
+    Check(CheckArgs),
+    /// Plan the cell: the grid, the gun paths and the cost model, the split and the order of
+    /// the welds (GC-PSO), the simulated run; writes the plan file (`--paths-only`: the paths
+    /// and the cost model only).
+    Plan(PlanArgs),
+    /// Plan and run the whole cell as separate processes over iceoryx2.
+    Run(RunArgs),
+    /// The far side of `bench runtime`'s floor measurement.
+    #[command(hide = true)]
+    BenchEcho(BenchEchoArgs),
+    /// Pause a running cell: every robot holds where it is until `weldcell resume`.
+    Pause(OperatorTarget),
+    /// Resume a paused cell.
+    Resume(OperatorTarget),
+    /// Stop a running cell: every robot stops, the cell ends, every process exits.
+    Stop(OperatorTarget),
+    /// Make a demo CA and per-role certificates (coordinator, one per robot's agent, monitor,
+    /// operator) for Zenoh TLS into DIR, which must not exist yet.
+    Certs(CertsArgs),
+    /// Watch a running cell: terminal dashboard, one snapshot, Foxglove, MCAP.
+    Monitor(MonitorArgs),
+    /// Report on a finished run from its event log or MCAP: summary, clearance plot, Gantt chart.
+    Report(ReportArgs),
+    /// The coordinator role (started by `run`).
+    Coordinator(CoordinatorArgs),
+    /// A simulated robot agent (started by `run`).
+    Agent(AgentArgs),
+    /// Benchmarks that print tables.
+    Bench {
+        #[command(subcommand)]
+        what: Bench,
+    },
+    /// Offline programming output from a plan: ABB RAPID modules or joint trajectories.
+    Export {
+        #[command(subcommand)]
+        what: Export,
+    },
+}
+
+/// Arguments of `weldcell check`.
+#[derive(clap::Args)]
+pub struct CheckArgs {
+    /// A cell.toml, or a directory holding one.
+    pub cell: Option<PathBuf>,
+}
+
+/// Arguments of `weldcell plan`.
+#[derive(clap::Args)]
+pub struct PlanArgs {
+    /// A cell.toml, or a directory holding one (default: the embedded cell).
+    pub cell: Option<PathBuf>,
+    /// Report the grid, the blocked pairs (ant colony vs A*) and the cost model.
+    #[arg(long)]
+    pub paths_only: bool,
+    /// With --paths-only: write every move's TCP path as OBJ polylines to this file.
+    #[arg(long)]
+    pub export: Option<PathBuf>,
+    /// Seed of GC-PSO's sequencing and of the ant colony (`--avoidance aco`).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Search for blocked gun moves: `astar` (default) or the paper's `aco`.
+    #[arg(long, default_value = "astar")]
+    pub avoidance: Avoidance,
+    /// Where to write the plan file.
+    #[arg(long, default_value = "plan.json")]
+    pub out: PathBuf,
+    /// How moves are timed: `limits` (TCP speed, joint-speed limits, acceleration) or the
+    /// paper's plain `paper` (L / v: for study and export; coordinator and agents refuse it).
+    #[arg(long, default_value = "limits")]
+    pub time_model: TimeModelArg,
+    /// Print the summary as JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Cost-model cache directory (default: $WELDCELL_CACHE, $XDG_CACHE_HOME/weldcell or ~/.cache/weldcell).
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
+    /// Fault injection (weldcell-rogue only): `crash` aborts the process before it writes a
+    /// plan.
+    #[arg(long, hide = true)]
+    pub fault: Option<String>,
+}
+
+/// Arguments of `weldcell run`.
+#[derive(clap::Args)]
+pub struct RunArgs {
+    /// A cell.toml, or a directory holding one (default: the embedded cell).
+    pub cell: Option<PathBuf>,
+    /// Cell-time speed-up (leases, deadlines and the plan run in cell time).
+    #[arg(long, default_value_t = 1.0)]
+    pub time_scale: f64,
+    /// Run directory for the plan, the event log and the summary.
+    #[arg(long, default_value = "weldcell-run")]
+    pub dir: PathBuf,
+    /// iceoryx2 prefix (default: `wc_<cell name>_`, where `weldcell monitor` looks).
+    #[arg(long)]
+    pub prefix: Option<String>,
+    /// Run these robots' agents as remote agents over Zenoh on loopback (each under its own
+    /// iceoryx2 prefix, so it cannot fall back to shared memory).
+    #[arg(long)]
+    pub remote: Vec<String>,
+    /// The coordinator also serves Zenoh at this endpoint (e.g. tcp/127.0.0.1:7447): for
+    /// `monitor --connect`, the Python client and remote agents.
+    #[arg(long)]
+    pub listen: Option<String>,
+    /// Record the run to this MCAP file (a recorder process attached before any robot moves).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Serve the run live to Foxglove on HOST:PORT (without a value: 127.0.0.1:8765,
+    /// Foxglove's default).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = FOXGLOVE_ADDR)]
+    pub foxglove: Option<String>,
+    /// Fault injection (weldcell-rogue only): ROBOT=FAULT, passed to that robot's agent (or
+    /// `planner=crash` to the planner) as `--fault`.
+    #[arg(long, hide = true)]
+    pub inject: Vec<String>,
+    /// Benchmark: every agent writes its pose → lease latencies to `DIR/latency-<robot>.txt`.
+    #[arg(long, hide = true)]
+    pub latency_dir: Option<PathBuf>,
+    /// Run the coordinator's and the agents' loops on the real-time FIFO scheduler (needs
+    /// root or CAP_SYS_NICE; without, each warns and runs at normal priority).
+    #[arg(long)]
+    pub realtime: bool,
+    /// The coordinator spins on its wake-up event instead of blocking: lower latency and
+    /// warm caches for one core kept busy the whole run (not for a 2-core machine that
+    /// runs anything else). Not with --realtime: a loop at real-time priority that never
+    /// blocks would keep the agents off its core.
+    #[arg(long, conflicts_with = "realtime")]
+    pub busy_poll: bool,
+    /// Zenoh over TLS with mutual authentication and access control, with the
+    /// certificates `weldcell certs DIR` made (endpoints must then be quic/HOST:PORT).
+    #[arg(long, value_name = "DIR")]
+    pub tls: Option<PathBuf>,
+}
+
+/// Arguments of `weldcell bench-echo`.
+#[derive(clap::Args)]
+pub struct BenchEchoArgs {
+    /// `ice`, `ice-spin` (spinning on the listener) or `zenoh`.
+    pub transport: String,
+    /// The iceoryx2 prefix, or the Zenoh endpoint to listen on.
+    pub at: String,
+}
+
+/// Arguments of `weldcell certs`.
+#[derive(clap::Args)]
+pub struct CertsArgs {
+    /// Directory to create.
+    pub dir: PathBuf,
+    /// The cell whose robots get agent certificates (default: the embedded cell).
+    #[arg(long)]
+    pub cell: Option<PathBuf>,
+    /// Host names or IP addresses the coordinator is reached at (its certificate's names).
+    #[arg(long = "host", default_values_t = ["localhost".to_string(), "127.0.0.1".to_string()])]
+    pub hosts: Vec<String>,
+}
+
+/// Arguments of `weldcell monitor`.
+#[derive(clap::Args)]
+pub struct MonitorArgs {
+    /// A cell.toml, or a directory holding one (default: the embedded cell).
+    pub cell: Option<PathBuf>,
+    /// iceoryx2 prefix of the cell (default: `wc_<cell name>_`, as `weldcell run` uses).
+    #[arg(long)]
+    pub prefix: Option<String>,
+    /// Attach over Zenoh at this endpoint instead of iceoryx2.
+    #[arg(long)]
+    pub connect: Vec<String>,
+    /// Print one snapshot as plain text and exit.
+    #[arg(long)]
+    pub once: bool,
+    /// With --once: the snapshot as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// With --once: stay attached until the first event of this kind (as named in the
+    /// event log: violation, wait_start, weld_done, agent_lost, …), then print the
+    /// snapshot; exit 1 if the cell ends first. For scripts that wait for a near-miss.
+    #[arg(long, value_name = "EVENT", requires = "once", value_parser = parse_event_kind)]
+    pub until: Option<weldcell_proto::status::EventKind>,
+    /// Record to this MCAP file.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Serve Foxglove's WebSocket on HOST:PORT (without a value: 127.0.0.1:8765).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = FOXGLOVE_ADDR)]
+    pub foxglove: Option<String>,
+    /// No dashboard: record/serve until the cell ends.
+    #[arg(long)]
+    pub headless: bool,
+    /// The plan file, for the planned paths in the 3-D scene.
+    #[arg(long)]
+    pub plan: Option<PathBuf>,
+    /// TLS material (`weldcell certs`): attach over Zenoh TLS as the `monitor` role.
+    #[arg(long, value_name = "DIR")]
+    pub tls: Option<PathBuf>,
+    /// Give up after this many seconds without a sample.
+    #[arg(long, default_value_t = 10.0)]
+    pub timeout: f64,
+}
+
+/// Arguments of `weldcell report`.
+#[derive(clap::Args)]
+pub struct ReportArgs {
+    /// events.jsonl or a .mcap recording.
+    pub input: PathBuf,
+    /// Directory for the SVG plots (default: next to the input).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// The cell (for d_safe and the weld time; default: the embedded cell).
+    #[arg(long)]
+    pub cell: Option<PathBuf>,
+}
+
+/// Arguments of `weldcell coordinator`.
+#[derive(clap::Args)]
+pub struct CoordinatorArgs {
+    /// A cell.toml, or a directory holding one (default: the embedded cell).
+    pub cell: Option<PathBuf>,
+    /// The plan file.
+    #[arg(long)]
+    pub plan: PathBuf,
+    /// The event log (JSON lines).
+    #[arg(long)]
+    pub log: PathBuf,
+    /// Where to write the run summary (JSON).
+    #[arg(long)]
+    pub summary: Option<PathBuf>,
+    /// iceoryx2 prefix of the cell.
+    #[arg(long, default_value = "")]
+    pub prefix: String,
+    /// Cell-time speed-up.
+    #[arg(long, default_value_t = 1.0)]
+    pub time_scale: f64,
+    /// Also listen for remote agents over Zenoh at this endpoint (e.g. tcp/0.0.0.0:7447).
+    #[arg(long)]
+    pub listen: Vec<String>,
+    /// TLS material (`weldcell certs`): TLS with mutual authentication and access control.
+    #[arg(long, value_name = "DIR")]
+    pub tls: Option<PathBuf>,
+    /// Run the decision loop on the real-time FIFO scheduler (root or CAP_SYS_NICE).
+    #[arg(long)]
+    pub realtime: bool,
+    /// Spin on the wake-up event instead of blocking (one core kept busy the whole run).
+    /// Not with --realtime (a real-time loop that never blocks).
+    #[arg(long, conflicts_with = "realtime")]
+    pub busy_poll: bool,
+}
+
+/// Arguments of `weldcell agent`.
+#[derive(clap::Args)]
+pub struct AgentArgs {
+    /// A cell.toml, or a directory holding one (default: the embedded cell).
+    pub cell: Option<PathBuf>,
+    /// Robot id.
+    #[arg(long)]
+    pub robot: String,
+    /// The plan file (with --connect and without it: the plan is fetched from the
+    /// coordinator over Zenoh and checked against the cell like a file).
+    #[arg(long)]
+    pub plan: Option<PathBuf>,
+    /// iceoryx2 prefix of the cell.
+    #[arg(long, default_value = "")]
+    pub prefix: String,
+    /// Cell-time speed-up.
+    #[arg(long, default_value_t = 1.0)]
+    pub time_scale: f64,
+    /// Pose rate (Hz, wall clock).
+    #[arg(long, default_value_t = 500.0)]
+    pub rate: f64,
+    /// Connect to a coordinator over Zenoh at this endpoint (e.g. tcp/127.0.0.1:7447)
+    /// instead of using iceoryx2; may be given more than once.
+    #[arg(long)]
+    pub connect: Vec<String>,
+    /// Fault injection (weldcell-rogue only): `ignore-leases` (moves on whatever the coordinator says),
+    /// `report-jump` (reports an impossible pose), `claim-other-id` (sends poses as the
+    /// other robot too), `crash` (aborts in an air move), `clock-skew=K` (its clock runs K
+    /// times as fast), `clock-jump=S` (mid-dwell of its fourth weld its clock jumps S s).
+    #[arg(long, hide = true)]
+    pub fault: Option<String>,
+    /// Write the true simulated trajectory to this file (one line per tick).
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
+    /// TLS material (`weldcell certs`): connect over Zenoh TLS as `agent-<robot>`.
+    #[arg(long, value_name = "DIR")]
+    pub tls: Option<PathBuf>,
+    /// Benchmark: measure each pose's round trip to its lease, write them (ns) here.
+    #[arg(long, hide = true)]
+    pub latency: Option<PathBuf>,
+    /// The simulated arm's physical state, rewritten every tick; an agent started with an
+    /// existing file resumes from it (the arm stands where the last agent left it).
+    #[arg(long, value_name = "FILE")]
+    pub state: Option<PathBuf>,
+    /// Run the agent's loop on the real-time FIFO scheduler (root or CAP_SYS_NICE).
+    #[arg(long)]
+    pub realtime: bool,
+}
+
+/// What `export` takes besides the format.
+#[derive(clap::Args)]
+pub struct ExportArgs {
+    /// The plan file.
+    pub plan: PathBuf,
+    /// A cell.toml, or a directory holding one (default: the embedded cell).
+    #[arg(long)]
+    pub cell: Option<PathBuf>,
+    /// Directory for the files (created if missing).
+    #[arg(long, default_value = ".")]
+    pub out: PathBuf,
+}
+
+#[derive(Subcommand)]
+pub enum Export {
+    /// One ABB RAPID module per robot (`<robot>.mod`).
+    Rapid(ExportArgs),
+    /// The planned joint trajectory per robot (`<robot>.csv`), without runtime waits.
+    Csv {
+        #[command(flatten)]
+        args: ExportArgs,
+        /// Samples per second of planned time.
+        #[arg(long, default_value_t = weldcell_planner::export::DEFAULT_RATE_HZ)]
+        rate: f64,
+    },
+}
+
+#[derive(Subcommand)]
+pub enum Bench {
+    /// The runtime's pose → lease latency over iceoryx2 and Zenoh beside each transport's
+    /// ping-pong floor, the safety core's time per decision, the coordinator's CPU share.
+    Runtime {
+        /// Seconds of each floor measurement (20 s: about as many round trips as one agent of
+        /// the cell makes).
+        #[arg(long, default_value_t = 20.0)]
+        seconds: f64,
+        /// Pose rate (Hz) of the floor measurements (the cell's agents use their default).
+        #[arg(long, default_value_t = 500.0)]
+        rate: f64,
+    },
+    /// The safety core's time per decision, replaying a plan's poses in one process (run
+    /// `weldcell plan` first), and the parts of a decision.
+    Core {
+        /// The plan file.
+        #[arg(default_value = "plan.json")]
+        plan: PathBuf,
+        /// A cell.toml (default: the embedded cell).
+        #[arg(long)]
+        cell: Option<PathBuf>,
+        /// Pose rate per robot (Hz), as the agents' default.
+        #[arg(long, default_value_t = 500.0)]
+        rate: f64,
+        /// Batches of the parts' timing (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        rounds: usize,
+        /// Also replay with this many KiB written between two decisions (0: off), as the
+        /// cell's other processes evict the core's data between its poses.
+        #[arg(long, default_value_t = 4096)]
+        evict_kib: usize,
+        /// Also replay with the thread asleep this many µs between two decisions, once per
+        /// value (comma-separated; none by default): the coordinator blocks between its
+        /// poses, and on a shared machine the time that passes cools the caches, so this
+        /// reproduces the running cell's step in one process.
+        #[arg(long, value_delimiter = ',')]
+        idle_us: Vec<u64>,
+    },
+    /// Cost of the clearance queries on the coordinator's hot path.
+    Clearance {
+        /// A cell.toml (default: the embedded cell).
+        cell: Option<PathBuf>,
+        /// Random configurations per measurement.
+        #[arg(long, default_value_t = 2000)]
+        samples: usize,
+        /// Repeated measurements (the median is reported).
+        #[arg(long, default_value_t = 11)]
+        rounds: usize,
+    },
+    /// The paper's algorithm comparison (Fig. 6) on TSPLIB instances, and two salesmen.
+    Planner {
+        /// Independent runs per algorithm and instance.
+        #[arg(long, default_value_t = 30)]
+        runs: usize,
+        /// Population size.
+        #[arg(long, default_value_t = 100)]
+        pop: usize,
+        /// Iterations per run.
+        #[arg(long, default_value_t = 500)]
+        iters: usize,
+        /// Seed of the first run (run r uses seed + r).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Local search: on, off (the paper) or both.
+        #[arg(long, default_value = "both")]
+        local_search: weldcell_planner::tsp::bench::LsMode,
+        /// Directory for the SVG convergence plots.
+        #[arg(long, default_value = "target/bench-planner")]
+        out: PathBuf,
+        /// Worker threads (each run's time is its own thread's CPU time).
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// TSPLIB files (default: eil51, berlin52, eil76 in ../shared/benchmarks/tsplib/).
+        files: Vec<PathBuf>,
+    },
+    /// The voxel grid's build time, and the ant colony vs A* over every blocked gun move.
+    Paths {
+        /// A cell.toml (default: the embedded cell).
+        cell: Option<PathBuf>,
+        /// Grid builds timed (the median is reported).
+        #[arg(long, default_value_t = 11)]
+        rounds: usize,
+        /// Seed of the ant colony.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+}
+
+/// The gun's obstacle-avoidance search.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum Avoidance {
+    /// A* + shortcutting.
+    Astar,
+    /// The paper's ant colony + shortcutting.
+    Aco,
+}
+
+impl From<Avoidance> for weldcell_planner::moves::Avoidance {
+    fn from(a: Avoidance) -> Self {
+        match a {
+            Avoidance::Astar => weldcell_planner::moves::Avoidance::AStar,
+            Avoidance::Aco => weldcell_planner::moves::Avoidance::Aco,
+        }
+    }
+}
+
+/// How the planner times moves.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum TimeModelArg {
+    /// TCP speed, joint-speed limits, acceleration ramps.
+    Limits,
+    /// The paper's plain L / v.
+    Paper,
+}
+
+impl From<TimeModelArg> for weldcell_proto::plan::TimeModel {
+    fn from(t: TimeModelArg) -> Self {
+        match t {
+            TimeModelArg::Limits => weldcell_proto::plan::TimeModel::Limits,
+            TimeModelArg::Paper => weldcell_proto::plan::TimeModel::Paper,
+        }
+    }
+}
+
+/// Where `--foxglove` without an address serves: Foxglove's default WebSocket port, loopback.
+pub const FOXGLOVE_ADDR: &str = "127.0.0.1:8765";
+
+/// An event kind by its event-log name (`--until`).
+pub fn parse_event_kind(s: &str) -> Result<weldcell_proto::status::EventKind, String> {
+    weldcell_proto::status::EventKind::from_name(s).ok_or_else(|| {
+        let names: Vec<&str> = (1..=12)
+            .filter_map(weldcell_proto::status::EventKind::from_u8)
+            .map(|k| k.name())
+            .collect();
+        format!("unknown event kind '{s}' (one of: {})", names.join(", "))
+    })
+}

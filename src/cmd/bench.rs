@@ -1,0 +1,57 @@
+//! `weldcell bench`: benchmarks that print tables.
+
+use std::process::ExitCode;
+
+use anyhow::Context;
+
+use super::{load_cell, load_with_plan};
+use crate::cli::Bench;
+use crate::exit::{Outcome, bad};
+
+/// `weldcell bench WHAT`.
+pub fn bench(what: Bench) -> Outcome {
+    match what {
+        Bench::Paths { cell, rounds, seed } => {
+            let c = load_cell(cell).context("loading the cell")?;
+            let mut p = weldcell_planner::costs::CostParams::default();
+            p.aco.seed = seed;
+            print!("{}", weldcell_planner::report::bench_paths(&c, &p, rounds)?);
+        }
+        Bench::Runtime { seconds, rate } => {
+            let exe = std::env::current_exe()?;
+            print!("{}", crate::bench_runtime::runtime(&exe, seconds, rate)?);
+        }
+        Bench::Core { plan, cell, rate, rounds, evict_kib, idle_us } => {
+            let (c, p) = load_with_plan(cell, &plan, true)?;
+            let between = weldcell_planner::bench_core::Between {
+                evict: evict_kib * 1024,
+                idle: idle_us.iter().map(|&us| std::time::Duration::from_micros(us)).collect(),
+            };
+            let s = weldcell_planner::bench_core::bench_core(&c, &p, rate, rounds, &between)
+                .map_err(|e| bad(format!("{}: {e}", plan.display())))?;
+            print!("{s}");
+        }
+        Bench::Clearance { cell, samples, rounds } => {
+            let c = load_cell(cell).context("loading the cell")?;
+            print!("{}", weldcell_model::bench::clearance(&c, samples, rounds));
+        }
+        Bench::Planner { runs, pop, iters, seed, local_search, out, threads, files } => {
+            let opts = weldcell_planner::tsp::bench::Options {
+                runs,
+                pop,
+                iters,
+                seed,
+                local_search,
+                out,
+                files,
+                threads,
+                progress: true,
+            };
+            let text = weldcell_planner::tsp::bench::run(&opts).map_err(|e| {
+                if e.is_bad_input() { bad(&e) } else { anyhow::anyhow!("{e}").into() }
+            })?;
+            print!("{text}");
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,135 @@
+//! `weldcell check`, `plan` and `export`: the cell and its plan, offline.
+
+use std::path::Path;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use weldcell_model::Cell;
+use weldcell_planner::cellplan::{PlanParams, plan_file, summary};
+use weldcell_planner::costs::CostParams;
+
+use super::{load, load_with_plan, refuse_fault};
+use crate::cli::{CheckArgs, Export, PlanArgs};
+use crate::exit::{BadInput, Failure, Outcome};
+
+/// `weldcell check`.
+pub fn check(a: CheckArgs) -> Outcome {
+    let c = load(a.cell)?;
+    print!("{}", weldcell_model::summary::summary(&c));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `weldcell plan`.
+pub fn plan(a: PlanArgs) -> Outcome {
+    let PlanArgs { cell, paths_only, export, seed, avoidance, out, time_model, json, cache, fault } =
+        a;
+    if fault.is_some() {
+        refuse_fault("--fault")?;
+    }
+    if fault.as_deref() == Some("crash") {
+        eprintln!("[plan] fault injected: crashing before answering");
+        std::process::abort();
+    }
+    let c = load(cell)?;
+    let mut p = weldcell_planner::costs::CostParams::default();
+    p.aco.seed = seed;
+    p.avoidance = avoidance.into();
+    p.time_model = time_model.into();
+    if !paths_only {
+        let dir = cache.unwrap_or_else(weldcell_planner::costs::default_cache_dir);
+        return plan_cell(&c, &p, seed, &dir, &out, json);
+    }
+    let s = weldcell_planner::report::paths_only(&c, &p, export.as_deref()).bad_input()?;
+    print!("{s}");
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `weldcell export rapid | csv`.
+pub fn export(what: Export) -> Outcome {
+    use weldcell_planner::export::{Format, export};
+    let (a, format) = match what {
+        Export::Rapid(a) => (a, Format::Rapid),
+        Export::Csv { args, rate } => (args, Format::Csv { rate_hz: rate }),
+    };
+    let (c, p) = load_with_plan(a.cell, &a.plan, false)?;
+    match export(&c, &p, format, &a.out) {
+        Ok(files) => {
+            for f in files {
+                println!("{}", f.display());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(e) if e.is_bad_input() => Err(crate::exit::bad(e)),
+        Err(e) => Err(Failure::Failed(anyhow::anyhow!("{e}"))),
+    }
+}
+
+/// Plans `cell` and writes the plan to `out`: the cost model (cached in `cache`), the split and
+/// the order, the plan file, the summary. A cell that cannot be planned is bad input; nothing
+/// is written then.
+fn plan_cell(
+    cell: &Cell,
+    p: &CostParams,
+    seed: u64,
+    cache: &Path,
+    out: &Path,
+    json: bool,
+) -> Outcome {
+    let t0 = Instant::now();
+    eprintln!("planning cell '{}': cost model ({:?} obstacle avoidance)…", cell.name, p.avoidance);
+    let (costs, _, source) =
+        weldcell_planner::costs::load_or_compute(cell, p, cache).bad_input()?;
+    match &source {
+        weldcell_planner::costs::Source::Cache(f) => {
+            eprintln!("cost model from cache {}", f.display())
+        }
+        weldcell_planner::costs::Source::Computed => eprintln!(
+            "cost model computed in {:.2} s (cached in {})",
+            costs.seconds,
+            cache.display()
+        ),
+    }
+    let pp =
+        PlanParams { pso: weldcell_planner::tsp::Params { seed, ..PlanParams::default().pso } };
+    let cp = weldcell_planner::cellplan::plan(cell, &costs, &pp).bad_input()?;
+    let file = plan_file(cell, &costs, &cp);
+    file.write_atomic(out)?;
+    let secs = t0.elapsed().as_secs_f64();
+    if json {
+        let tours: Vec<serde_json::Value> = cp
+            .tours
+            .iter()
+            .map(|t| {
+                serde_json::json!({
+                    "robot": cell.robots[t.robot].id,
+                    "order": t.order.iter().map(|&j| cell.joints[j].id.clone()).collect::<Vec<_>>(),
+                    "time_s": t.time,
+                    "welding_path_m": t.length,
+                    "avoidance_detour_m": t.detour,
+                    "reversals": t.reversals,
+                })
+            })
+            .collect();
+        let v = serde_json::json!({
+            "cell": cell.name,
+            "plan": out.display().to_string(),
+            "cell_time_s": cp.cell_time,
+            "balanced": cp.balanced,
+            "waits_modelled": cp.waits_modelled,
+            "gates": cp.gates.len(),
+            "diagram_blocked_share": cp.coordination.map(|c| c.0),
+            "diagram_cell_time_s": cp.coordination.map(|c| c.1),
+            "waits": cp.prediction.as_ref().map(|p| p.waits.clone()),
+            "wait_time_s": cp.prediction.as_ref().map(|p| p.wait_time.clone()),
+            "finish_s": cp.prediction.as_ref().map(|p| p.finish.clone()),
+            "violations": cp.prediction.as_ref().map(|p| p.violations),
+            "robots": tours,
+            "planning_s": secs,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        print!("{}", summary(cell, &cp));
+        println!("plan written to {} in {secs:.2} s", out.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,50 @@
+//! `weldcell monitor` and `report`: watching a running cell, and a finished run's report.
+
+use std::process::ExitCode;
+
+use super::load;
+use crate::cli::{MonitorArgs, ReportArgs};
+use crate::exit::{BadInput, Outcome, bad};
+
+/// `weldcell monitor`.
+pub fn monitor(a: MonitorArgs) -> Outcome {
+    let c = load(a.cell)?;
+    let plan = match a.plan {
+        Some(p) => Some(
+            std::fs::read(&p)
+                .map_err(|e| e.to_string())
+                .and_then(|b| weldcell_proto::Plan::decode(&b, &c.hash).map_err(|e| e.to_string()))
+                .bad_input_at(&p)?,
+        ),
+        None => None,
+    };
+    let args = weldcell_monitor::MonitorArgs {
+        prefix: a.prefix.unwrap_or_else(|| weldcell_transport::ice::default_prefix(&c.name)),
+        connect: a.connect,
+        once: a.once,
+        json: a.json,
+        until: a.until,
+        record: a.record,
+        foxglove: a.foxglove,
+        headless: a.headless,
+        plan,
+        timeout: a.timeout,
+        tls: a.tls.or_else(|| c.zenoh_tls.clone()),
+    };
+    weldcell_monitor::run(&c, &args)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `weldcell report`.
+pub fn report(a: ReportArgs) -> Outcome {
+    let c = load(a.cell)?;
+    let s = weldcell_monitor::report::report(
+        &a.input,
+        a.out.as_deref(),
+        c.process.d_safe,
+        c.process.weld_time,
+    )
+    .map_err(|e| bad(format!("{e:#}")))?;
+    println!("{}", serde_json::to_string_pretty(&s)?);
+    Ok(ExitCode::SUCCESS)
+}
