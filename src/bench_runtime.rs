@@ -23,17 +23,14 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
+use weldcell_model::stats::percentile;
 use weldcell_proto::wire::{LeaseSample, PoseSample};
 
-/// p50, p99, p99.9 and max (µs) of `ns`.
+/// p50, p99, p99.9 and max (µs, nearest rank) of `ns`, which it sorts; NaN when empty.
 pub fn percentiles(ns: &mut [u64]) -> [f64; 4] {
     ns.sort_unstable();
-    if ns.is_empty() {
-        return [f64::NAN; 4];
-    }
-    let at =
-        |p: f64| ns[(((ns.len() as f64) * p).ceil() as usize).clamp(1, ns.len()) - 1] as f64 * 1e-3;
-    [at(0.5), at(0.99), at(0.999), *ns.last().unwrap() as f64 * 1e-3]
+    let sorted: &[u64] = ns;
+    [0.5, 0.99, 0.999, 1.0].map(|p| percentile(sorted, p).map_or(f64::NAN, |v| v as f64 * 1e-3))
 }
 
 fn node(prefix: &str, name: &str) -> anyhow::Result<Node<ipc::Service>> {

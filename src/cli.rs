@@ -10,6 +10,10 @@ use clap::{Parser, Subcommand};
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    /// Diagnostics on stderr from this level up: error, warn, info (default), debug, trace or
+    /// off (default: `RUST_LOG`, else info). The processes `run` starts inherit it.
+    #[arg(long, global = true, value_name = "LEVEL")]
+    pub log_level: Option<String>,
 }
 
 /// Which running cell an operator command goes to.
@@ -431,6 +435,22 @@ pub enum Bench {
         threads: usize,
         /// TSPLIB files (default: eil51, berlin52, eil76 in ../shared/benchmarks/tsplib/).
         files: Vec<PathBuf>,
+    },
+    /// How planning grows with the cell: synthetic cells of the default workpiece family
+    /// planned cold, one child process each (load, cost model, sequencing, peak memory).
+    PlanScaling {
+        /// Joint counts (comma-separated).
+        #[arg(long, value_delimiter = ',', default_values_t = [30, 60, 120, 240])]
+        sizes: Vec<usize>,
+        /// Seed of the synthetic cells' joint order.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Give up on a size (and the larger ones) after this many seconds.
+        #[arg(long, default_value_t = 900.0)]
+        timeout: f64,
+        /// Scratch directory for the cells, their caches and plans.
+        #[arg(long, default_value = "target/bench-plan-scaling")]
+        dir: PathBuf,
     },
     /// The voxel grid's build time, and the ant colony vs A* over every blocked gun move.
     Paths {

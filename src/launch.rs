@@ -80,6 +80,9 @@ fn terminate(c: &std::process::Child) {
 
 fn cmd(exe: &Path, role: &str, cell: &Option<PathBuf>) -> Command {
     let mut c = Command::new(exe);
+    if let Some(f) = crate::logging::filter() {
+        c.env("RUST_LOG", f);
+    }
     c.arg(role);
     if let Some(p) = cell {
         c.arg(p);
@@ -110,10 +113,10 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::FAILURE);
         }
         Ok(_) => {}
-        Err(e) => eprintln!("[run] iceoryx2 pre-run cleanup failed: {e}"),
+        Err(e) => tracing::error!("[run] iceoryx2 pre-run cleanup failed: {e}"),
     }
     // 1. The planner, as its own process.
-    eprintln!("[run] planner: weldcell plan → {}", plan.display());
+    tracing::info!("[run] planner: weldcell plan → {}", plan.display());
     let _ = std::fs::remove_file(&plan);
     let mut planner = cmd(&exe, "plan", &args.cell);
     planner.arg("--out").arg(&plan).stdout(Stdio::null());
@@ -122,7 +125,7 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     }
     let st = planner.status()?;
     if !st.success() {
-        eprintln!("[run] the planner failed ({st}); no robot was started");
+        tracing::error!("[run] the planner failed ({st}); no robot was started");
         return Ok(ExitCode::from(st.code().map_or(1, |c| c.clamp(1, 255) as u8)));
     }
     // 2. The coordinator, then the agents.
@@ -156,7 +159,7 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         out.read_line(&mut line)?;
         if !line.starts_with("[monitor] attached") {
             let st = child.wait()?;
-            eprintln!("[run] the recorder did not start ({st}); no robot was started");
+            tracing::error!("[run] the recorder did not start ({st}); no robot was started");
             return Ok(ExitCode::FAILURE);
         }
         kids.0.push(("recorder".into(), child));
@@ -219,12 +222,12 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         }
         kids.0.push((format!("agent {r}"), a.spawn()?));
     }
-    eprintln!(
+    tracing::info!(
         "[run] {} processes started (iceoryx2 prefix {prefix}, time scale {scale})",
         kids.0.len()
     );
     if let Some(ep) = &endpoint {
-        eprintln!("[run] remote agents {:?} over Zenoh at {ep}", args.remote);
+        tracing::info!("[run] remote agents {:?} over Zenoh at {ep}", args.remote);
     }
     let t0 = Instant::now();
     // On a terminal: a line per robot, welds done as a bar, its state and the live clearances.
@@ -249,7 +252,7 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         // every robot and ends; the launcher waits for all of them (2 s at most), then cleans up.
         if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() && !interrupted {
             interrupted = true;
-            eprintln!("[run] interrupted: stopping every robot and process");
+            tracing::warn!("[run] interrupted: stopping every robot and process");
             stop_deadline = Some(Instant::now() + Duration::from_secs(2));
         }
         if stop_deadline.is_some_and(|d| Instant::now() > d) {
@@ -298,7 +301,7 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
             // deadline, logs `agent_lost` and holds whoever could meet the lost robot; then the
             // cell is ended as Ctrl-C ends it — SIGTERM to what still runs: the coordinator
             // stops every robot, logs the end and writes its summary; the agents end on it.
-            eprintln!("[run] {} failed ({}): ending the cell", failed[0].0, failed[0].1);
+            tracing::error!("[run] {} failed ({}): ending the cell", failed[0].0, failed[0].1);
             end_at = Some(Instant::now() + Duration::from_millis(FAILURE_GRACE_MS));
         }
         if end_at.is_some_and(|t| Instant::now() >= t) && stop_deadline.is_none() {
@@ -325,17 +328,18 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     drop(kids);
     for p in std::iter::once(&prefix).chain(&remote_prefixes) {
         match weldcell_transport::ice::cleanup(p) {
-            Ok(c) if c.dead_nodes + c.shm_files > 0 => eprintln!(
+            Ok(c) if c.dead_nodes + c.shm_files > 0 => tracing::info!(
                 "[run] iceoryx2 cleanup ({p}): {} dead nodes, {} shared-memory files removed",
-                c.dead_nodes, c.shm_files
+                c.dead_nodes,
+                c.shm_files
             ),
             Ok(_) => {}
-            Err(e) => eprintln!("[run] iceoryx2 cleanup failed: {e}"),
+            Err(e) => tracing::error!("[run] iceoryx2 cleanup failed: {e}"),
         }
     }
 
     if interrupted {
-        eprintln!(
+        tracing::warn!(
             "[run] interrupted after {:.1} s; event log {}",
             t0.elapsed().as_secs_f64(),
             log.display()
@@ -344,9 +348,9 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     }
     if !failed.is_empty() {
         for (n, s) in &failed {
-            eprintln!("[run] {n} failed: {s}");
+            tracing::error!("[run] {n} failed: {s}");
         }
-        eprintln!("[run] every robot was stopped; event log {}", log.display());
+        tracing::error!("[run] every robot was stopped; event log {}", log.display());
         return Ok(ExitCode::FAILURE);
     }
     let s = std::fs::read_to_string(&summary)?;
@@ -356,19 +360,19 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         let mut rest = String::new();
         use std::io::Read;
         let _ = out.read_to_string(&mut rest);
-        eprintln!("[run] recorded {}: {}", f.display(), rest.trim());
+        tracing::info!("[run] recorded {}: {}", f.display(), rest.trim());
     }
     let stopped = serde_json::from_str::<serde_json::Value>(&s)
         .is_ok_and(|v| v["stopped_by_operator"] == true);
     if stopped {
-        eprintln!(
+        tracing::warn!(
             "[run] stopped by the operator after {:.1} s wall; event log {}",
             t0.elapsed().as_secs_f64(),
             log.display()
         );
         return Ok(ExitCode::from(EXIT_OPERATOR_STOP));
     }
-    eprintln!(
+    tracing::info!(
         "[run] done in {:.1} s wall; event log {}",
         t0.elapsed().as_secs_f64(),
         log.display()

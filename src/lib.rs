@@ -4,11 +4,13 @@
 //! fault-injection build for the fault tests) are this with one flag apart.
 
 mod bench_runtime;
+mod bench_scaling;
 mod certs;
 mod cli;
 mod cmd;
 mod exit;
 mod launch;
+mod logging;
 
 use std::process::ExitCode;
 
@@ -20,5 +22,8 @@ pub fn entry(rogue: bool) -> ExitCode {
     cmd::ROGUE.store(rogue, std::sync::atomic::Ordering::Relaxed);
     weldcell_transport::ice::quiet_logs();
     let cli = cli::Cli::parse();
+    if let Err(e) = logging::init(cli.log_level.as_deref()) {
+        return exit::code(Err(exit::bad(e)));
+    }
     exit::code(cmd::run(cli))
 }

@@ -8,6 +8,8 @@
 use std::path::Path;
 use std::process::Command;
 
+use weldcell_proto::event_log::{LogEvent, LogRecord, parse_log};
+
 const BIN: &str = env!("CARGO_BIN_EXE_weldcell");
 /// The fault-injection build of the same CLI (the only one that accepts `--inject`).
 const ROGUE: &str = env!("CARGO_BIN_EXE_weldcell-rogue");
@@ -28,6 +30,12 @@ fn shm_files(prefix: &str) -> Vec<String> {
                 .collect()
         })
         .unwrap_or_default()
+}
+
+/// A finished cell's event log `text`: every line, the last one too, a whole [`LogRecord`].
+fn finished_log(text: &str) -> Vec<LogRecord> {
+    assert!(text.ends_with('\n'), "the event log's last line is not whole:\n{text}");
+    parse_log(text).unwrap_or_else(|e| panic!("events.jsonl: {e}\n{text}"))
 }
 
 fn field<'a>(json: &'a serde_json::Value, k: &str) -> &'a serde_json::Value {
@@ -105,30 +113,40 @@ fn run_default_cell(extra: &[&str]) {
     assert_eq!(field(&summary, "corrupt").as_u64().unwrap(), 0);
     // The loop the coordinator ran is the one asked for.
     assert_eq!(field(&summary, "busy_poll"), extra.contains(&"--busy-poll"), "{summary}");
-    // The event log agrees: wait starts logged, no violation logged, every line JSON.
+    // The event log agrees: wait starts logged, no violation logged, every line an event.
     let log = std::fs::read_to_string(dir.path().join("events.jsonl")).unwrap();
-    let events: Vec<serde_json::Value> =
-        log.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    let starts = events.iter().filter(|e| e["event"] == "wait_start").count() as u64;
+    let events = finished_log(&log);
+    let starts =
+        events.iter().filter(|e| matches!(e.event, LogEvent::WaitStart { .. })).count() as u64;
     assert_eq!(starts, field(&summary, "waits").as_u64().unwrap());
-    assert!(!events.iter().any(|e| e["event"] == "violation"));
-    assert!(events.iter().filter(|e| e["event"] == "agent_joined").count() >= 2);
+    assert!(!events.iter().any(|e| matches!(e.event, LogEvent::Violation { .. })));
+    assert!(events.iter().filter(|e| matches!(e.event, LogEvent::AgentJoined { .. })).count() >= 2);
     // The wait rule: where neither robot's own move closed the gap, the one with less work
     // left waits (each wait says why, with both robots' remaining work).
-    for w in events.iter().filter(|e| e["event"] == "wait_start") {
-        let reason = w["reason"].as_str().unwrap();
-        assert!(["closing", "less_remaining", "swap", "planned"].contains(&reason), "{w}");
+    for w in &events {
+        let LogEvent::WaitStart {
+            robot, for_robot, reason, remaining_s, other_remaining_s, ..
+        } = &w.event
+        else {
+            continue;
+        };
+        assert!(
+            ["closing", "less_remaining", "swap", "planned"].contains(&reason.as_str()),
+            "{w:?}"
+        );
         if reason == "planned" {
             // A planned wait is one of the plan's gates: this robot's, for that robot.
-            let robot =
-                plan["robots"].as_array().unwrap().iter().find(|r| r["robot"] == w["robot"]);
-            let gates = robot.and_then(|r| r["gates"].as_array()).cloned().unwrap_or_default();
-            assert!(gates.iter().any(|g| g["other"] == w["for"]), "no such gate in the plan: {w}");
+            let entry =
+                plan["robots"].as_array().unwrap().iter().find(|r| r["robot"] == robot.as_str());
+            let gates = entry.and_then(|r| r["gates"].as_array()).cloned().unwrap_or_default();
+            assert!(
+                gates.iter().any(|g| g["other"] == for_robot.as_str()),
+                "no such gate in the plan: {w:?}"
+            );
         }
         if reason == "less_remaining" {
-            let (mine, other) =
-                (w["remaining_s"].as_f64().unwrap(), w["other_remaining_s"].as_f64().unwrap());
-            assert!(mine <= other + 1e-9, "the robot with more work left waited: {w}");
+            let (mine, other) = (*remaining_s, *other_remaining_s);
+            assert!(mine <= other + 1e-9, "the robot with more work left waited: {w:?}");
         }
     }
     // The measured cell time is the plan's prediction plus start-up and scheduling slack, in
@@ -207,8 +225,12 @@ fn ctrl_c_case(extra: &[&str]) {
     let log = dir.path().join("events.jsonl");
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
     loop {
-        let joined =
-            std::fs::read_to_string(&log).map(|l| l.matches("agent_joined").count()).unwrap_or(0);
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        let joined = parse_log(&text)
+            .unwrap_or_else(|e| panic!("{}: {e}\n{text}", log.display()))
+            .iter()
+            .filter(|e| matches!(e.event, LogEvent::AgentJoined { .. }))
+            .count();
         if joined >= 2 {
             break;
         }
@@ -254,12 +276,13 @@ fn a_crashed_agent_is_logged_lost_and_the_cell_ends_safely() {
     assert!(err.contains("agent r2 failed"), "{err}");
     assert!(!err.contains("agent r1 failed") && !err.contains("coordinator failed"), "{err}");
     let log = std::fs::read_to_string(dir.path().join("events.jsonl")).unwrap();
-    let events: Vec<serde_json::Value> =
-        log.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    let lost = events.iter().position(|e| e["event"] == "agent_lost" && e["robot"] == "r2");
-    let end = events.iter().position(|e| e["event"] == "end");
+    let events = finished_log(&log);
+    let lost = events
+        .iter()
+        .position(|e| matches!(&e.event, LogEvent::AgentLost { robot, .. } if robot == "r2"));
+    let end = events.iter().position(|e| matches!(e.event, LogEvent::End { .. }));
     assert!(lost.is_some() && end.is_some() && lost < end, "lost, then the end:\n{log}");
-    assert!(!events.iter().any(|e| e["event"] == "violation"), "{log}");
+    assert!(!events.iter().any(|e| matches!(e.event, LogEvent::Violation { .. })), "{log}");
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["interrupted"], true);

@@ -592,9 +592,9 @@ fn bench_core_replays_the_plan_through_the_safety_core() {
 }
 
 /// `weldcell plan --paths-only --export FILE`: the grid line, the ant colony against A* over
-/// every blocked pair (none failed, lengths within the 1.10 of A*'s), the cost model's
-/// summary; and the OBJ holds one polyline per move pair, every vertex finite and every line
-/// index within its file.
+/// every blocked pair (none failed, lengths within 1.10 of A*'s: the tolerance the ant colony
+/// is held to), the cost model's summary; and the OBJ holds one polyline per move pair, every
+/// vertex finite and every line index within its file.
 #[test]
 fn plan_paths_only_reports_aco_against_astar_and_exports_every_move() {
     let dir = tempfile::tempdir().unwrap();

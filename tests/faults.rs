@@ -1,6 +1,6 @@
 //! Fault-injection scenarios over real processes and real transports. Each module is one named
 //! fault; its doc comment states the invariants it proves and the bounds it measured. Every
-//! scenario checks with the independent oracle of `faults/harness.rs`:
+//! scenario checks with the independent oracle of `faults/oracle.rs`:
 //! - (I1) the distance never falls under d_safe without a violation event for that moment;
 //! - (I2) after the fault, every robot that could be endangered is held or stopped within the
 //!   stated bound (on recorded timestamps);
@@ -14,6 +14,9 @@
 
 #[path = "faults/harness.rs"]
 mod harness;
+
+#[path = "faults/oracle.rs"]
+mod oracle;
 
 #[path = "faults/s1_agent_killed.rs"]
 mod s1_agent_killed;

@@ -13,6 +13,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use weldcell_proto::event_log::{LogEvent, LogRecord};
+
 const BIN: &str = env!("CARGO_BIN_EXE_weldcell");
 /// The fault-injection build of the same CLI (the only one that accepts `--inject`).
 const ROGUE: &str = env!("CARGO_BIN_EXE_weldcell-rogue");
@@ -66,22 +68,32 @@ fn snapshot(args: &[&str]) -> Option<serde_json::Value> {
     serde_json::from_slice(&out.stdout).ok()
 }
 
-fn events(dir: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(dir.join("events.jsonl"))
-        .unwrap_or_default()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
+/// The event log of a running cell so far, every line a [`LogRecord`] (a line being written,
+/// not yet ended by its newline, is left for the next read). A line that is not one fails the
+/// test.
+fn events(dir: &Path) -> Vec<LogRecord> {
+    let path = dir.join("events.jsonl");
+    let text = std::fs::read_to_string(&path).unwrap_or_default();
+    weldcell_proto::event_log::parse_log(&text)
+        .unwrap_or_else(|e| panic!("{}: {e}\n{text}", path.display()))
 }
 
-/// The snapshot's counts equal the event log's up to the snapshot's last event: exact, not
-/// approximately.
-fn check_counts(snap: &serde_json::Value, dir: &Path) {
+/// The event log of a cell that has ended: every line, the last one too, a whole
+/// [`LogRecord`].
+fn finished_events(dir: &Path) -> Vec<LogRecord> {
+    let path = dir.join("events.jsonl");
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.ends_with('\n'), "{}: the last line is not whole:\n{text}", path.display());
+    events(dir)
+}
+
+/// The snapshot's counts equal the event log's (`log`) up to the snapshot's last event:
+/// exact, not approximately.
+fn check_counts(snap: &serde_json::Value, log: &[LogRecord]) {
     let upto = snap["events"].as_u64().unwrap();
-    let log = events(dir);
-    let before: Vec<_> = log.iter().filter(|e| e["seq"].as_u64().unwrap() <= upto).collect();
+    let before: Vec<_> = log.iter().filter(|e| e.seq <= upto).collect();
     assert_eq!(before.len() as u64, upto, "the log holds every event the monitor counts");
-    let n = |k: &str| before.iter().filter(|e| e["event"] == k).count() as u64;
+    let n = |k: &str| before.iter().filter(|e| e.event.name() == k).count() as u64;
     assert_eq!(snap["waits"].as_u64().unwrap(), n("wait_start"), "{snap}");
     assert_eq!(snap["violations"].as_u64().unwrap(), n("violation"), "{snap}");
     let robots = snap["robots"].as_array().unwrap();
@@ -153,7 +165,7 @@ fn monitor_once_shows_both_robots_and_exact_counts_locally_and_over_zenoh_and_th
         }
     }
     for s in [local.as_ref().unwrap(), remote.as_ref().unwrap()] {
-        check_counts(s, dir.path());
+        check_counts(s, &events(dir.path()));
         assert_eq!(s["violations"], 0);
     }
     // The iceoryx2 snapshot shows the latest events (the service keeps a history).
@@ -178,7 +190,7 @@ fn monitor_once_shows_both_robots_and_exact_counts_locally_and_over_zenoh_and_th
         );
         assert!(count(topic) > 0, "{topic} is empty");
     }
-    let log = events(dir.path());
+    let log = finished_events(dir.path());
     assert_eq!(count("/weldcell/events"), log.len() as u64, "every logged event recorded");
     for r in ["r1", "r2"] {
         assert_eq!(
@@ -188,8 +200,7 @@ fn monitor_once_shows_both_robots_and_exact_counts_locally_and_over_zenoh_and_th
         );
     }
     // The recorder's own count of what it wrote, topic by topic, is what the file holds.
-    let rec_line =
-        stderr.lines().find(|l| l.starts_with("[run] recorded")).expect("recorder report");
+    let rec_line = stderr.lines().find(|l| l.contains("[run] recorded")).expect("recorder report");
     let rec: serde_json::Value =
         serde_json::from_str(&rec_line[rec_line.find('{').unwrap()..]).unwrap();
     let written = rec["recorded"].as_object().unwrap();
@@ -250,10 +261,14 @@ fn monitor_once_shows_both_robots_and_exact_counts_locally_and_over_zenoh_and_th
     }
 }
 
-/// The fault suite's oracle (its own URDF kinematics, parry3d-f64 distances): the recount
-/// below shares nothing with the coordinator's geometry.
+/// The fault suite's harness: the default cell.
 #[path = "faults/harness.rs"]
 mod harness;
+
+/// The fault suite's oracle (its own URDF kinematics, parry3d-f64 distances): the recount
+/// below shares nothing with the coordinator's geometry.
+#[path = "faults/oracle.rs"]
+mod oracle;
 
 /// The forced-violation run's d_safe (m).
 const RAISED_D_SAFE: f64 = 0.3;
@@ -331,24 +346,24 @@ fn a_forced_violation_shows_the_same_count_in_the_monitor_the_log_the_mcap_and_a
         "{seen}"
     );
     let stderr = finish(child, dir.path());
-    check_counts(&seen, dir.path());
+    check_counts(&seen, &finished_events(dir.path()));
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("summary.json")).unwrap()).unwrap();
     let n = summary["violations"].as_u64().unwrap();
     assert!(n >= 1, "the rogue agent must cause a violation: {summary}");
     // The event log.
-    let log = events(dir.path());
-    let logged = log.iter().filter(|e| e["event"] == "violation").count() as u64;
+    let log = finished_events(dir.path());
+    let logged =
+        log.iter().filter(|e| matches!(e.event, LogEvent::Violation { .. })).count() as u64;
     assert_eq!(logged, n);
     assert_eq!(
-        log.iter().filter(|e| e["event"] == "violation_end").count() as u64,
+        log.iter().filter(|e| matches!(e.event, LogEvent::ViolationEnd { .. })).count() as u64,
         n,
         "each episode ends"
     );
     // The recorder (a monitor process): every violation seen, within 100 ms of the coordinator
     // logging it (Unix timestamps of both processes on this host).
-    let rec_line =
-        stderr.lines().find(|l| l.starts_with("[run] recorded")).expect("recorder report");
+    let rec_line = stderr.lines().find(|l| l.contains("[run] recorded")).expect("recorder report");
     let rec: serde_json::Value =
         serde_json::from_str(&rec_line[rec_line.find('{').unwrap()..]).unwrap();
     assert_eq!(rec["violation_events_seen"].as_u64().unwrap(), n, "{rec}");
@@ -403,7 +418,7 @@ fn a_forced_violation_shows_the_same_count_in_the_monitor_the_log_the_mcap_and_a
         })
         .collect();
     poses.sort_by_key(|p| p.0);
-    let oracle = harness::Oracle::new();
+    let oracle = oracle::Oracle::new();
     let mut latest: [Option<[f64; 6]>; 2] = [None, None];
     let (mut inside, mut episodes, mut min_d) = (false, 0u64, f64::INFINITY);
     for (_, r, q) in poses {
@@ -521,7 +536,7 @@ fn a_run_whose_coordinator_dies_still_leaves_a_complete_recording() {
     let mut child = start(dir.path(), &prefix, &["--record", mcap.to_str().unwrap()]);
     // Once a robot has welded, the coordinator (a child of `weldcell run`) is killed.
     let deadline = Instant::now() + Duration::from_secs(180);
-    while !events(dir.path()).iter().any(|e| e["event"] == "weld_done") {
+    while !events(dir.path()).iter().any(|e| matches!(e.event, LogEvent::WeldDone { .. })) {
         assert!(Instant::now() < deadline, "no weld within the deadline");
         assert!(child.try_wait().unwrap().is_none(), "the run ended early");
         std::thread::sleep(Duration::from_millis(50));

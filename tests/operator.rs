@@ -11,6 +11,8 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use weldcell_proto::event_log::{LogEvent, LogRecord};
+
 const BIN: &str = env!("CARGO_BIN_EXE_weldcell");
 
 fn serial() -> std::sync::MutexGuard<'static, ()> {
@@ -18,17 +20,26 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
     L.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-fn events(dir: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(dir.join("events.jsonl"))
-        .unwrap_or_default()
-        .lines()
-        .filter_map(|l| serde_json::from_str(l).ok())
-        .collect()
+/// The event log so far, every line a [`LogRecord`] (a line being written, not yet ended by
+/// its newline, is left for the next read). A line that is not one fails the test.
+fn events(dir: &Path) -> Vec<LogRecord> {
+    let path = dir.join("events.jsonl");
+    let text = std::fs::read_to_string(&path).unwrap_or_default();
+    weldcell_proto::event_log::parse_log(&text)
+        .unwrap_or_else(|e| panic!("{}: {e}\n{text}", path.display()))
+}
+
+/// The cell time of the first operator `command` in `ev`.
+fn operator_t(ev: &[LogRecord], command: &str) -> Option<f64> {
+    ev.iter().find_map(|e| match &e.event {
+        LogEvent::Operator { t, command: c, .. } if c == command => Some(*t),
+        _ => None,
+    })
 }
 
 fn wait_welds(dir: &Path, n: usize) {
     let deadline = Instant::now() + Duration::from_secs(120);
-    while events(dir).iter().filter(|e| e["event"] == "weld_done").count() < n {
+    while events(dir).iter().filter(|e| matches!(e.event, LogEvent::WeldDone { .. })).count() < n {
         assert!(Instant::now() < deadline, "the cell never reached {n} welds");
         std::thread::yield_now();
     }
@@ -76,12 +87,8 @@ fn pause_holds_every_robot_and_resume_lets_the_cell_finish() {
     // place (the gun stands still while it welds; a hold does not cut it).
     let deadline = Instant::now() + Duration::from_secs(30);
     let weld_time = weldcell_model::Cell::load_default().unwrap().process.weld_time;
-    let t_paused = events(tmp.path())
-        .iter()
-        .find(|e| e["event"] == "operator" && e["command"] == "pause")
-        .expect("the pause is logged before it is acknowledged")["t"]
-        .as_f64()
-        .unwrap();
+    let t_paused = operator_t(&events(tmp.path()), "pause")
+        .expect("the pause is logged before it is acknowledged");
     let held = |s: &serde_json::Value| {
         s["robots"].as_array().unwrap().iter().all(|r| r["state"] == "held")
             && s["t_s"].as_f64().unwrap() >= t_paused + weld_time + 0.1
@@ -106,21 +113,15 @@ fn pause_holds_every_robot_and_resume_lets_the_cell_finish() {
     let out = run.wait_with_output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let ev = events(tmp.path());
-    let t_of = |c: &str| {
-        ev.iter()
-            .find(|e| e["event"] == "operator" && e["command"] == c)
-            .unwrap_or_else(|| panic!("no operator {c} event"))["t"]
-            .as_f64()
-            .unwrap()
-    };
+    let t_of = |c: &str| operator_t(&ev, c).unwrap_or_else(|| panic!("no operator {c} event"));
     let (t_pause, t_resume) = (t_of("pause"), t_of("resume"));
     assert!(t_resume > t_pause);
     // Nothing welded between the pause (plus the weld under way, one lease and the stopping
     // time) and the resume.
     let during: Vec<_> = ev
         .iter()
-        .filter(|e| e["event"] == "weld_done")
-        .filter(|e| (t_pause + weld_time + 0.1..t_resume).contains(&e["t"].as_f64().unwrap()))
+        .filter(|e| matches!(e.event, LogEvent::WeldDone { .. }))
+        .filter(|e| (t_pause + weld_time + 0.1..t_resume).contains(&e.event.t()))
         .collect();
     assert!(during.is_empty(), "welds while paused: {during:?}");
     let summary: serde_json::Value =
@@ -161,9 +162,11 @@ fn stop_over_zenoh_stops_every_robot_and_ends_the_cell_cleanly() {
     let welds: u64 = summary["welds"].as_array().unwrap().iter().map(|w| w.as_u64().unwrap()).sum();
     assert!(welds < 31, "the cell was stopped before its end: {summary}");
     let ev = events(tmp.path());
-    let stop = ev.iter().position(|e| e["event"] == "operator" && e["command"] == "stop");
-    let end = ev.iter().position(|e| e["event"] == "end");
+    let stop = ev
+        .iter()
+        .position(|e| matches!(&e.event, LogEvent::Operator { command, .. } if command == "stop"));
+    let end = ev.iter().position(|e| matches!(e.event, LogEvent::End { .. }));
     assert!(stop.is_some() && end.is_some() && stop < end, "{ev:?}");
     // No weld after the stop.
-    assert!(!ev[stop.unwrap()..].iter().any(|e| e["event"] == "weld_done"));
+    assert!(!ev[stop.unwrap()..].iter().any(|e| matches!(e.event, LogEvent::WeldDone { .. })));
 }

@@ -7,6 +7,8 @@ use weldcell_proto::status::{EventKind, EventSample, NONE};
 
 use weldcell_safety::CellEvent;
 
+use crate::CoordinatorError;
+
 /// The log's record of core event `e`, number `seq`, written at `wall` (Unix ns).
 pub(crate) fn log_record(cell: &Cell, seq: u64, wall: u64, e: &CellEvent) -> LogRecord {
     let id = |r: usize| cell.robots[r].id.clone();
@@ -149,10 +151,11 @@ pub struct Recovered {
 /// number and each robot's welds done. A line that is not a JSON event is an error naming the
 /// line (the log is ours, append-only: corruption must be seen, not skipped); a torn last line
 /// (a crash mid-write) is ignored.
-pub fn recover(cell: &Cell, log: &std::path::Path) -> anyhow::Result<Recovered> {
+pub fn recover(cell: &Cell, log: &std::path::Path) -> Result<Recovered, CoordinatorError> {
     let mut out = Recovered { last_seq: 0, welds: vec![0; cell.robots.len()] };
     let Ok(text) = std::fs::read_to_string(log) else { return Ok(out) };
-    let records = parse_log(&text).map_err(|e| anyhow::anyhow!("{}: {e}", log.display()))?;
+    let records = parse_log(&text)
+        .map_err(|error| CoordinatorError::Log { path: log.to_path_buf(), error })?;
     for rec in records {
         out.last_seq = out.last_seq.max(rec.seq);
         if let LogEvent::WeldDone { robot, welds, .. } = &rec.event

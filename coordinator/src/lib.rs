@@ -7,9 +7,11 @@
 pub mod operator;
 pub mod run;
 
+mod error;
 mod event_log;
 mod outbox;
 pub mod summary;
 
+pub use error::{CoordinatorError, OperatorError};
 pub use event_log::{Recovered, recover};
 pub use summary::RunSummary;

@@ -9,9 +9,11 @@ use std::time::{Duration, Instant};
 
 use weldcell_proto::status::{EventKind, EventSample};
 use weldcell_proto::wire::OperatorSample;
-use weldcell_transport::{ice, zen};
+use weldcell_transport::{IceResult, ice, zen};
 
 use weldcell_safety::OperatorCommand;
+
+use crate::OperatorError;
 
 /// Where the cell is.
 #[derive(Clone, Debug)]
@@ -30,7 +32,7 @@ pub struct OperatorArgs {
 
 /// Sends `command` and waits for the coordinator to apply it; returns the cell time (s) at
 /// which it did.
-pub fn send(args: &OperatorArgs, command: OperatorCommand) -> anyhow::Result<f64> {
+pub fn send(args: &OperatorArgs, command: OperatorCommand) -> Result<f64, OperatorError> {
     let seq = weldcell_proto::status::wall_ns();
     let sample = OperatorSample {
         command: command.wire(),
@@ -45,35 +47,29 @@ pub fn send(args: &OperatorArgs, command: OperatorCommand) -> anyhow::Result<f64
             && u32::from(e.other) == command.wire()
     };
     let deadline = Instant::now() + Duration::from_secs_f64(args.timeout.max(0.1));
-    let none = || {
-        anyhow::anyhow!(
-            "no coordinator of cell '{}' applied `{}` within {:.1} s (is the cell running{}?)",
-            args.cell,
-            command.name(),
-            args.timeout,
-            if args.connect.is_empty() {
-                format!(" under iceoryx2 prefix '{}'", args.prefix)
-            } else {
-                format!(" at {}", args.connect.join(","))
-            }
-        )
+    let none = || OperatorError::NotApplied {
+        cell: args.cell.clone(),
+        command: command.name(),
+        seconds: args.timeout,
+        at: if args.connect.is_empty() {
+            format!("under iceoryx2 prefix '{}'", args.prefix)
+        } else {
+            format!("at {}", args.connect.join(","))
+        },
     };
     if args.connect.is_empty() {
-        let node = ice::node("operator", &args.prefix)
-            .map_err(|e| anyhow::anyhow!("iceoryx2 node: {e}"))?;
-        let events = ice::event_service(&node, &args.cell)
-            .map_err(|e| anyhow::anyhow!("event service: {e}"))?
+        let node = ice::node("operator", &args.prefix)?;
+        let events = ice::event_service(&node, &args.cell)?
             .subscriber_builder()
             .create()
-            .map_err(|e| anyhow::anyhow!("event subscriber: {e:?}"))?;
-        let publisher = ice::operator_service(&node, &args.cell)
-            .map_err(|e| anyhow::anyhow!("operator service: {e}"))?
+            .ice("event subscriber")?;
+        let publisher = ice::operator_service(&node, &args.cell)?
             .publisher_builder()
             .create()
-            .map_err(|e| anyhow::anyhow!("operator publisher: {e:?}"))?;
-        publisher.send_copy(sample).map_err(|e| anyhow::anyhow!("send: {e:?}"))?;
+            .ice("operator publisher")?;
+        publisher.send_copy(sample).ice("operator send")?;
         while Instant::now() < deadline {
-            while let Some(s) = events.receive().map_err(|e| anyhow::anyhow!("receive: {e:?}"))? {
+            while let Some(s) = events.receive().ice("event receive")? {
                 let e: EventSample = *s;
                 if e.verify().is_ok() && acked(&e) {
                     return Ok(e.t_ns as f64 * 1e-9);
@@ -89,22 +85,22 @@ pub fn send(args: &OperatorArgs, command: OperatorCommand) -> anyhow::Result<f64
             Some(dir) => zen::Tls::new(dir, "operator")
                 .and_then(|t| zen::secure_config(&[], &args.connect, Some(&t), None)),
         }
-        .map_err(|e| anyhow::anyhow!(e))?;
-        let session = zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("zenoh session: {e}"))?;
+        .map_err(OperatorError::Config)?;
+        let session = zenoh::open(cfg).wait().map_err(OperatorError::zenoh("zenoh session"))?;
         let events = session
             .declare_subscriber(zen::event_key(&args.cell))
             .wait()
-            .map_err(|e| anyhow::anyhow!("zenoh subscriber: {e}"))?;
+            .map_err(OperatorError::zenoh("zenoh subscriber"))?;
         let publisher = session
             .declare_publisher(zen::operator_key(&args.cell))
             .wait()
-            .map_err(|e| anyhow::anyhow!("zenoh publisher: {e}"))?;
+            .map_err(OperatorError::zenoh("zenoh publisher"))?;
         // Put again every 100 ms until applied: a put made before the session knew of the
         // coordinator's subscriber goes nowhere; the coordinator applies each command once.
         let mut next_put = Instant::now();
         while Instant::now() < deadline {
             if Instant::now() >= next_put {
-                publisher.put(sample.encode()).wait().map_err(|e| anyhow::anyhow!("put: {e}"))?;
+                publisher.put(sample.encode()).wait().map_err(OperatorError::zenoh("put"))?;
                 next_put = Instant::now() + Duration::from_millis(100);
             }
             if let Ok(Some(s)) = events.recv_timeout(Duration::from_millis(5))

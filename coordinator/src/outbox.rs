@@ -12,7 +12,9 @@ use weldcell_proto::status::{
 use weldcell_proto::wire::LeaseSample;
 
 use weldcell_safety::{Core, Lease, Motion};
+use weldcell_transport::IceResult;
 
+use crate::CoordinatorError;
 use crate::event_log::*;
 
 pub(crate) type IcePub<T> = iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>;
@@ -24,6 +26,8 @@ pub(crate) struct Outbox<'a> {
     pub(crate) session: u64,
     pub(crate) robots: Vec<usize>,
     pub(crate) log: std::fs::File,
+    /// Where `log` is, for its errors.
+    pub(crate) log_path: &'a std::path::Path,
     pub(crate) events: IcePub<EventSample>,
     pub(crate) status: IcePub<StatusSample>,
     pub(crate) leases: Vec<IcePub<LeaseSample>>,
@@ -59,17 +63,18 @@ impl Outbox<'_> {
         out: weldcell_safety::Output,
         violations: u64,
         decided_on: Option<(usize, u64)>,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), CoordinatorError> {
         if !out.events.is_empty() {
             let wall = wall_ns();
             let mut samples = Vec::with_capacity(out.events.len());
             for e in &out.events {
                 self.event_seq += 1;
-                write_record(&mut self.log, &log_record(self.cell, self.event_seq, wall, e))?;
+                write_record(&mut self.log, &log_record(self.cell, self.event_seq, wall, e))
+                    .map_err(CoordinatorError::log_io(self.log_path))?;
                 samples.push(event_sample(self.session, self.event_seq, wall, violations, e));
             }
             // Written down before anyone is told.
-            self.log.flush()?;
+            self.log.flush().map_err(CoordinatorError::log_io(self.log_path))?;
             for s in samples {
                 self.publish_event(s)?;
             }
@@ -110,7 +115,7 @@ impl Outbox<'_> {
         Ok(())
     }
 
-    pub(crate) fn publish_event(&mut self, s: EventSample) -> anyhow::Result<()> {
+    pub(crate) fn publish_event(&mut self, s: EventSample) -> Result<(), CoordinatorError> {
         publish(&self.events, None, self.zen.as_ref().map(|z| &z.events), s, s.encode())
     }
 
@@ -123,7 +128,7 @@ impl Outbox<'_> {
         now: f64,
         flags: u16,
         force: bool,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), CoordinatorError> {
         if !force && self.last_status.is_some_and(|t| t.elapsed() < STATUS_PERIOD) {
             return Ok(());
         }
@@ -238,18 +243,14 @@ pub(crate) fn publish<T: std::fmt::Debug + ZeroCopySend + Copy>(
     zen: Option<&zenoh::pubsub::Publisher<'static>>,
     s: T,
     encoded: Vec<u8>,
-) -> anyhow::Result<()> {
+) -> Result<(), CoordinatorError> {
     use zenoh::Wait;
-    ice.loan_uninit()
-        .map_err(|e| anyhow::anyhow!("loan: {e:?}"))?
-        .write_payload(s)
-        .send()
-        .map_err(|e| anyhow::anyhow!("send: {e:?}"))?;
+    ice.loan_uninit().ice("loan")?.write_payload(s).send().ice("send")?;
     if let Some(n) = notify {
         let _ = n.notify();
     }
     if let Some(z) = zen {
-        z.put(encoded).wait().map_err(|e| anyhow::anyhow!("zenoh put: {e}"))?;
+        z.put(encoded).wait().map_err(CoordinatorError::zenoh("zenoh put"))?;
     }
     Ok(())
 }

@@ -13,16 +13,18 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use weldcell_model::Cell;
+use weldcell_model::stats::percentile;
 use weldcell_proto::plan::Plan;
 use weldcell_proto::status::{ENDED, EventKind, EventSample, INTERRUPTED, NONE, wall_ns};
-use weldcell_proto::wire::{MotionState, OperatorSample, PoseSample};
-use weldcell_transport::ice;
+use weldcell_proto::wire::{MotionState, OperatorSample, PoseSample, WireError};
+use weldcell_transport::{IceError, IceResult, ice};
 
 use weldcell_safety::timeline::{SPEED_HORIZON, SPEED_STEP};
 use weldcell_safety::{SpeedBound, Timeline};
 
 use weldcell_safety::{Config, Core, Event, Lease, Motion, Pose};
 
+use crate::CoordinatorError;
 use crate::event_log::*;
 use crate::outbox::*;
 use crate::summary::RunSummary;
@@ -63,34 +65,21 @@ pub struct CoordArgs {
 }
 
 /// Runs the coordinator until every robot of the plan reports done.
-pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSummary> {
+pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, CoordinatorError> {
     // Before anything is opened or logged: robots never follow a plan they cannot follow.
     plan.check_executable()?;
-    let robots =
-        weldcell_safety::gates::robot_indices(cell, plan).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let node = ice::node("coordinator", &args.prefix)
-        .map_err(|e| anyhow::anyhow!("iceoryx2 node: {e}"))?;
+    let robots = weldcell_safety::gates::robot_indices(cell, plan)?;
+    let node = ice::node("coordinator", &args.prefix)?;
     let mut subs = Vec::new();
     let mut pubs = Vec::new();
     for &r in &robots {
-        subs.push(
-            ice::pose_subscriber(&node, &cell.name, r)
-                .map_err(|e| anyhow::anyhow!("pose subscriber: {e}"))?,
-        );
-        pubs.push(
-            ice::command_publisher(&node, &cell.name, r)
-                .map_err(|e| anyhow::anyhow!("command publisher: {e}"))?,
-        );
+        subs.push(ice::pose_subscriber(&node, &cell.name, r)?);
+        pubs.push(ice::command_publisher(&node, &cell.name, r)?);
     }
-    let wake =
-        ice::wake_service(&node, &cell.name).map_err(|e| anyhow::anyhow!("wake service: {e}"))?;
-    let listener =
-        wake.listener_builder().create().map_err(|e| anyhow::anyhow!("listener: {e:?}"))?;
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
-    let _guard =
-        waitset.attach_notification(&listener).map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    let wake = ice::wake_service(&node, &cell.name)?;
+    let listener = wake.listener_builder().create().ice("wake listener")?;
+    let waitset = WaitSetBuilder::new().create::<ipc::Service>().ice("waitset")?;
+    let _guard = waitset.attach_notification(&listener).ice("waitset attach")?;
     // Zenoh, for remote agents and monitors: the same samples in their documented encoding.
     let (zen_in, zen_out) = if args.listen.is_empty() {
         (None, None)
@@ -105,8 +94,8 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
                 weldcell_transport::zen::secure_config(&args.listen, &[], Some(&t), Some(acl))
             }),
         }
-        .map_err(|e| anyhow::anyhow!(e))?;
-        let session = zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("zenoh session: {e}"))?;
+        .map_err(CoordinatorError::Config)?;
+        let session = zenoh::open(cfg).wait().map_err(CoordinatorError::zenoh("zenoh session"))?;
         // A remote pose wakes the pass as a local one does: the subscriber's callback hands the
         // sample over and pokes the waker, a thread whose own iceoryx2 node notifies the
         // coordinator's wake-up event (iceoryx2 ports stay in the thread that made them), so
@@ -119,16 +108,13 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         let stop_w = stop.clone();
         let waker = {
             let (prefix, name) = (args.prefix.clone(), cell.name.clone());
-            let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), String>>();
-            let h = std::thread::Builder::new().name("zenoh-waker".into()).spawn(move || {
-                let made = ice::node("coordinator-waker", &prefix)
-                    .map_err(|e| e.to_string())
-                    .and_then(|n| {
-                        let f = ice::wake_service(&n, &name).map_err(|e| e.to_string())?;
-                        let notifier =
-                            f.notifier_builder().create().map_err(|e| format!("{e:?}"))?;
-                        Ok((n, f, notifier))
-                    });
+            let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), IceError>>();
+            let spawned = std::thread::Builder::new().name("zenoh-waker".into()).spawn(move || {
+                let made = ice::node("coordinator-waker", &prefix).and_then(|n| {
+                    let f = ice::wake_service(&n, &name)?;
+                    let notifier = f.notifier_builder().create().ice("waker notifier")?;
+                    Ok((n, f, notifier))
+                });
                 let (_node, _factory, notifier) = match made {
                     Ok(x) => {
                         let _ = ready_tx.send(Ok(()));
@@ -149,11 +135,12 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
                         Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
                     }
                 }
-            })?;
+            });
+            let h = spawned.map_err(CoordinatorError::WakerSpawn)?;
             ready_rx
                 .recv()
-                .map_err(|_| anyhow::anyhow!("zenoh waker: thread ended"))?
-                .map_err(|e| anyhow::anyhow!("zenoh waker: {e}"))?;
+                .map_err(|_| CoordinatorError::WakerEnded)?
+                .map_err(CoordinatorError::Waker)?;
             h
         };
         let poses = session
@@ -164,13 +151,13 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
                 }
             })
             .wait()
-            .map_err(|e| anyhow::anyhow!("zenoh subscriber: {e}"))?;
+            .map_err(CoordinatorError::zenoh("zenoh subscriber"))?;
         let poses = (poses, pose_rx, Waker { stop, thread: Some(waker) });
         let publisher = |key: String| {
             session
                 .declare_publisher(key)
                 .wait()
-                .map_err(|e| anyhow::anyhow!("zenoh publisher: {e}"))
+                .map_err(CoordinatorError::zenoh("zenoh publisher"))
         };
         let mut leases = Vec::new();
         for &r in &robots {
@@ -185,11 +172,11 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
             .liveliness()
             .declare_token(weldcell_transport::zen::alive_key(&cell.name, "coordinator", "0"))
             .wait()
-            .map_err(|e| anyhow::anyhow!("zenoh liveliness: {e}"))?;
+            .map_err(CoordinatorError::zenoh("zenoh liveliness"))?;
         let ops = session
             .declare_subscriber(weldcell_transport::zen::operator_key(&cell.name))
             .wait()
-            .map_err(|e| anyhow::anyhow!("zenoh subscriber: {e}"))?;
+            .map_err(CoordinatorError::zenoh("zenoh subscriber"))?;
         // The plan, for remote agents started without a plan file.
         let plan_bytes = plan.encode();
         let plan_queryable = session
@@ -198,41 +185,43 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
                 let _ = q.reply(q.key_expr().clone(), plan_bytes.clone()).wait();
             })
             .wait()
-            .map_err(|e| anyhow::anyhow!("zenoh queryable: {e}"))?;
+            .map_err(CoordinatorError::zenoh("zenoh queryable"))?;
         (Some((session, poses, (token, plan_queryable), ops)), Some(out))
     };
     // A restarted coordinator recovers from its log: the event numbering goes on, and welds
     // logged done stay done.
     let recovered = recover(cell, &args.log)?;
-    let log = std::fs::OpenOptions::new().create(true).append(true).open(&args.log)?;
-    let events = ice::event_service(&node, &cell.name)
-        .map_err(|e| anyhow::anyhow!("event service: {e}"))?
+    let log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&args.log)
+        .map_err(CoordinatorError::log_io(&args.log))?;
+    let events = ice::event_service(&node, &cell.name)?
         .publisher_builder()
         .create()
-        .map_err(|e| anyhow::anyhow!("event publisher: {e:?}"))?;
-    let status = ice::status_service(&node, &cell.name)
-        .map_err(|e| anyhow::anyhow!("status service: {e}"))?
+        .ice("event publisher")?;
+    let status = ice::status_service(&node, &cell.name)?
         .publisher_builder()
         .create()
-        .map_err(|e| anyhow::anyhow!("status publisher: {e:?}"))?;
+        .ice("status publisher")?;
     let mut outbox = Outbox {
         cell,
         session: args.session,
         robots: robots.clone(),
         log,
+        log_path: &args.log,
         events,
         status,
         leases: pubs,
         leased: robots
             .iter()
             .map(|&r| {
-                ice::lease_event_service(&node, &cell.name, r)
-                    .map_err(|e| anyhow::anyhow!("lease event service: {e}"))?
+                ice::lease_event_service(&node, &cell.name, r)?
                     .notifier_builder()
                     .create()
-                    .map_err(|e| anyhow::anyhow!("lease notifier: {e:?}"))
+                    .ice("lease notifier")
             })
-            .collect::<anyhow::Result<_>>()?,
+            .collect::<Result<_, IceError>>()?,
         zen: zen_out,
         event_seq: recovered.last_seq,
         lease_seq: vec![0; robots.len()],
@@ -283,11 +272,10 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
     let mut step_ns: Vec<u32> = Vec::with_capacity(1 << 16);
     let mut step_moved_ns: Vec<u32> = Vec::with_capacity(1 << 16);
     let mut lease_moved_ns: Vec<u32> = Vec::with_capacity(1 << 16);
-    let op_sub = ice::operator_service(&node, &cell.name)
-        .map_err(|e| anyhow::anyhow!("operator service: {e}"))?
+    let op_sub = ice::operator_service(&node, &cell.name)?
         .subscriber_builder()
         .create()
-        .map_err(|e| anyhow::anyhow!("operator subscriber: {e:?}"))?;
+        .ice("operator subscriber")?;
     if recovered.last_seq > 0 {
         outbox.event_seq += 1;
         let record = LogRecord {
@@ -304,9 +292,10 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
             seq: outbox.event_seq,
             wall_ns: wall_ns(),
         };
-        write_record(&mut outbox.log, &record)?;
-        outbox.log.flush()?;
-        eprintln!(
+        write_record(&mut outbox.log, &record)
+            .and_then(|_| outbox.log.flush())
+            .map_err(CoordinatorError::log_io(&args.log))?;
+        tracing::info!(
             "[coordinator] recovered from {}: {}",
             args.log.display(),
             serde_json::to_string(&record).unwrap_or_default()
@@ -344,16 +333,16 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         let now = clock();
         let mut any = false;
         // Every pose of this pass, from both transports, in arrival order per transport.
-        let mut batch: Vec<(usize, bool, Result<PoseSample, ()>)> = Vec::new();
+        let mut batch: Vec<(usize, bool, Result<PoseSample, WireError>)> = Vec::new();
         // At most MAX_SAMPLES_PER_PASS per source and pass: a flooding peer cannot keep the
         // loop from its deadline tick; the rest waits in the transport's queue.
         for (k, sub) in subs.iter().enumerate() {
             for _ in 0..MAX_SAMPLES_PER_PASS {
-                let Some(s) = sub.receive().map_err(|e| anyhow::anyhow!("receive: {e:?}"))? else {
+                let Some(s) = sub.receive().ice("pose receive")? else {
                     break;
                 };
                 let p: PoseSample = *s;
-                batch.push((k, false, p.verify().map(|_| p).map_err(|_| ())));
+                batch.push((k, false, p.verify().map(|_| p)));
             }
         }
         if let Some((_, (_, zsub, _), _, _)) = &zen_in {
@@ -378,6 +367,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         let mut events = false;
         for (k, via_zenoh, p) in batch {
             let Ok(p) = p else {
+                // Failed its version, padding or CRC check.
                 counters.corrupt += 1;
                 continue;
             };
@@ -451,7 +441,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         }
         // Operator commands, from either transport, each applied once.
         let mut ops = Vec::new();
-        while let Some(s) = op_sub.receive().map_err(|e| anyhow::anyhow!("receive: {e:?}"))? {
+        while let Some(s) = op_sub.receive().ice("operator receive")? {
             let o: OperatorSample = *s;
             match o.verify() {
                 Ok(()) => ops.push(o),
@@ -474,7 +464,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
                 continue;
             }
             applied_ops.push((o.session, o.seq));
-            eprintln!("[coordinator] operator: {} at {now:.3} s", command.name());
+            tracing::info!("[coordinator] operator: {} at {now:.3} s", command.name());
             let out = core.step(cell, Event::Operator { command, seq: o.seq }, now);
             events |= !out.events.is_empty();
             outbox.apply(out, core.violations, None)?;
@@ -508,13 +498,15 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
                     )
                 })
                 .collect();
-            failure = Some(format!(
-                "no robot made progress for {:.1} s (welds so far: {welds:?}; {}; rejected {:?}; clearance {:?})",
-                args.stall_timeout,
-                views.join("; "),
-                core.rejected,
-                core.now()
-            ));
+            failure = Some(CoordinatorError::Stalled {
+                seconds: args.stall_timeout,
+                state: format!(
+                    "welds so far: {welds:?}; {}; rejected {:?}; clearance {:?}",
+                    views.join("; "),
+                    core.rejected,
+                    core.now()
+                ),
+            });
             break;
         }
     }
@@ -551,7 +543,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
     let flags = ENDED | if interrupted { INTERRUPTED } else { 0 };
     let _ = outbox.status(&core, &counters, &tasks, now, flags, true);
     if let Some(f) = failure {
-        anyhow::bail!(f);
+        return Err(f);
     }
     Ok(RunSummary {
         welds,
@@ -575,16 +567,16 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> anyhow::Result<RunSumm
         interrupted,
         busy_poll: args.busy_poll,
         stopped_by_operator: core.operator_stopped(),
-        step_ns: p50_p99(&mut step_ns),
-        step_moved_ns: p50_p99(&mut step_moved_ns),
-        lease_moved_ns: p50_p99(&mut lease_moved_ns),
+        step_ns: p50_p99(step_ns),
+        step_moved_ns: p50_p99(step_moved_ns),
+        lease_moved_ns: p50_p99(lease_moved_ns),
         cpu_s: own_cpu_seconds(),
     })
 }
 
-/// Median and 99th percentile of `v` (0 for none).
-pub(crate) fn p50_p99(v: &mut [u32]) -> (u64, u64) {
+/// Median and 99th percentile (nearest rank) of `v` (0 for none).
+fn p50_p99(mut v: Vec<u32>) -> (u64, u64) {
     v.sort_unstable();
-    let q = |p: f64| v.get(((v.len() as f64 * p) as usize).min(v.len().saturating_sub(1)));
-    (q(0.5).map_or(0, |&x| u64::from(x)), q(0.99).map_or(0, |&x| u64::from(x)))
+    let q = |p: f64| percentile(&v, p).map_or(0, u64::from);
+    (q(0.5), q(0.99))
 }

@@ -13,6 +13,7 @@ use crate::cell::Cell;
 use crate::clearance::{WorkpieceParts, robot_robot, robot_workpiece};
 use crate::kinematics::{DOF, Joints};
 use crate::robot::PosedRobot;
+use crate::stats::median;
 
 /// SplitMix64: a tiny deterministic generator for benchmark inputs.
 #[derive(Clone, Debug)]
@@ -32,11 +33,6 @@ impl SplitMix {
     pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
     }
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn time<F: FnMut(usize) -> f64>(samples: usize, rounds: usize, mut f: F) -> (f64, f64, f64) {

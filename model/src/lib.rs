@@ -18,6 +18,7 @@ pub mod mesh_io;
 pub mod motion;
 pub mod parry;
 pub mod robot;
+pub mod stats;
 pub mod summary;
 pub mod workpiece;
 

@@ -7,6 +7,7 @@
 //! coordinator (iceoryx2 subscribers with safe overflow drop the oldest sample when a monitor
 //! falls behind; the coordinator never blocks on them).
 
+mod error;
 pub mod record;
 pub mod report;
 pub mod source;
@@ -20,6 +21,7 @@ use std::time::{Duration, Instant};
 use weldcell_model::Cell;
 use weldcell_proto::plan::Plan;
 
+pub use crate::error::MonitorError;
 use crate::record::Recorder;
 use crate::source::{Msg, Source};
 use crate::view::View;
@@ -53,7 +55,7 @@ pub struct MonitorArgs {
 }
 
 /// Runs the monitor.
-pub fn run(cell: &Cell, args: &MonitorArgs) -> anyhow::Result<()> {
+pub fn run(cell: &Cell, args: &MonitorArgs) -> Result<(), MonitorError> {
     let ids: Vec<String> = cell.robots.iter().map(|r| r.id.clone()).collect();
     let want_poses = args.record.is_some() || args.foxglove.is_some();
     let src = Source::attach(
@@ -98,18 +100,16 @@ pub fn run(cell: &Cell, args: &MonitorArgs) -> anyhow::Result<()> {
                         seen = Some(Instant::now());
                     }
                 } else if view.ended() {
-                    anyhow::bail!(
-                        "cell '{}' ended without a '{}' event reaching the monitor",
-                        cell.name,
-                        kind.name()
-                    );
+                    return Err(MonitorError::EndedWithout {
+                        cell: cell.name.clone(),
+                        kind: kind.name(),
+                    });
                 } else if last_sample.elapsed() > timeout {
-                    anyhow::bail!(
-                        "nothing from cell '{}' for {:.1} s while waiting for a '{}' event",
-                        cell.name,
-                        args.timeout,
-                        kind.name()
-                    );
+                    return Err(MonitorError::SilentWhileWaiting {
+                        cell: cell.name.clone(),
+                        seconds: args.timeout,
+                        kind: kind.name(),
+                    });
                 }
             } else if view.status.is_some() && seen.is_none() {
                 seen = Some(Instant::now());
@@ -119,22 +119,18 @@ pub fn run(cell: &Cell, args: &MonitorArgs) -> anyhow::Result<()> {
                 break;
             }
             if seen.is_none() && view.status.is_none() && t0.elapsed() > timeout {
-                anyhow::bail!(
-                    "no status from cell '{}' within {:.1} s ({}); is it running?",
-                    cell.name,
-                    args.timeout,
-                    if args.connect.is_empty() {
+                return Err(MonitorError::NoStatus {
+                    cell: cell.name.clone(),
+                    seconds: args.timeout,
+                    from: if args.connect.is_empty() {
                         format!("iceoryx2 prefix '{}'", args.prefix)
                     } else {
                         format!("Zenoh {}", args.connect.join(","))
-                    }
-                );
+                    },
+                });
             }
             if !src.wait(Duration::from_millis(2)) {
-                anyhow::bail!(
-                    "interrupted (SIGINT or SIGTERM) while waiting for cell '{}'",
-                    cell.name
-                );
+                return Err(MonitorError::Interrupted { cell: cell.name.clone() });
             }
         }
         view.corrupt = corrupt;
@@ -179,9 +175,10 @@ pub fn run(cell: &Cell, args: &MonitorArgs) -> anyhow::Result<()> {
                 break;
             }
             if last_sample.elapsed() > timeout {
-                eprintln!(
+                tracing::warn!(
                     "[monitor] nothing from cell '{}' for {:.1} s: closing the recording",
-                    cell.name, args.timeout
+                    cell.name,
+                    args.timeout
                 );
                 break;
             }

@@ -11,6 +11,7 @@
 //!   the other robot or under d_ws from the part), the workpiece mesh and the planned TCP paths; `/tf` (foxglove.FrameTransforms) — every
 //!   link frame. Both at most every [`SCENE_PERIOD`].
 
+use crate::MonitorError;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -67,12 +68,12 @@ fn raw(
     topic: &str,
     name: &str,
     schema: &'static str,
-) -> anyhow::Result<Arc<RawChannel>> {
+) -> Result<Arc<RawChannel>, MonitorError> {
     ctx.channel_builder(topic)
         .message_encoding("json")
         .schema(Schema::new(name, "jsonschema", schema.as_bytes()))
         .build_raw()
-        .map_err(|e| anyhow::anyhow!("foxglove channel {topic}: {e}"))
+        .map_err(|e| MonitorError::Foxglove(format!("foxglove channel {topic}: {e}")))
 }
 
 impl<'a> Recorder<'a> {
@@ -83,7 +84,7 @@ impl<'a> Recorder<'a> {
         mcap: Option<&Path>,
         ws: Option<&str>,
         paths: Vec<Vec<[f64; 3]>>,
-    ) -> anyhow::Result<Recorder<'a>> {
+    ) -> Result<Recorder<'a>, MonitorError> {
         let ctx = Context::new();
         let mcap = match mcap {
             Some(p) => {
@@ -92,7 +93,7 @@ impl<'a> Recorder<'a> {
                 let h = McapWriter::new()
                     .context(&ctx)
                     .create_new_buffered_file(&part)
-                    .map_err(|e| anyhow::anyhow!("{}: {e}", part.display()))?;
+                    .map_err(|e| MonitorError::Foxglove(format!("{}: {e}", part.display())))?;
                 Some((h, part, p.to_path_buf()))
             }
             None => None,
@@ -102,14 +103,18 @@ impl<'a> Recorder<'a> {
                 let (host, port) = addr
                     .rsplit_once(':')
                     .and_then(|(h, p)| Some((h.to_string(), p.parse::<u16>().ok()?)))
-                    .ok_or_else(|| anyhow::anyhow!("--foxglove {addr}: expected HOST:PORT"))?;
+                    .ok_or_else(|| {
+                        MonitorError::Config(format!("--foxglove {addr}: expected HOST:PORT"))
+                    })?;
                 Some(
                     WebSocketServer::new()
                         .name(format!("weldcell {}", cell.name))
                         .context(&ctx)
                         .bind(host, port)
                         .start_blocking()
-                        .map_err(|e| anyhow::anyhow!("foxglove server on {addr}: {e}"))?,
+                        .map_err(|e| {
+                            MonitorError::Foxglove(format!("foxglove server on {addr}: {e}"))
+                        })?,
                 )
             }
             None => None,
@@ -122,7 +127,7 @@ impl<'a> Recorder<'a> {
             .map(|r| {
                 raw(&ctx, &format!("/weldcell/robot/{}/pose", r.id), "weldcell.Pose", POSE_SCHEMA)
             })
-            .collect::<anyhow::Result<_>>()?;
+            .collect::<Result<_, _>>()?;
         let scene = ctx.channel_builder("/scene").build::<SceneUpdate>();
         let tf = ctx.channel_builder("/tf").build::<FrameTransforms>();
         Ok(Recorder {
@@ -359,11 +364,13 @@ impl<'a> Recorder<'a> {
 
     /// Closes the recording (renaming it into place) and stops the live server; returns the
     /// messages written per topic.
-    pub fn finish(self) -> anyhow::Result<Counts> {
+    pub fn finish(self) -> Result<Counts, MonitorError> {
         if let Some((h, part, path)) = self.mcap {
-            h.close().map_err(|e| anyhow::anyhow!("closing {}: {e}", part.display()))?;
-            std::fs::rename(&part, &path)
-                .map_err(|e| anyhow::anyhow!("{} → {}: {e}", part.display(), path.display()))?;
+            h.close()
+                .map_err(|e| MonitorError::Foxglove(format!("closing {}: {e}", part.display())))?;
+            std::fs::rename(&part, &path).map_err(|e| {
+                MonitorError::Foxglove(format!("{} → {}: {e}", part.display(), path.display()))
+            })?;
         }
         if let Some(ws) = self.ws {
             ws.stop().wait_blocking();

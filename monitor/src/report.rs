@@ -8,6 +8,9 @@
 //! `weld_done` (each weld the configured weld time before it), `wait_start`/`wait_end`, and
 //! the moves in between.
 
+use weldcell_proto::event_log::{LogEvent, LogRecord};
+
+use crate::MonitorError;
 use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
@@ -63,6 +66,25 @@ fn num(v: &serde_json::Value) -> f64 {
     v.as_f64().unwrap_or(f64::NAN)
 }
 
+/// An event of the log, as the report reads it.
+fn ev_of_record(r: &LogRecord) -> Ev {
+    let (other, value) = match &r.event {
+        LogEvent::Violation { other, distance_m, .. } => (other.clone(), *distance_m),
+        LogEvent::ViolationEnd { other, min_distance_m, .. } => (other.clone(), *min_distance_m),
+        LogEvent::WaitStart { for_robot, clearance_m, .. } => (for_robot.clone(), *clearance_m),
+        _ => (String::new(), f64::NAN),
+    };
+    Ev {
+        seq: r.seq,
+        t: r.event.t(),
+        kind: r.event.name().to_string(),
+        robot: r.event.robot().unwrap_or("").to_string(),
+        other,
+        value,
+    }
+}
+
+/// An event of an MCAP recording (the recorder's JSON of the event sample).
 fn ev_of(v: &serde_json::Value) -> Ev {
     let s = |k: &str| v.get(k).and_then(|x| x.as_str()).unwrap_or("").to_string();
     let value = ["distance_m", "clearance_m", "min_distance_m", "value_m"]
@@ -100,21 +122,21 @@ impl RunData {
         path: &Path,
         d_safe: f64,
         weld_time: f64,
-    ) -> anyhow::Result<RunData> {
+    ) -> Result<RunData, MonitorError> {
         let mut d = RunData { d_safe, ..RunData::default() };
         for (i, line) in text.lines().enumerate() {
             if line.trim().is_empty() {
                 continue;
             }
-            let v: serde_json::Value = serde_json::from_str(line).map_err(|e| {
-                anyhow::anyhow!("{}: line {}: not an event: {e}", path.display(), i + 1)
+            let r: LogRecord = serde_json::from_str(line).map_err(|e| {
+                MonitorError::malformed(path, format!("line {}: not an event: {e}", i + 1))
             })?;
-            if v.get("event").and_then(|x| x.as_str()).is_none() {
-                anyhow::bail!("{}: line {}: no \"event\" field", path.display(), i + 1);
-            }
-            let e = ev_of(&v);
+            let e = ev_of_record(&r);
             if !e.t.is_finite() {
-                anyhow::bail!("{}: line {}: no time \"t\"", path.display(), i + 1);
+                return Err(MonitorError::malformed(
+                    path,
+                    format!("line {}: no time \"t\"", i + 1),
+                ));
             }
             d.events.push(e);
         }
@@ -178,20 +200,23 @@ impl RunData {
     }
 
     /// Reads an MCAP recording of `weldcell monitor --record` / `weldcell run --record`.
-    pub fn from_mcap(bytes: &[u8], path: &Path) -> anyhow::Result<RunData> {
+    pub fn from_mcap(bytes: &[u8], path: &Path) -> Result<RunData, MonitorError> {
         let mut d = RunData { continuous: true, ..RunData::default() };
         let mut last: Vec<Option<(Span, f64)>> = Vec::new();
         let stream = mcap::MessageStream::new(bytes)
-            .map_err(|e| anyhow::anyhow!("{}: not an MCAP file: {e}", path.display()))?;
+            .map_err(|e| MonitorError::malformed(path, format!("not an MCAP file: {e}")))?;
         let mut t_end = 0.0f64;
         for m in stream {
-            let m = m.map_err(|e| anyhow::anyhow!("{}: corrupt MCAP: {e}", path.display()))?;
+            let m = m.map_err(|e| MonitorError::malformed(path, format!("corrupt MCAP: {e}")))?;
             let topic = m.channel.topic.as_str();
             if topic != "/weldcell/status" && topic != "/weldcell/events" {
                 continue;
             }
             let v: serde_json::Value = serde_json::from_slice(&m.data).map_err(|e| {
-                anyhow::anyhow!("{}: {topic} message {}: not JSON: {e}", path.display(), m.sequence)
+                MonitorError::malformed(
+                    path,
+                    format!("{topic} message {}: not JSON: {e}", m.sequence),
+                )
             })?;
             if topic == "/weldcell/events" {
                 d.events.push(ev_of(&v));
@@ -264,11 +289,11 @@ impl RunData {
     }
 
     /// The clearance plot (SVG).
-    pub fn clearance_svg(&self) -> anyhow::Result<String> {
+    pub fn clearance_svg(&self) -> Result<String, MonitorError> {
         let mut s = String::new();
         {
             let root = SVGBackend::with_string(&mut s, (1000, 480)).into_drawing_area();
-            let e = |x: &dyn std::fmt::Display| anyhow::anyhow!("plot: {x}");
+            let e = |x: &dyn std::fmt::Display| MonitorError::Plot(x.to_string());
             root.fill(&WHITE).map_err(|x| e(&x))?;
             let t_max = self
                 .events
@@ -366,13 +391,13 @@ impl RunData {
     }
 
     /// The Gantt chart (SVG): one row per robot.
-    pub fn gantt_svg(&self) -> anyhow::Result<String> {
+    pub fn gantt_svg(&self) -> Result<String, MonitorError> {
         let mut s = String::new();
         {
             let n = self.robots.len().max(1);
             let root =
                 SVGBackend::with_string(&mut s, (1000, 120 + 60 * n as u32)).into_drawing_area();
-            let e = |x: &dyn std::fmt::Display| anyhow::anyhow!("plot: {x}");
+            let e = |x: &dyn std::fmt::Display| MonitorError::Plot(x.to_string());
             root.fill(&WHITE).map_err(|x| e(&x))?;
             let t_max = self.spans.iter().map(|s| s.3).fold(1.0, f64::max);
             let names = self.robots.clone();
@@ -423,10 +448,10 @@ impl RunData {
     }
 }
 
-fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), MonitorError> {
     let tmp = path.with_extension("svg.part");
-    std::fs::write(&tmp, bytes).map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    std::fs::write(&tmp, bytes).map_err(MonitorError::io(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(MonitorError::io(path))?;
     Ok(())
 }
 
@@ -438,23 +463,23 @@ pub fn report(
     out: Option<&Path>,
     d_safe: f64,
     weld_time: f64,
-) -> anyhow::Result<serde_json::Value> {
-    let bytes = std::fs::read(input).map_err(|e| anyhow::anyhow!("{}: {e}", input.display()))?;
+) -> Result<serde_json::Value, MonitorError> {
+    let bytes = std::fs::read(input).map_err(MonitorError::io(input))?;
     let data = if bytes.starts_with(b"\x89MCAP") {
         RunData::from_mcap(&bytes, input)?
     } else {
         let text = std::str::from_utf8(&bytes).map_err(|_| {
-            anyhow::anyhow!("{}: neither an MCAP file nor a UTF-8 event log", input.display())
+            MonitorError::malformed(input, "neither an MCAP file nor a UTF-8 event log")
         })?;
         RunData::from_events(text, input, d_safe, weld_time)?
     };
     if data.events.is_empty() {
-        anyhow::bail!("{}: no events in it", input.display());
+        return Err(MonitorError::malformed(input, "no events in it"));
     }
     let dir: PathBuf = out
         .map(Path::to_path_buf)
         .unwrap_or_else(|| input.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf));
-    std::fs::create_dir_all(&dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+    std::fs::create_dir_all(&dir).map_err(MonitorError::io(&dir))?;
     let stem = input.file_stem().map_or_else(|| "run".into(), |s| s.to_string_lossy().to_string());
     let clearance = dir.join(format!("{stem}-clearance.svg"));
     let gantt = dir.join(format!("{stem}-gantt.svg"));

@@ -3,7 +3,9 @@
 
 use weldcell_proto::status::{EventSample, StatusSample, wall_ns};
 use weldcell_proto::wire::PoseSample;
-use weldcell_transport::{ice, zen};
+use weldcell_transport::{IceResult, ice, zen};
+
+use crate::MonitorError;
 
 /// One received sample, with the monitor's receipt time (Unix ns).
 #[derive(Clone, Copy, Debug)]
@@ -56,28 +58,22 @@ impl Source {
         connect: &[String],
         tls: Option<&std::path::Path>,
         poses: bool,
-    ) -> anyhow::Result<Source> {
+    ) -> Result<Source, MonitorError> {
         use zenoh::Wait;
         if connect.is_empty() {
-            let node =
-                ice::node("monitor", prefix).map_err(|e| anyhow::anyhow!("iceoryx2 node: {e}"))?;
-            let status = ice::status_service(&node, cell)
-                .map_err(|e| anyhow::anyhow!("status service: {e}"))?
+            let node = ice::node("monitor", prefix)?;
+            let status = ice::status_service(&node, cell)?
                 .subscriber_builder()
                 .create()
-                .map_err(|e| anyhow::anyhow!("status subscriber: {e:?}"))?;
-            let events = ice::event_service(&node, cell)
-                .map_err(|e| anyhow::anyhow!("event service: {e}"))?
+                .ice("status subscriber")?;
+            let events = ice::event_service(&node, cell)?
                 .subscriber_builder()
                 .create()
-                .map_err(|e| anyhow::anyhow!("event subscriber: {e:?}"))?;
+                .ice("event subscriber")?;
             let mut subs = Vec::new();
             if poses {
                 for r in 0..n {
-                    subs.push(
-                        ice::pose_subscriber(&node, cell, r)
-                            .map_err(|e| anyhow::anyhow!("pose subscriber: {e}"))?,
-                    );
+                    subs.push(ice::pose_subscriber(&node, cell, r)?);
                 }
             }
             Ok(Source::Ice { node, status, events, poses: subs })
@@ -87,11 +83,15 @@ impl Source {
                 Some(dir) => zen::Tls::new(dir, "monitor")
                     .and_then(|t| zen::secure_config(&[], connect, Some(&t), None)),
             }
-            .map_err(|e| anyhow::anyhow!(e))?;
-            let session =
-                zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("zenoh session: {e}"))?;
+            .map_err(MonitorError::Config)?;
+            let session = zenoh::open(cfg)
+                .wait()
+                .map_err(|e| MonitorError::Zenoh { what: "session", detail: e.to_string() })?;
             let sub = |k: String| {
-                session.declare_subscriber(k).wait().map_err(|e| anyhow::anyhow!("zenoh: {e}"))
+                session
+                    .declare_subscriber(k)
+                    .wait()
+                    .map_err(|e| MonitorError::Zenoh { what: "subscriber", detail: e.to_string() })
             };
             let status = sub(zen::status_key(cell))?;
             let events = sub(zen::event_key(cell))?;
@@ -103,17 +103,17 @@ impl Source {
 
     /// Everything received since the last call, each with its receipt time; samples that fail
     /// their checks are counted in `corrupt`, never returned.
-    pub fn poll(&self, out: &mut Vec<(u64, Msg)>, corrupt: &mut u64) -> anyhow::Result<()> {
+    pub fn poll(&self, out: &mut Vec<(u64, Msg)>, corrupt: &mut u64) -> Result<(), MonitorError> {
         match self {
             Source::Ice { status, events, poses, .. } => {
-                while let Some(s) = status.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+                while let Some(s) = status.receive().ice("status receive")? {
                     let v: StatusSample = *s;
                     match v.verify() {
                         Ok(()) => out.push((wall_ns(), Msg::Status(v))),
                         Err(_) => *corrupt += 1,
                     }
                 }
-                while let Some(s) = events.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+                while let Some(s) = events.receive().ice("event receive")? {
                     let v: EventSample = *s;
                     match v.verify() {
                         Ok(()) => out.push((wall_ns(), Msg::Event(v))),
@@ -121,7 +121,7 @@ impl Source {
                     }
                 }
                 for p in poses {
-                    while let Some(s) = p.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+                    while let Some(s) = p.receive().ice("pose receive")? {
                         let v: PoseSample = *s;
                         match v.verify() {
                             Ok(()) => out.push((wall_ns(), Msg::Pose(v))),

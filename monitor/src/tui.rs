@@ -24,9 +24,9 @@ pub fn run(
     src: &Source,
     view: &mut View,
     mut feed: impl FnMut(u64, &crate::source::Msg),
-) -> anyhow::Result<()> {
+) -> Result<(), crate::MonitorError> {
     let mut term = ratatui::init();
-    let res = (|| -> anyhow::Result<()> {
+    let res = (|| -> Result<(), crate::MonitorError> {
         let mut buf = Vec::new();
         let mut corrupt = 0;
         let mut last_draw: Option<Instant> = None;

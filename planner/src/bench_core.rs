@@ -24,6 +24,7 @@ use std::time::Instant;
 use weldcell_model::Cell;
 use weldcell_model::clearance::{WorkpieceParts, robot_robot, robot_workpiece};
 use weldcell_model::robot::PosedRobot;
+use weldcell_model::stats::{median, percentile};
 use weldcell_proto::Plan;
 use weldcell_safety::gates::{gates_of_plan, robot_indices};
 use weldcell_safety::{Config, Motion};
@@ -41,21 +42,14 @@ pub enum BenchCoreError {
     Robots(usize),
 }
 
-fn percentile(sorted: &[u64], q: f64) -> u64 {
-    if sorted.is_empty() {
-        return 0;
-    }
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
-}
-
 /// A table row of `sorted` (ns): p50, p99, p99.9, max.
 fn timing_row(s: &mut String, label: &str, sorted: &[u64]) {
     let _ = writeln!(
         s,
         "| {label} | {} | {} | {} | {} |",
-        percentile(sorted, 0.5),
-        percentile(sorted, 0.99),
-        percentile(sorted, 0.999),
+        percentile(sorted, 0.5).unwrap_or(0),
+        percentile(sorted, 0.99).unwrap_or(0),
+        percentile(sorted, 0.999).unwrap_or(0),
         sorted.last().copied().unwrap_or(0)
     );
 }
@@ -79,11 +73,6 @@ impl Evictor {
         }
         black_box(&self.buf);
     }
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
 /// What runs between two decisions in the replays after the first, each one a row of moved
@@ -270,7 +259,7 @@ pub fn bench_core(
     let _ = writeln!(s, "|---|---:|---:|{}", if evict > 0 { "---:|---:|" } else { "" });
     for ((name, calls, mut v), cold) in rows.into_iter().zip(&cold_parts) {
         let cold = if evict > 0 {
-            format!(" {} | {} |", cold.len(), percentile(cold, 0.5))
+            format!(" {} | {} |", cold.len(), percentile(cold, 0.5).unwrap_or(0))
         } else {
             String::new()
         };

@@ -13,7 +13,8 @@
 //!   table ([`conflicts`]) in the fitness, gates the plan by its coordination diagram
 //!   ([`coordination`]), checks candidates under the coordinator's own core ([`simulate`]) and
 //!   writes the plan file; [`export`] turns it into RAPID modules and joint trajectories.
-//! - [`bench_core`]: the safety core's time per decision on a plan's poses.
+//! - [`bench_core`]: the safety core's time per decision on a plan's poses; [`synthetic`]:
+//!   cells of the default workpiece family with any number of joints, for scaling benchmarks.
 
 pub mod bench_core;
 pub mod cellplan;
@@ -26,4 +27,5 @@ pub mod moves;
 pub mod report;
 pub mod search;
 pub mod simulate;
+pub mod synthetic;
 pub mod tsp;

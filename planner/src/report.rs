@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use weldcell_model::Cell;
 use weldcell_model::geometry::P3;
+use weldcell_model::stats::median;
 
 use crate::costs::{CostModel, CostParams, Node, compute, grid_params};
 use crate::grid::{GridError, VoxelGrid};
@@ -73,14 +74,6 @@ pub fn blocked_pairs(cell: &Cell, grid: &VoxelGrid, aco_p: &AcoParams) -> Vec<Pa
         }
     }
     out
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn grid_line(s: &mut String, grid: &VoxelGrid, gp: &crate::grid::GridParams) {

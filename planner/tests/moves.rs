@@ -2,7 +2,7 @@
 //! independent dense re-check, the oracle below: it poses the capsules with its own forward
 //! kinematics (the URDF chain's origins and axes composed here, not `Chain::link_poses` or
 //! `Robot::pose_capsules`), follows each path as the agents execute it (linear joint
-//! interpolation between the path's samples, `robot_agents::Piece::at`), subdivided until no
+//! interpolation between the path's samples, `weldcell_safety::timeline::Piece::at`), subdivided until no
 //! capsule end and not the TCP moves more than 1 mm between samples (so no point of a capsule
 //! does: a capsule is rigid), and tests every capsule grown by `d_ws` against the exact mesh
 //! as a parry3d-f64 `TriMesh` (`query::intersection_test`, no distances, no model clearance

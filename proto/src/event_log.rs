@@ -109,7 +109,7 @@ pub enum LogEvent {
         t: f64,
         /// The robot.
         robot: String,
-        /// Why: `clock` or `speed`.
+        /// Why: `clock` (its clock runs off ours) or `impossible_motion`.
         reason: String,
     },
     /// An operator command was applied.

@@ -41,11 +41,13 @@
 //! @40 (distance, clearance or smallest distance, m; NaN none), limit f64 @48 (m; NaN none),
 //! count u64 @56 (welds done for `weld_done`, the episode number for `violation`), crc32 of bytes
 //! 0..64 u32 @64, padding u32 @68.
+//!
+//! [`WIRE_VERSION`]: crate::wire::WIRE_VERSION
 
 #[cfg(feature = "shm")]
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::wire::{R, W, WIRE_VERSION, WireError};
+use crate::sample::{Reader, Sample, Writer, inherent_sample_methods};
 
 /// Robots a status sample has room for.
 pub const MAX_ROBOTS: usize = 4;
@@ -210,7 +212,7 @@ pub struct RobotStatus {
 #[cfg_attr(feature = "shm", derive(ZeroCopySend), type_name("weldcell::StatusSample"))]
 #[repr(C)]
 pub struct StatusSample {
-    /// [`WIRE_VERSION`].
+    /// [`WIRE_VERSION`](crate::wire::WIRE_VERSION).
     pub version: u16,
     /// 3.
     pub kind: u16,
@@ -263,9 +265,14 @@ pub const ENDED: u16 = 1;
 /// Flag: the run was interrupted.
 pub const INTERRUPTED: u16 = 2;
 
-impl StatusSample {
-    fn body(&self) -> W {
-        let mut w = W(Vec::with_capacity(STATUS_BYTES));
+impl Sample for StatusSample {
+    const BYTES: usize = STATUS_BYTES;
+    const KIND: u16 = 3;
+    /// Robot `k`'s padding, at 136 + 48k + 3 and + 12..16.
+    const PADDING: &'static [(usize, usize)] =
+        &[(139, 1), (148, 4), (187, 1), (196, 4), (235, 1), (244, 4), (283, 1), (292, 4)];
+
+    fn write(&self, w: &mut Writer) {
         w.u16(self.version);
         w.u16(self.kind);
         w.u16(self.n_robots);
@@ -306,64 +313,12 @@ impl StatusSample {
                 w.f64(v);
             }
         }
-        w
-    }
-
-    /// Sets version, kind, padding and the CRC.
-    #[must_use]
-    pub fn sealed(mut self) -> StatusSample {
-        self.version = WIRE_VERSION;
-        self.kind = 3;
-        self.pad = 0;
-        for r in &mut self.robots {
-            r.pad0 = 0;
-            r.pad1 = 0;
-        }
-        self.crc = crc32fast::hash(&self.body().0);
-        self
-    }
-
-    /// Checks version, kind, ranges, padding and CRC.
-    pub fn verify(&self) -> Result<(), WireError> {
-        if self.version != WIRE_VERSION {
-            return Err(WireError::Version(self.version));
-        }
-        if self.kind != 3 {
-            return Err(WireError::Kind(self.kind));
-        }
-        if self.pad != 0
-            || self.n_robots as usize > MAX_ROBOTS
-            || self.flags > 3
-            || self.robots.iter().any(|r| {
-                r.pad0 != 0
-                    || r.pad1 != 0
-                    || RobotState::from_u8(r.state).is_none()
-                    || (r.lease > 2 && r.lease != NONE)
-            })
-        {
-            return Err(WireError::Malformed);
-        }
-        if crc32fast::hash(&self.body().0) != self.crc {
-            return Err(WireError::Crc);
-        }
-        Ok(())
-    }
-
-    /// The Zenoh encoding.
-    pub fn encode(&self) -> Vec<u8> {
-        let mut w = self.body();
         w.u32(self.crc);
         w.u32(self.pad);
-        w.0
     }
 
-    /// Strict decoding.
-    pub fn decode(b: &[u8]) -> Result<StatusSample, WireError> {
-        if b.len() != STATUS_BYTES {
-            return Err(WireError::Length(b.len()));
-        }
-        let mut r = R(b, 0);
-        let mut s = StatusSample {
+    fn read(r: &mut Reader<'_>) -> Self {
+        StatusSample {
             version: r.u16(),
             kind: r.u16(),
             n_robots: r.u16(),
@@ -384,10 +339,7 @@ impl StatusSample {
             min_gun_clearance: r.f64(),
             d_safe: r.f64(),
             margin: r.f64(),
-            ..Default::default()
-        };
-        for k in 0..MAX_ROBOTS {
-            s.robots[k] = RobotStatus {
+            robots: std::array::from_fn(|_| RobotStatus {
                 state: r.u8(),
                 lease: r.u8(),
                 waiting_for: r.u8(),
@@ -399,21 +351,29 @@ impl StatusSample {
                 workpiece_clearance: r.f64(),
                 progress: r.f64(),
                 remaining: r.f64(),
-            };
+            }),
+            crc: r.u32(),
+            pad: r.u32(),
         }
-        s.crc = r.u32();
-        s.pad = r.u32();
-        s.verify()?;
-        Ok(s)
+    }
+
+    fn fields_valid(&self) -> bool {
+        self.n_robots as usize <= MAX_ROBOTS
+            && self.flags <= 3
+            && self.robots.iter().all(|r| {
+                RobotState::from_u8(r.state).is_some() && (r.lease <= 2 || r.lease == NONE)
+            })
     }
 }
+
+inherent_sample_methods!(StatusSample);
 
 /// One cell event.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 #[cfg_attr(feature = "shm", derive(ZeroCopySend), type_name("weldcell::EventSample"))]
 #[repr(C)]
 pub struct EventSample {
-    /// [`WIRE_VERSION`].
+    /// [`WIRE_VERSION`](crate::wire::WIRE_VERSION).
     pub version: u16,
     /// 4.
     pub kind: u16,
@@ -445,9 +405,12 @@ pub struct EventSample {
     pub pad1: u32,
 }
 
-impl EventSample {
-    fn body(&self) -> W {
-        let mut w = W(Vec::with_capacity(EVENT_BYTES));
+impl Sample for EventSample {
+    const BYTES: usize = EVENT_BYTES;
+    const KIND: u16 = 4;
+    const PADDING: &'static [(usize, usize)] = &[(7, 1)];
+
+    fn write(&self, w: &mut Writer) {
         w.u16(self.version);
         w.u16(self.kind);
         w.u8(self.event);
@@ -460,57 +423,12 @@ impl EventSample {
         w.f64(self.value);
         w.f64(self.limit);
         w.u64(self.count);
-        w
-    }
-
-    /// Sets version, kind, padding and the CRC.
-    #[must_use]
-    pub fn sealed(mut self) -> EventSample {
-        self.version = WIRE_VERSION;
-        self.kind = 4;
-        self.pad0 = 0;
-        self.pad1 = 0;
-        self.crc = crc32fast::hash(&self.body().0);
-        self
-    }
-
-    /// Checks version, kind, event kind, padding and CRC.
-    pub fn verify(&self) -> Result<(), WireError> {
-        if self.version != WIRE_VERSION {
-            return Err(WireError::Version(self.version));
-        }
-        if self.kind != 4 {
-            return Err(WireError::Kind(self.kind));
-        }
-        if self.pad0 != 0 || self.pad1 != 0 || EventKind::from_u8(self.event).is_none() {
-            return Err(WireError::Malformed);
-        }
-        if crc32fast::hash(&self.body().0) != self.crc {
-            return Err(WireError::Crc);
-        }
-        Ok(())
-    }
-
-    /// The event's kind (valid after [`EventSample::verify`]).
-    pub fn event_kind(&self) -> Option<EventKind> {
-        EventKind::from_u8(self.event)
-    }
-
-    /// The Zenoh encoding.
-    pub fn encode(&self) -> Vec<u8> {
-        let mut w = self.body();
         w.u32(self.crc);
         w.u32(self.pad1);
-        w.0
     }
 
-    /// Strict decoding.
-    pub fn decode(b: &[u8]) -> Result<EventSample, WireError> {
-        if b.len() != EVENT_BYTES {
-            return Err(WireError::Length(b.len()));
-        }
-        let mut r = R(b, 0);
-        let s = EventSample {
+    fn read(r: &mut Reader<'_>) -> Self {
+        EventSample {
             version: r.u16(),
             kind: r.u16(),
             event: r.u8(),
@@ -526,9 +444,20 @@ impl EventSample {
             count: r.u64(),
             crc: r.u32(),
             pad1: r.u32(),
-        };
-        s.verify()?;
-        Ok(s)
+        }
+    }
+
+    fn fields_valid(&self) -> bool {
+        EventKind::from_u8(self.event).is_some()
+    }
+}
+
+inherent_sample_methods!(EventSample);
+
+impl EventSample {
+    /// The event's kind (valid after [`EventSample::verify`]).
+    pub fn event_kind(&self) -> Option<EventKind> {
+        EventKind::from_u8(self.event)
     }
 }
 

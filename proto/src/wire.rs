@@ -44,9 +44,13 @@
 //! operator tool's), seq u64 @16, crc32 of bytes 0..24 u32 @24, padding u32 @28.
 //!
 //! Decoding is strict: a wrong length, version, kind, CRC or a non-zero padding byte is an error.
+//! The codec is the one every sample shares, [`Sample`]'s ([`crate::sample`]).
 
 #[cfg(feature = "shm")]
 use iceoryx2::prelude::ZeroCopySend;
+
+pub use crate::sample::Sample;
+use crate::sample::{Reader, Writer, inherent_sample_methods};
 
 /// Version of the wire samples.
 pub const WIRE_VERSION: u16 = 2;
@@ -117,59 +121,23 @@ pub struct OperatorSample {
     pub pad: u32,
 }
 
-impl OperatorSample {
-    fn body(&self) -> W {
-        let mut w = W(Vec::with_capacity(OPERATOR_BYTES));
+impl Sample for OperatorSample {
+    const BYTES: usize = OPERATOR_BYTES;
+    const KIND: u16 = 5;
+    const PADDING: &'static [(usize, usize)] = &[];
+
+    fn write(&self, w: &mut Writer) {
         w.u16(self.version);
         w.u16(self.kind);
         w.u32(self.command);
         w.u64(self.session);
         w.u64(self.seq);
-        w
-    }
-
-    /// Sets version, kind and the CRC.
-    #[must_use]
-    pub fn sealed(mut self) -> OperatorSample {
-        self.version = WIRE_VERSION;
-        self.kind = 5;
-        self.pad = 0;
-        self.crc = crc32fast::hash(&self.body().0);
-        self
-    }
-
-    /// Checks version, kind, command, padding and CRC.
-    pub fn verify(&self) -> Result<(), WireError> {
-        if self.version != WIRE_VERSION {
-            return Err(WireError::Version(self.version));
-        }
-        if self.kind != 5 {
-            return Err(WireError::Kind(self.kind));
-        }
-        if self.pad != 0 || !(1..=3).contains(&self.command) {
-            return Err(WireError::Malformed);
-        }
-        if crc32fast::hash(&self.body().0) != self.crc {
-            return Err(WireError::Crc);
-        }
-        Ok(())
-    }
-
-    /// The Zenoh encoding.
-    pub fn encode(&self) -> Vec<u8> {
-        let mut w = self.body();
         w.u32(self.crc);
         w.u32(self.pad);
-        w.0
     }
 
-    /// Strict decoding.
-    pub fn decode(b: &[u8]) -> Result<OperatorSample, WireError> {
-        if b.len() != OPERATOR_BYTES {
-            return Err(WireError::Length(b.len()));
-        }
-        let mut r = R(b, 0);
-        let s = OperatorSample {
+    fn read(r: &mut Reader<'_>) -> Self {
+        OperatorSample {
             version: r.u16(),
             kind: r.u16(),
             command: r.u32(),
@@ -177,11 +145,15 @@ impl OperatorSample {
             seq: r.u64(),
             crc: r.u32(),
             pad: r.u32(),
-        };
-        s.verify()?;
-        Ok(s)
+        }
+    }
+
+    fn fields_valid(&self) -> bool {
+        (1..=3).contains(&self.command)
     }
 }
+
+inherent_sample_methods!(OperatorSample);
 
 /// What a robot is doing.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -310,64 +282,19 @@ pub enum WireError {
     Malformed,
 }
 
-pub(crate) struct W(pub(crate) Vec<u8>);
-impl W {
-    pub(crate) fn u8(&mut self, v: u8) {
-        self.0.push(v);
-    }
-    pub(crate) fn u16(&mut self, v: u16) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    pub(crate) fn u32(&mut self, v: u32) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    pub(crate) fn u64(&mut self, v: u64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    pub(crate) fn f64(&mut self, v: f64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-}
+impl Sample for PoseSample {
+    const BYTES: usize = POSE_BYTES;
+    const KIND: u16 = 1;
+    const PADDING: &'static [(usize, usize)] = &[(137, 7)];
 
-pub(crate) struct R<'a>(pub(crate) &'a [u8], pub(crate) usize);
-impl R<'_> {
-    pub(crate) fn take<const N: usize>(&mut self) -> [u8; N] {
-        let mut a = [0u8; N];
-        a.copy_from_slice(&self.0[self.1..self.1 + N]);
-        self.1 += N;
-        a
-    }
-    pub(crate) fn u8(&mut self) -> u8 {
-        self.take::<1>()[0]
-    }
-    pub(crate) fn u16(&mut self) -> u16 {
-        u16::from_le_bytes(self.take())
-    }
-    pub(crate) fn u32(&mut self) -> u32 {
-        u32::from_le_bytes(self.take())
-    }
-    pub(crate) fn u64(&mut self) -> u64 {
-        u64::from_le_bytes(self.take())
-    }
-    pub(crate) fn f64(&mut self) -> f64 {
-        f64::from_le_bytes(self.take())
-    }
-}
-
-impl PoseSample {
-    fn body(&self) -> W {
-        let mut w = W(Vec::with_capacity(POSE_BYTES));
+    fn write(&self, w: &mut Writer) {
         w.u16(self.version);
         w.u16(self.kind);
         w.u32(self.robot);
-        w.u64(self.session);
-        w.u64(self.seq);
-        w.u64(self.t_ns);
-        w.u64(self.lease_seq);
-        for v in self.q {
-            w.f64(v);
+        for v in [self.session, self.seq, self.t_ns, self.lease_seq] {
+            w.u64(v);
         }
-        for v in self.tcp {
+        for v in self.q.into_iter().chain(self.tcp) {
             w.f64(v);
         }
         w.f64(self.progress);
@@ -375,55 +302,13 @@ impl PoseSample {
         w.u32(self.task);
         w.u32(self.welds_done);
         w.u8(self.state);
-        for b in self.pad0 {
-            w.u8(b);
-        }
-        w
-    }
-
-    /// Sets version, kind and the CRC; returns the sample ready to send.
-    #[must_use]
-    pub fn sealed(mut self) -> PoseSample {
-        self.version = WIRE_VERSION;
-        self.kind = 1;
-        self.pad0 = [0; 7];
-        self.pad1 = 0;
-        self.crc = crc32fast::hash(&self.body().0);
-        self
-    }
-
-    /// Checks version, kind, padding and CRC of a sample read from shared memory.
-    pub fn verify(&self) -> Result<(), WireError> {
-        if self.version != WIRE_VERSION {
-            return Err(WireError::Version(self.version));
-        }
-        if self.kind != 1 {
-            return Err(WireError::Kind(self.kind));
-        }
-        if self.pad0 != [0; 7] || self.pad1 != 0 || MotionState::from_u8(self.state).is_none() {
-            return Err(WireError::Malformed);
-        }
-        if crc32fast::hash(&self.body().0) != self.crc {
-            return Err(WireError::Crc);
-        }
-        Ok(())
-    }
-
-    /// The Zenoh encoding.
-    pub fn encode(&self) -> Vec<u8> {
-        let mut w = self.body();
+        w.bytes(&self.pad0);
         w.u32(self.crc);
         w.u32(self.pad1);
-        w.0
     }
 
-    /// Strict decoding of the Zenoh encoding.
-    pub fn decode(b: &[u8]) -> Result<PoseSample, WireError> {
-        if b.len() != POSE_BYTES {
-            return Err(WireError::Length(b.len()));
-        }
-        let mut r = R(b, 0);
-        let mut s = PoseSample {
+    fn read(r: &mut Reader<'_>) -> Self {
+        PoseSample {
             version: r.u16(),
             kind: r.u16(),
             robot: r.u32(),
@@ -431,93 +316,49 @@ impl PoseSample {
             seq: r.u64(),
             t_ns: r.u64(),
             lease_seq: r.u64(),
-            ..Default::default()
-        };
-        for v in &mut s.q {
-            *v = r.f64();
+            q: std::array::from_fn(|_| r.f64()),
+            tcp: std::array::from_fn(|_| r.f64()),
+            progress: r.f64(),
+            remaining: r.f64(),
+            task: r.u32(),
+            welds_done: r.u32(),
+            state: r.u8(),
+            pad0: r.take(),
+            crc: r.u32(),
+            pad1: r.u32(),
         }
-        for v in &mut s.tcp {
-            *v = r.f64();
-        }
-        s.progress = r.f64();
-        s.remaining = r.f64();
-        s.task = r.u32();
-        s.welds_done = r.u32();
-        s.state = r.u8();
-        s.pad0 = r.take();
-        s.crc = r.u32();
-        s.pad1 = r.u32();
-        s.verify()?;
-        Ok(s)
+    }
+
+    fn fields_valid(&self) -> bool {
+        MotionState::from_u8(self.state).is_some()
     }
 }
 
-impl LeaseSample {
-    fn body(&self) -> W {
-        let mut w = W(Vec::with_capacity(LEASE_BYTES));
+inherent_sample_methods!(PoseSample);
+
+impl Sample for LeaseSample {
+    const BYTES: usize = LEASE_BYTES;
+    const KIND: u16 = 2;
+    const PADDING: &'static [(usize, usize)] = &[(25, 7)];
+
+    fn write(&self, w: &mut Writer) {
         w.u16(self.version);
         w.u16(self.kind);
         w.u32(self.robot);
         w.u64(self.session);
         w.u64(self.seq);
         w.u8(self.command);
-        for b in self.pad0 {
-            w.u8(b);
-        }
+        w.bytes(&self.pad0);
         w.u64(self.duration_ns);
         w.u64(self.basis_t_ns);
         w.u64(self.agent_session);
         w.f64(self.speed);
-        w
-    }
-
-    /// Sets version, kind and the CRC.
-    #[must_use]
-    pub fn sealed(mut self) -> LeaseSample {
-        self.version = WIRE_VERSION;
-        self.kind = 2;
-        self.pad0 = [0; 7];
-        self.pad1 = 0;
-        self.crc = crc32fast::hash(&self.body().0);
-        self
-    }
-
-    /// Checks version, kind, command, padding and CRC.
-    pub fn verify(&self) -> Result<(), WireError> {
-        if self.version != WIRE_VERSION {
-            return Err(WireError::Version(self.version));
-        }
-        if self.kind != 2 {
-            return Err(WireError::Kind(self.kind));
-        }
-        if self.pad0 != [0; 7]
-            || self.pad1 != 0
-            || self.command > 3
-            || !(0.0..=1.0).contains(&self.speed)
-        {
-            return Err(WireError::Malformed);
-        }
-        if crc32fast::hash(&self.body().0) != self.crc {
-            return Err(WireError::Crc);
-        }
-        Ok(())
-    }
-
-    /// The Zenoh encoding.
-    pub fn encode(&self) -> Vec<u8> {
-        let mut w = self.body();
         w.u32(self.crc);
         w.u32(self.pad1);
-        w.0
     }
 
-    /// Strict decoding.
-    pub fn decode(b: &[u8]) -> Result<LeaseSample, WireError> {
-        if b.len() != LEASE_BYTES {
-            return Err(WireError::Length(b.len()));
-        }
-        let mut r = R(b, 0);
-        let s = LeaseSample {
+    fn read(r: &mut Reader<'_>) -> Self {
+        LeaseSample {
             version: r.u16(),
             kind: r.u16(),
             robot: r.u32(),
@@ -531,11 +372,15 @@ impl LeaseSample {
             speed: r.f64(),
             crc: r.u32(),
             pad1: r.u32(),
-        };
-        s.verify()?;
-        Ok(s)
+        }
+    }
+
+    fn fields_valid(&self) -> bool {
+        self.command <= 3 && (0.0..=1.0).contains(&self.speed)
     }
 }
+
+inherent_sample_methods!(LeaseSample);
 
 #[cfg(test)]
 mod tests {

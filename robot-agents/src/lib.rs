@@ -10,7 +10,7 @@
 //! lease after receipt, so no two clocks need to agree. Between two ticks the robot advances
 //! only for the part of the interval its lease covered (a descheduled agent does not jump ahead
 //! on an expired lease). On `Hold` it decelerates to a stop on its path, its speed falling
-//! linearly to zero over [`HOLD_STOP_TIME`] (the coordinator's margin budgets that stopping
+//! linearly to zero over [`HOLD_STOP_TIME`](weldcell_safety::timeline::HOLD_STOP_TIME) (the coordinator's margin budgets that stopping
 //! time); on `Stop` or expiry it stops where it is (an emergency stop: the simulated arm
 //! stands at once, short of where any braking would bring it). A weld once started burns to its end in place whatever the lease (the gun stands
 //! still while it welds); only the end of the cell, or a restart, cuts it: interrupted,
@@ -31,11 +31,13 @@
 //! (at most half a ramp time, 25 ms by default, later per resume).
 
 pub mod command_filter;
+mod error;
 mod link;
 mod plan_fetch;
 mod run;
 mod state;
 
+pub use error::{AgentError, StateError};
 pub use plan_fetch::fetch_plan;
 pub use run::run;
 pub use state::ArmState;

@@ -3,10 +3,17 @@
 use std::time::{Duration, Instant};
 
 use weldcell_model::Cell;
-use weldcell_proto::wire::{LeaseSample, PoseSample};
-use weldcell_transport::{ice, zen};
+use weldcell_proto::wire::{LeaseSample, PoseSample, WireError};
+use weldcell_transport::{IceResult, ice, zen};
 
-use crate::AgentArgs;
+use crate::{AgentArgs, AgentError};
+
+/// A received lease: decoded and verified, or why it was rejected.
+pub(crate) type Received = Result<LeaseSample, WireError>;
+
+/// Ctrl-C or SIGTERM arrived while the agent waited for its next tick.
+#[derive(Debug)]
+pub(crate) struct Interrupted;
 
 /// The agent's transport: iceoryx2 on the same host, Zenoh to a remote coordinator.
 #[allow(clippy::large_enum_variant)] // one per process
@@ -34,26 +41,20 @@ pub(crate) enum Link {
 }
 
 impl Link {
-    pub(crate) fn open(cell: &Cell, r: usize, args: &AgentArgs) -> anyhow::Result<Link> {
+    pub(crate) fn open(cell: &Cell, r: usize, args: &AgentArgs) -> Result<Link, AgentError> {
         use zenoh::Wait;
         if args.connect.is_empty() {
-            let node = ice::node(&format!("agent_{}", args.robot), &args.prefix)
-                .map_err(|e| anyhow::anyhow!("iceoryx2 node: {e}"))?;
-            let publisher = ice::pose_publisher(&node, &cell.name, r)
-                .map_err(|e| anyhow::anyhow!("pose publisher: {e}"))?;
-            let commands = ice::command_subscriber(&node, &cell.name, r)
-                .map_err(|e| anyhow::anyhow!("command subscriber: {e}"))?;
-            let wake = ice::wake_service(&node, &cell.name)
-                .map_err(|e| anyhow::anyhow!("wake service: {e}"))?;
-            let notifier =
-                wake.notifier_builder().create().map_err(|e| anyhow::anyhow!("notifier: {e:?}"))?;
+            let node = ice::node(&format!("agent_{}", args.robot), &args.prefix)?;
+            let publisher = ice::pose_publisher(&node, &cell.name, r)?;
+            let commands = ice::command_subscriber(&node, &cell.name, r)?;
+            let wake = ice::wake_service(&node, &cell.name)?;
+            let notifier = wake.notifier_builder().create().ice("wake notifier")?;
             let leased = match &args.latency {
                 Some(_) => Some(
-                    ice::lease_event_service(&node, &cell.name, r)
-                        .map_err(|e| anyhow::anyhow!("lease event service: {e}"))?
+                    ice::lease_event_service(&node, &cell.name, r)?
                         .listener_builder()
                         .create()
-                        .map_err(|e| anyhow::anyhow!("lease listener: {e:?}"))?,
+                        .ice("lease listener")?,
                 ),
                 None => None,
             };
@@ -64,61 +65,58 @@ impl Link {
                 Some(dir) => zen::Tls::new(dir, &zen::agent_role(&args.robot))
                     .and_then(|t| zen::secure_config(&[], &args.connect, Some(&t), None)),
             }
-            .map_err(|e| anyhow::anyhow!(e))?;
-            let session =
-                zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("zenoh session: {e}"))?;
+            .map_err(AgentError::Config)?;
+            let session = zenoh::open(cfg).wait().map_err(AgentError::zenoh("zenoh session"))?;
             let publisher = session
                 .declare_publisher(zen::pose_key(&cell.name, r))
                 .wait()
-                .map_err(|e| anyhow::anyhow!("zenoh publisher: {e}"))?;
+                .map_err(AgentError::zenoh("zenoh publisher"))?;
             let commands = session
                 .declare_subscriber(zen::command_key(&cell.name, r))
                 .wait()
-                .map_err(|e| anyhow::anyhow!("zenoh subscriber: {e}"))?;
+                .map_err(AgentError::zenoh("zenoh subscriber"))?;
             let token = session
                 .liveliness()
                 .declare_token(zen::alive_key(&cell.name, "agent", &args.robot))
                 .wait()
-                .map_err(|e| anyhow::anyhow!("zenoh liveliness: {e}"))?;
+                .map_err(AgentError::zenoh("zenoh liveliness"))?;
             Ok(Link::Zen { _session: session, publisher, commands, _token: token })
         }
     }
 
-    /// Received leases: `Ok` decoded and verified, `Err` rejected.
-    pub(crate) fn receive(&self) -> anyhow::Result<Vec<Result<LeaseSample, ()>>> {
+    /// Received leases: `Ok` decoded and verified, `Err` rejected (and why).
+    pub(crate) fn receive(&self) -> Result<Vec<Received>, AgentError> {
         let mut out = Vec::new();
         match self {
             Link::Ice { commands, .. } => {
-                while let Some(s) =
-                    commands.receive().map_err(|e| anyhow::anyhow!("receive: {e:?}"))?
-                {
+                while let Some(s) = commands.receive().ice("command receive")? {
                     let l: LeaseSample = *s;
-                    out.push(l.verify().map(|_| l).map_err(|_| ()));
+                    out.push(l.verify().map(|_| l));
                 }
             }
             Link::Zen { commands, .. } => {
                 while let Ok(Some(s)) = commands.try_recv() {
-                    out.push(LeaseSample::decode(&s.payload().to_bytes()).map_err(|_| ()));
+                    out.push(LeaseSample::decode(&s.payload().to_bytes()));
                 }
             }
         }
         Ok(out)
     }
 
-    pub(crate) fn send(&self, p: &PoseSample) -> anyhow::Result<()> {
+    pub(crate) fn send(&self, p: &PoseSample) -> Result<(), AgentError> {
         use zenoh::Wait;
         match self {
             Link::Ice { publisher, notifier, .. } => {
                 publisher
                     .loan_uninit()
-                    .map_err(|e| anyhow::anyhow!("loan: {e:?}"))?
+                    .ice("pose loan")?
                     .write_payload(*p)
                     .send()
-                    .map_err(|e| anyhow::anyhow!("send: {e:?}"))?;
+                    .ice("pose send")?;
                 let _ = notifier.notify_with_custom_event_id(ice::POSE_PUBLISHED);
             }
             Link::Zen { publisher, .. } => {
-                publisher.put(p.encode()).wait().map_err(|e| anyhow::anyhow!("zenoh put: {e}"))?
+                publisher.put(p.encode()).wait().map_err(AgentError::zenoh("zenoh put"))?
             }
         }
         Ok(())
@@ -126,18 +124,17 @@ impl Link {
 
     /// Waits up to `d` for leases, woken by their arrival (iceoryx2: the coordinator's lease
     /// event; Zenoh: the subscriber's channel), and returns what came.
-    pub(crate) fn wait_lease(&self, d: Duration) -> anyhow::Result<Vec<Result<LeaseSample, ()>>> {
+    pub(crate) fn wait_lease(&self, d: Duration) -> Result<Vec<Received>, AgentError> {
         match self {
             Link::Ice { leased: Some(l), .. } => {
-                l.timed_wait(|_| {}, d).map_err(|e| anyhow::anyhow!("lease wait: {e:?}"))?;
+                l.timed_wait(|_| {}, d).ice("lease wait")?;
             }
             Link::Ice { node, .. } => {
                 let _ = node.wait(d);
             }
             Link::Zen { commands, .. } => {
                 if let Ok(Some(s)) = commands.recv_timeout(d) {
-                    let mut out =
-                        vec![LeaseSample::decode(&s.payload().to_bytes()).map_err(|_| ())];
+                    let mut out = vec![LeaseSample::decode(&s.payload().to_bytes())];
                     out.extend(self.receive()?);
                     return Ok(out);
                 }
@@ -146,17 +143,16 @@ impl Link {
         self.receive()
     }
 
-    pub(crate) fn wait(&self, d: Duration) -> anyhow::Result<()> {
+    /// Waits `d` (iceoryx2: in the node, which sees Ctrl-C and SIGTERM).
+    pub(crate) fn wait(&self, d: Duration) -> Result<(), Interrupted> {
         match self {
             // A stop/continue (SIGSTOP, SIGCONT) interrupts the wait too: only Ctrl-C or
             // SIGTERM end the agent.
             // (`termination_requested` consumes the signal: a `TerminationRequest` has seen it.)
             Link::Ice { node, .. } => match node.wait(d) {
-                Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) => {
-                    Err(anyhow::anyhow!("interrupted (SIGINT or SIGTERM)"))
-                }
+                Err(iceoryx2::node::NodeWaitFailure::TerminationRequest) => Err(Interrupted),
                 Err(_) if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() => {
-                    Err(anyhow::anyhow!("interrupted (SIGINT or SIGTERM)"))
+                    Err(Interrupted)
                 }
                 _ => Ok(()),
             },

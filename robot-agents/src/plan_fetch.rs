@@ -6,6 +6,8 @@ use weldcell_model::Cell;
 use weldcell_proto::plan::Plan;
 use weldcell_transport::zen;
 
+use crate::AgentError;
+
 /// Gets the plan from the coordinator over Zenoh (its queryable at
 /// [`zen::plan_key`]), retrying until `timeout` (s) so that an agent may start before its
 /// coordinator; the plan must be made for `cell` (its hash), as a plan file must.
@@ -15,40 +17,41 @@ pub fn fetch_plan(
     connect: &[String],
     tls: Option<&std::path::Path>,
     timeout: f64,
-) -> anyhow::Result<Plan> {
+) -> Result<Plan, AgentError> {
     use zenoh::Wait;
     let cfg = match tls {
         None => zen::config(&[], connect),
         Some(dir) => zen::Tls::new(dir, &zen::agent_role(robot))
             .and_then(|t| zen::secure_config(&[], connect, Some(&t), None)),
     }
-    .map_err(|e| anyhow::anyhow!(e))?;
-    let session = zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("zenoh session: {e}"))?;
+    .map_err(AgentError::Config)?;
+    let session = zenoh::open(cfg).wait().map_err(AgentError::zenoh("zenoh session"))?;
     let deadline = Instant::now() + Duration::from_secs_f64(timeout);
     let key = zen::plan_key(&cell.name);
     loop {
-        let replies = session
-            .get(&key)
-            .timeout(Duration::from_secs(1))
-            .wait()
-            .map_err(|e| anyhow::anyhow!("zenoh get {key}: {e}"))?;
+        let replies = session.get(&key).timeout(Duration::from_secs(1)).wait().map_err(|e| {
+            AgentError::Zenoh { what: format!("zenoh get {key}"), detail: e.to_string() }
+        })?;
         if let Ok(reply) = replies.recv() {
             match reply.result() {
                 Ok(sample) => {
-                    return Plan::decode(&sample.payload().to_bytes(), &cell.hash)
-                        .map_err(|e| anyhow::anyhow!("the plan from {}: {e}", connect.join(",")));
+                    return Plan::decode(&sample.payload().to_bytes(), &cell.hash).map_err(
+                        |error| AgentError::FetchedPlan { from: connect.join(","), error },
+                    );
                 }
-                Err(e) => anyhow::bail!("{key}: the coordinator answered with an error: {e:?}"),
+                Err(e) => {
+                    return Err(AgentError::PlanRefused { key, detail: format!("{e:?}") });
+                }
             }
         }
         // No coordinator (yet): ask again shortly.
         std::thread::sleep(Duration::from_millis(100));
         if Instant::now() >= deadline {
-            anyhow::bail!(
-                "no coordinator of cell '{}' answered for its plan at {} within {timeout:.0} s",
-                cell.name,
-                connect.join(",")
-            );
+            return Err(AgentError::NoPlan {
+                cell: cell.name.clone(),
+                at: connect.join(","),
+                seconds: timeout,
+            });
         }
     }
 }

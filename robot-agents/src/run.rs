@@ -5,12 +5,12 @@ use std::time::{Duration, Instant};
 
 use weldcell_model::Cell;
 use weldcell_proto::plan::Plan;
-use weldcell_proto::wire::{LeaseSample, MotionState, PoseSample};
+use weldcell_proto::wire::{MotionState, PoseSample};
 use weldcell_safety::timeline::{HOLD_STOP_TIME, Piece, pieces};
 
 use crate::link::*;
 use crate::state::*;
-use crate::{AgentArgs, AgentReport, FAULT_TICKS, Fault, command_filter};
+use crate::{AgentArgs, AgentError, AgentReport, FAULT_TICKS, Fault, command_filter};
 
 /// The work done in `[a, b]` (s at full speed) by a speed fraction rising linearly from 0 at
 /// `tr` to 1 at `tr + t` and staying there.
@@ -32,7 +32,7 @@ pub(crate) fn cut_weld(
     at: (&mut usize, &mut f64, &mut f64),
 ) {
     let (piece, in_piece, done) = at;
-    eprintln!(
+    tracing::warn!(
         "[agent {robot}] weld {} was interrupted by {why}: not counted, not redone",
         welds + 1
     );
@@ -42,17 +42,15 @@ pub(crate) fn cut_weld(
 }
 
 /// Runs the agent until its part of the plan is done.
-pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentReport> {
-    let r = cell
-        .robots
-        .iter()
-        .position(|x| x.id == args.robot)
-        .ok_or_else(|| anyhow::anyhow!("no robot '{}' in cell '{}'", args.robot, cell.name))?;
+pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> Result<AgentReport, AgentError> {
+    let r = cell.robots.iter().position(|x| x.id == args.robot).ok_or_else(|| {
+        AgentError::NoRobot { robot: args.robot.clone(), cell: cell.name.clone() }
+    })?;
     let rp = plan
         .robots
         .iter()
         .find(|x| x.robot == args.robot)
-        .ok_or_else(|| anyhow::anyhow!("the plan has no part for robot '{}'", args.robot))?;
+        .ok_or_else(|| AgentError::NoPart { robot: args.robot.clone() })?;
     // However the plan arrived (a file, or from the coordinator over Zenoh).
     plan.check_executable()?;
     weldcell_safety::check_plan(cell, plan)?;
@@ -99,7 +97,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
             );
             interrupted += 1;
         }
-        eprintln!(
+        tracing::info!(
             "[agent {}] resuming from {}: {welds} welds done, {:.3} s of {:.3} s of work",
             args.robot,
             p.display(),
@@ -110,7 +108,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
     let state_file = args.state.as_deref().map(StateFile::open).transpose()?;
     let mut seq = 0u64;
     let mut filter = command_filter::CommandFilter::new(r as u32, args.session);
-    let mut pending: Vec<Result<LeaseSample, ()>> = Vec::new();
+    let mut pending: Vec<Received> = Vec::new();
     let mut latencies: Vec<u64> = Vec::new();
     let mut go_until = f64::NEG_INFINITY;
     // A deceleration in progress: when the Hold came, and the speed fraction it came at.
@@ -140,10 +138,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
             // Ctrl-C or SIGTERM: the robot stands (no lease is honoured any more) and the
             // agent ends, reporting it.
-            anyhow::bail!(
-                "interrupted (SIGINT or SIGTERM) at {:.2} s of cell time, {welds} welds done: the robot stands",
-                clock()
-            );
+            return Err(AgentError::Interrupted { at: clock(), welds });
         }
         // One reading of the true clock for both (the agent's clock is a function of it).
         let now_true = true_clock();
@@ -176,6 +171,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
         got.extend(link.receive()?);
         for l in got {
             let Ok(l) = l else {
+                // Failed its size, version or CRC check.
                 filter.malformed();
                 continue;
             };
@@ -309,11 +305,11 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
             && in_piece > 0.0
             && matches!(line.get(piece), Some(Piece::Dwell { weld: true, .. }))
         {
-            eprintln!("[agent {}] fault injected: the clock jumps {k:+} s", args.robot);
+            tracing::warn!("[agent {}] fault injected: the clock jumps {k:+} s", args.robot);
             jump.set(k);
         }
         if welds >= 3 && args.fault == Some(Fault::Crash) && state == MotionState::Moving {
-            eprintln!("[agent {}] fault injected: crashing mid-move", args.robot);
+            tracing::warn!("[agent {}] fault injected: crashing mid-move", args.robot);
             std::process::abort();
         }
         if faulty && args.fault == Some(Fault::ClaimOtherId) {
@@ -399,7 +395,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
                     .map(|x| format!("{x}\n"))
                     .chain(late_kept.iter().map(|x| format!("late {x}\n")))
                     .collect();
-                std::fs::write(p, text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+                std::fs::write(p, text).map_err(AgentError::io(p))?;
             }
             return Ok(AgentReport {
                 welds,
@@ -417,12 +413,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> anyhow::Result<AgentRe
             next = last_grid_tick(period, slot, now_i);
         }
         let wait = next.saturating_duration_since(now_i);
-        link.wait(wait).map_err(|e| {
-            anyhow::anyhow!(
-                "{e} at {:.2} s of cell time, {welds} welds done: the robot stands",
-                clock()
-            )
-        })?;
+        link.wait(wait).map_err(|Interrupted| AgentError::Interrupted { at: clock(), welds })?;
     }
 }
 

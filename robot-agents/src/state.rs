@@ -5,19 +5,21 @@ use weldcell_model::kinematics::Joints;
 use weldcell_proto::wire::MotionState;
 use weldcell_safety::timeline::Piece;
 
+use crate::{AgentError, StateError};
+
 /// The true trajectory, one line per tick, flushed each tick so that it survives SIGKILL:
 /// `wall_ns,t_true,q1,…,q6,state,welds` — Unix time, the true cell time (unskewed), the joint
 /// angles (rad) the simulated robot really has, its motion state and welds done.
-pub(crate) struct Trace(std::io::BufWriter<std::fs::File>);
+pub(crate) struct Trace(std::io::BufWriter<std::fs::File>, std::path::PathBuf);
 
 impl Trace {
-    pub(crate) fn open(p: &std::path::Path) -> anyhow::Result<Trace> {
+    pub(crate) fn open(p: &std::path::Path) -> Result<Trace, AgentError> {
         let f = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(p)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
-        Ok(Trace(std::io::BufWriter::new(f)))
+            .map_err(AgentError::io(p))?;
+        Ok(Trace(std::io::BufWriter::new(f), p.to_path_buf()))
     }
     pub(crate) fn write(
         &mut self,
@@ -25,16 +27,16 @@ impl Trace {
         q: &Joints,
         state: MotionState,
         welds: u32,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), AgentError> {
         use std::io::Write;
         let wall = weldcell_proto::status::wall_ns();
         writeln!(
             self.0,
             "{wall},{t:.6},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{},{welds}",
             q[0], q[1], q[2], q[3], q[4], q[5], state as u8
-        )?;
-        self.0.flush()?;
-        Ok(())
+        )
+        .and_then(|_| self.0.flush())
+        .map_err(AgentError::io(&self.1))
     }
 }
 
@@ -101,14 +103,11 @@ impl ArmState {
     }
 
     /// Reads `path` and checks it against the timeline.
-    pub(crate) fn resume(path: &std::path::Path, line: &[Piece]) -> anyhow::Result<ArmState> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| anyhow::anyhow!("arm state {}: {e}", path.display()))?;
+    pub(crate) fn resume(path: &std::path::Path, line: &[Piece]) -> Result<ArmState, StateError> {
+        let text = std::fs::read_to_string(path).map_err(StateError::io(path))?;
         let st = ArmState::decode(&text)
-            .map_err(|e| anyhow::anyhow!("arm state {}: {e}", path.display()))?;
-        let bad = |why: String| {
-            anyhow::anyhow!("arm state {}: {why}; the agent does not move the arm", path.display())
-        };
+            .map_err(|why| StateError::Malformed { path: path.to_path_buf(), why })?;
+        let bad = |why: String| StateError::OffPlan { path: path.to_path_buf(), why };
         if st.piece > line.len() {
             return Err(bad(format!("piece {} beyond the plan's {}", st.piece, line.len())));
         }
@@ -146,21 +145,20 @@ impl ArmState {
     }
 }
 
-pub(crate) struct StateFile(std::fs::File);
+pub(crate) struct StateFile(std::fs::File, std::path::PathBuf);
 
 impl StateFile {
-    pub(crate) fn open(p: &std::path::Path) -> anyhow::Result<StateFile> {
+    pub(crate) fn open(p: &std::path::Path) -> Result<StateFile, StateError> {
         let f = std::fs::OpenOptions::new()
             .create(true)
             .write(true)
             .truncate(false)
             .open(p)
-            .map_err(|e| anyhow::anyhow!("arm state {}: {e}", p.display()))?;
-        Ok(StateFile(f))
+            .map_err(StateError::io(p))?;
+        Ok(StateFile(f, p.to_path_buf()))
     }
-    pub(crate) fn write(&self, st: &ArmState) -> anyhow::Result<()> {
+    pub(crate) fn write(&self, st: &ArmState) -> Result<(), StateError> {
         use std::os::unix::fs::FileExt;
-        self.0.write_all_at(&st.encode(), 0)?;
-        Ok(())
+        self.0.write_all_at(&st.encode(), 0).map_err(StateError::io(&self.1))
     }
 }

@@ -13,7 +13,7 @@ pub enum WaitReason {
     LessRemaining,
     /// The robot it yielded to made no progress: roles swapped.
     Swap,
-    /// A gate of the plan ([`Gate`]): the planned order through a conflict.
+    /// A gate of the plan ([`Gate`](crate::Gate)): the planned order through a conflict.
     Planned,
 }
 
@@ -215,6 +215,6 @@ pub struct Rejected {
     /// A motion no robot can make: some joint faster than its speed limit between two poses
     /// on the agent's own clock (or time standing still while the robot moved).
     pub impossible: u64,
-    /// The agent's clock runs off ours by more than [`CLOCK_TOLERANCE`] (skewed or jumped).
+    /// The agent's clock runs off ours by more than [`CLOCK_TOLERANCE`](crate::CLOCK_TOLERANCE) (skewed or jumped).
     pub clock: u64,
 }

@@ -17,6 +17,10 @@ pub fn bench(what: Bench) -> Outcome {
             p.aco.seed = seed;
             print!("{}", weldcell_planner::report::bench_paths(&c, &p, rounds)?);
         }
+        Bench::PlanScaling { sizes, seed, timeout, dir } => {
+            let exe = std::env::current_exe()?;
+            print!("{}", crate::bench_scaling::plan_scaling(&exe, &sizes, seed, timeout, &dir)?);
+        }
         Bench::Runtime { seconds, rate } => {
             let exe = std::env::current_exe()?;
             print!("{}", crate::bench_runtime::runtime(&exe, seconds, rate)?);

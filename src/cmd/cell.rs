@@ -27,7 +27,7 @@ pub fn plan(a: PlanArgs) -> Outcome {
         refuse_fault("--fault")?;
     }
     if fault.as_deref() == Some("crash") {
-        eprintln!("[plan] fault injected: crashing before answering");
+        tracing::warn!("[plan] fault injected: crashing before answering");
         std::process::abort();
     }
     let c = load(cell)?;
@@ -76,14 +76,19 @@ fn plan_cell(
     json: bool,
 ) -> Outcome {
     let t0 = Instant::now();
-    eprintln!("planning cell '{}': cost model ({:?} obstacle avoidance)…", cell.name, p.avoidance);
+    tracing::info!(
+        "planning cell '{}': cost model ({:?} obstacle avoidance)…",
+        cell.name,
+        p.avoidance
+    );
     let (costs, _, source) =
         weldcell_planner::costs::load_or_compute(cell, p, cache).bad_input()?;
+    let cost_model_s = t0.elapsed().as_secs_f64();
     match &source {
         weldcell_planner::costs::Source::Cache(f) => {
-            eprintln!("cost model from cache {}", f.display())
+            tracing::info!("cost model from cache {}", f.display())
         }
-        weldcell_planner::costs::Source::Computed => eprintln!(
+        weldcell_planner::costs::Source::Computed => tracing::info!(
             "cost model computed in {:.2} s (cached in {})",
             costs.seconds,
             cache.display()
@@ -91,7 +96,9 @@ fn plan_cell(
     }
     let pp =
         PlanParams { pso: weldcell_planner::tsp::Params { seed, ..PlanParams::default().pso } };
+    let t1 = Instant::now();
     let cp = weldcell_planner::cellplan::plan(cell, &costs, &pp).bad_input()?;
+    let sequencing_s = t1.elapsed().as_secs_f64();
     let file = plan_file(cell, &costs, &cp);
     file.write_atomic(out)?;
     let secs = t0.elapsed().as_secs_f64();
@@ -125,6 +132,9 @@ fn plan_cell(
             "violations": cp.prediction.as_ref().map(|p| p.violations),
             "robots": tours,
             "planning_s": secs,
+            "cost_model_s": cost_model_s,
+            "sequencing_s": sequencing_s,
+            "peak_rss_mb": peak_rss_mb(),
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
@@ -132,4 +142,13 @@ fn plan_cell(
         println!("plan written to {} in {secs:.2} s", out.display());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// This process's peak resident memory (MB, `VmHWM` of /proc/self/status); None where that
+/// cannot be read.
+fn peak_rss_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
 }

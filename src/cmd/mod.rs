@@ -94,7 +94,9 @@ fn refuse_fault(option: &str) -> Result<(), Failure> {
 /// The real-time scheduler for this role's loop, or a warning that it runs without.
 fn set_realtime(role: &str, priority: u8) {
     if let Err(e) = weldcell_transport::ice::realtime(priority) {
-        eprintln!("[{role}] warning: --realtime not applied ({e}); running at normal priority");
+        tracing::warn!(
+            "[{role}] warning: --realtime not applied ({e}); running at normal priority"
+        );
     }
 }
 

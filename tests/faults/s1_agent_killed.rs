@@ -17,6 +17,8 @@
 //! files were removed by iceoryx2's stale-node cleanup — but its node counter).
 
 use crate::harness::*;
+use crate::oracle::*;
+use weldcell_proto::event_log::LogEvent;
 
 #[test]
 fn s1_a_killed_agent_restarts_where_the_arm_stands_and_resumes_after_its_last_weld() {
@@ -28,7 +30,10 @@ fn s1_a_killed_agent_restarts_where_the_arm_stands_and_resumes_after_its_last_we
     c.start_agent("r1", &[]);
     c.start_agent("r2", &["--state", &state_arg]);
     c.wait_for("r2's second weld", |e| {
-        e.iter().filter(|x| x["event"] == "weld_done" && x["robot"] == "r2").count() >= 2
+        e.iter()
+            .filter(|x| matches!(&x.event, LogEvent::WeldDone { robot, .. } if robot == "r2"))
+            .count()
+            >= 2
     });
     // Kill it in an air move (its own trace says it is moving).
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
@@ -54,9 +59,8 @@ fn s1_a_killed_agent_restarts_where_the_arm_stands_and_resumes_after_its_last_we
     assert!(off < 0.05, "the persisted pose is {off} rad from the last traced one");
     c.wait_for("r2 lost", |e| {
         e.iter().any(|x| {
-            x["event"] == "agent_lost"
-                && x["robot"] == "r2"
-                && x["wall_ns"].as_u64().unwrap_or(0) >= t_kill
+            matches!(&x.event, LogEvent::AgentLost { robot, .. } if robot == "r2")
+                && x.wall_ns >= t_kill
         })
     });
     // Restart once r1 has stood still for 0.3 s.
@@ -71,7 +75,7 @@ fn s1_a_killed_agent_restarts_where_the_arm_stands_and_resumes_after_its_last_we
     }
     let t_restart = now_ns();
     c.start_agent("r2", &["--state", &state_arg]);
-    c.wait_for("the end", |e| e.iter().any(|x| x["event"] == "end"));
+    c.wait_for("the end", |e| e.iter().any(|x| matches!(x.event, LogEvent::End { .. })));
     let events = c.events();
     let plan = c.plan.clone();
     let (codes, audit, dir) = c.finish();
@@ -80,13 +84,11 @@ fn s1_a_killed_agent_restarts_where_the_arm_stands_and_resumes_after_its_last_we
     let lost = events
         .iter()
         .find(|x| {
-            x["event"] == "agent_lost"
-                && x["robot"] == "r2"
-                && x["wall_ns"].as_u64().unwrap() >= t_kill
+            matches!(&x.event, LogEvent::AgentLost { robot, .. } if robot == "r2")
+                && x.wall_ns >= t_kill
         })
-        .unwrap()["wall_ns"]
-        .as_u64()
-        .unwrap();
+        .unwrap()
+        .wall_ns;
     let stood = stopped_at(&r1, t_kill, t_restart).unwrap();
     let detect_ms = (lost - t_kill) as f64 * 1e-6;
     let stand_ms = stood.saturating_sub(t_kill) as f64 * 1e-6;
@@ -102,16 +104,17 @@ fn s1_a_killed_agent_restarts_where_the_arm_stands_and_resumes_after_its_last_we
     assert!(jump < 1e-6, "the restarted arm did not start where the old one stood");
     assert_eq!(first.welds, st.welds);
     let rejoined = events.iter().any(|x| {
-        x["event"] == "agent_joined"
-            && x["robot"] == "r2"
-            && x["wall_ns"].as_u64().unwrap() >= t_restart
+        matches!(&x.event, LogEvent::AgentJoined { robot, .. } if robot == "r2")
+            && x.wall_ns >= t_restart
     });
     assert!(rejoined, "the new session took r2 over");
     let tasks = tasks(&plan);
     check_i3(&r2, &plan, "r2", tasks["r2"]);
     check_i3(&r1, &plan, "r1", tasks["r1"]);
-    let done: Vec<_> =
-        events.iter().filter(|x| x["event"] == "weld_done" && x["robot"] == "r2").collect();
+    let done: Vec<_> = events
+        .iter()
+        .filter(|x| matches!(&x.event, LogEvent::WeldDone { robot, .. } if robot == "r2"))
+        .collect();
     assert_eq!(done.len() as u32, tasks["r2"], "every r2 weld logged done once: {done:?}");
     let min = check_i1(&Oracle::new().timeline(&r1, &r2), &events, 100_000_000);
     println!("S1: oracle's smallest distance {min:.4} m");
@@ -186,30 +189,38 @@ fn s1b_a_weld_cut_off_by_a_kill_is_reported_interrupted_neither_counted_nor_redo
     );
     c.wait_for("r2 lost", |e| {
         e.iter().any(|x| {
-            x["event"] == "agent_lost"
-                && x["robot"] == "r2"
-                && x["wall_ns"].as_u64().unwrap_or(0) >= t_kill
+            matches!(&x.event, LogEvent::AgentLost { robot, .. } if robot == "r2")
+                && x.wall_ns >= t_kill
         })
     });
     c.start_agent("r2", &["--state", &state_arg]);
-    c.wait_for("the end", |e| e.iter().any(|x| x["event"] == "end"));
+    c.wait_for("the end", |e| e.iter().any(|x| matches!(x.event, LogEvent::End { .. })));
     let events = c.events();
     let plan_path = c.plan.clone();
     let (codes, audit, dir) = c.finish();
     let r1 = trace(&dir.path().join("trace-r1.csv"));
     let r2 = trace(&dir.path().join("trace-r2.csv"));
     let tasks = tasks(&plan_path);
-    let interrupted: Vec<_> = events.iter().filter(|x| x["event"] == "weld_interrupted").collect();
+    let interrupted: Vec<_> = events
+        .iter()
+        .filter_map(|x| match &x.event {
+            LogEvent::WeldInterrupted { robot, weld, .. } => Some((robot.as_str(), *weld)),
+            _ => None,
+        })
+        .collect();
     println!("S1b: weld {cut} of r2 cut off: {interrupted:?}");
     assert_eq!(interrupted.len(), 1, "one weld interrupted: {interrupted:?}");
-    assert_eq!(interrupted[0]["robot"], "r2");
-    assert_eq!(interrupted[0]["weld"].as_u64(), Some(u64::from(cut)));
+    assert_eq!(interrupted[0].0, "r2");
+    assert_eq!(interrupted[0].1, cut);
     // r2: counted one by one, never the interrupted weld; every other weld logged done once;
     // by the joint angles every other weld pose dwelt on once, the cut one short, once.
     let short = check_i3(&r2, &plan_path, "r2", tasks["r2"] - 1);
     assert_eq!(short, 1, "I3: r2's cut weld is the one short dwell");
     check_i3(&r1, &plan_path, "r1", tasks["r1"]);
-    let done = events.iter().filter(|x| x["event"] == "weld_done" && x["robot"] == "r2").count();
+    let done = events
+        .iter()
+        .filter(|x| matches!(&x.event, LogEvent::WeldDone { robot, .. } if robot == "r2"))
+        .count();
     assert_eq!(done as u32, tasks["r2"] - 1, "every other r2 weld logged done once");
     let min = check_i1(&Oracle::new().timeline(&r1, &r2), &events, 100_000_000);
     println!("S1b: oracle's smallest distance {min:.4} m");

@@ -15,13 +15,17 @@
 //! `nodes/<id>/<prefix>node.details`, the services, the node counter) without touching them.
 
 use crate::harness::*;
+use crate::oracle::*;
+use weldcell_proto::event_log::LogEvent;
 
 #[test]
 fn s2_a_frozen_agent_is_lost_the_other_robot_holds_and_stale_poses_wait_for_fresh_ones() {
     let _serial = serial();
     let mut c = Cell::plan("s2");
     c.start();
-    c.wait_for("a few welds", |e| e.iter().filter(|x| x["event"] == "weld_done").count() >= 4);
+    c.wait_for("a few welds", |e| {
+        e.iter().filter(|x| matches!(x.event, LogEvent::WeldDone { .. })).count() >= 4
+    });
     let live = survey(&c.prefix);
     let nodes = live.found.iter().filter(|p| p.ends_with("node.details")).count();
     println!("S2: mid-run: {nodes} nodes, {} shm and {} /tmp/iceoryx2 files", live.shm, live.tmp);
@@ -32,9 +36,8 @@ fn s2_a_frozen_agent_is_lost_the_other_robot_holds_and_stale_poses_wait_for_fres
     signal(r2, "STOP");
     c.wait_for("r2 lost", |e| {
         e.iter().any(|x| {
-            x["event"] == "agent_lost"
-                && x["robot"] == "r2"
-                && x["wall_ns"].as_u64().unwrap_or(0) >= t_freeze
+            matches!(&x.event, LogEvent::AgentLost { robot, .. } if robot == "r2")
+                && x.wall_ns >= t_freeze
         })
     });
     // Thaw once r1 has stood still for 0.3 s of wall time (its own trace says so).
@@ -50,30 +53,26 @@ fn s2_a_frozen_agent_is_lost_the_other_robot_holds_and_stale_poses_wait_for_fres
     }
     let t_thaw = now_ns();
     signal(r2, "CONT");
-    c.wait_for("the end", |e| e.iter().any(|x| x["event"] == "end"));
+    c.wait_for("the end", |e| e.iter().any(|x| matches!(x.event, LogEvent::End { .. })));
     let events = c.events();
     let plan = c.plan.clone();
     let (codes, audit, dir) = c.finish();
     let lost = events
         .iter()
         .find(|x| {
-            x["event"] == "agent_lost"
-                && x["robot"] == "r2"
-                && x["wall_ns"].as_u64().unwrap() >= t_freeze
+            matches!(&x.event, LogEvent::AgentLost { robot, .. } if robot == "r2")
+                && x.wall_ns >= t_freeze
         })
-        .unwrap()["wall_ns"]
-        .as_u64()
-        .unwrap();
+        .unwrap()
+        .wall_ns;
     let back = events
         .iter()
         .find(|x| {
-            x["event"] == "agent_joined"
-                && x["robot"] == "r2"
-                && x["wall_ns"].as_u64().unwrap() >= lost
+            matches!(&x.event, LogEvent::AgentJoined { robot, .. } if robot == "r2")
+                && x.wall_ns >= lost
         })
-        .unwrap_or_else(|| panic!("r2 rejoins after the thaw: {events:#?}"))["wall_ns"]
-        .as_u64()
-        .unwrap();
+        .unwrap_or_else(|| panic!("r2 rejoins after the thaw: {events:#?}"))
+        .wall_ns;
     let r1 = trace(&dir.path().join("trace-r1.csv"));
     let r2t = trace(&dir.path().join("trace-r2.csv"));
     let stood = stopped_at(&r1, t_freeze, back).unwrap();

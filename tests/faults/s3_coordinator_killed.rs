@@ -21,13 +21,17 @@
 //! counter).
 
 use crate::harness::*;
+use crate::oracle::*;
+use weldcell_proto::event_log::LogEvent;
 
 #[test]
 fn s3_without_a_coordinator_every_robot_stops_within_its_lease_and_a_restart_finishes_the_cell() {
     let _serial = serial();
     let mut c = Cell::plan("s3");
     c.start();
-    c.wait_for("a few welds", |e| e.iter().filter(|x| x["event"] == "weld_done").count() >= 5);
+    c.wait_for("a few welds", |e| {
+        e.iter().filter(|x| matches!(x.event, LogEvent::WeldDone { .. })).count() >= 5
+    });
     let mut coord = c.coordinator.take().unwrap();
     let t_kill = now_ns();
     coord.kill().unwrap(); // SIGKILL
@@ -53,14 +57,16 @@ fn s3_without_a_coordinator_every_robot_stops_within_its_lease_and_a_restart_fin
     let welds_before = |r: &str| {
         before
             .iter()
-            .filter(|x| x["event"] == "weld_done" && x["robot"] == r)
-            .filter_map(|x| x["welds"].as_u64())
+            .filter_map(|x| match &x.event {
+                LogEvent::WeldDone { robot, welds, .. } if robot == r => Some(*welds),
+                _ => None,
+            })
             .max()
             .unwrap_or(0)
     };
     let (w1, w2) = (welds_before("r1"), welds_before("r2"));
     c.start_coordinator(&[]);
-    c.wait_for("the end", |e| e.iter().any(|x| x["event"] == "end"));
+    c.wait_for("the end", |e| e.iter().any(|x| matches!(x.event, LogEvent::End { .. })));
     let events = c.events();
     let plan = c.plan.clone();
     let (codes, audit, dir) = c.finish();
@@ -80,17 +86,20 @@ fn s3_without_a_coordinator_every_robot_stops_within_its_lease_and_a_restart_fin
         s.assert_within(name);
     }
     // Recovery from the log.
-    let rec = events.iter().find(|x| x["event"] == "recovered").expect("a recovered event");
-    assert_eq!(rec["welds"]["r1"].as_u64().unwrap(), w1);
-    assert_eq!(rec["welds"]["r2"].as_u64().unwrap(), w2);
-    let seqs: Vec<u64> = events.iter().map(|x| x["seq"].as_u64().unwrap()).collect();
+    let rec = events
+        .iter()
+        .find(|x| matches!(x.event, LogEvent::Recovered { .. }))
+        .expect("a recovered event");
+    let LogEvent::Recovered { welds, .. } = &rec.event else { unreachable!() };
+    assert_eq!(welds["r1"], w1);
+    assert_eq!(welds["r2"], w2);
+    let seqs: Vec<u64> = events.iter().map(|x| x.seq).collect();
     assert!(seqs.windows(2).all(|w| w[1] == w[0] + 1), "event numbers continue: {seqs:?}");
-    let rec_seq = rec["seq"].as_u64().unwrap();
-    for x in
-        events.iter().filter(|x| x["event"] == "weld_done" && x["seq"].as_u64().unwrap() > rec_seq)
-    {
-        let prior = if x["robot"] == "r1" { w1 } else { w2 };
-        assert!(x["welds"].as_u64().unwrap() > prior, "I3: a weld counted twice: {x}");
+    for x in events.iter().filter(|x| x.seq > rec.seq) {
+        if let LogEvent::WeldDone { robot, welds, .. } = &x.event {
+            let prior = if robot == "r1" { w1 } else { w2 };
+            assert!(*welds > prior, "I3: a weld counted twice: {x:?}");
+        }
     }
     let tasks = tasks(&plan);
     check_i3(&r1, &plan, "r1", tasks["r1"]);

@@ -18,7 +18,9 @@
 //! for `ip netns` (CI runs as root); elsewhere it says so and passes.
 
 use crate::harness::*;
+use crate::oracle::*;
 use std::process::{Command, Stdio};
+use weldcell_proto::event_log::LogEvent;
 
 struct Net {
     ns: String,
@@ -95,7 +97,10 @@ fn s5_a_cut_network_stops_the_remote_robot_and_it_rejoins_when_restored() {
         .unwrap();
     c.agents.insert("r2".into(), agent);
     c.wait_for("r2's second weld", |e| {
-        e.iter().filter(|x| x["event"] == "weld_done" && x["robot"] == "r2").count() >= 2
+        e.iter()
+            .filter(|x| matches!(&x.event, LogEvent::WeldDone { robot, .. } if robot == "r2"))
+            .count()
+            >= 2
     });
     let t_cut = now_ns();
     ip(&["link", "set", &net.host_if, "down"]);
@@ -104,9 +109,8 @@ fn s5_a_cut_network_stops_the_remote_robot_and_it_rejoins_when_restored() {
     let t_down = now_ns();
     c.wait_for("r2 lost", |e| {
         e.iter().any(|x| {
-            x["event"] == "agent_lost"
-                && x["robot"] == "r2"
-                && x["wall_ns"].as_u64().unwrap_or(0) >= t_cut
+            matches!(&x.event, LogEvent::AgentLost { robot, .. } if robot == "r2")
+                && x.wall_ns >= t_cut
         })
     });
     // Keep the link down until both robots have stood for 2 s (past Zenoh's 1 s link lease).
@@ -125,21 +129,14 @@ fn s5_a_cut_network_stops_the_remote_robot_and_it_rejoins_when_restored() {
     }
     let t_restore = now_ns();
     ip(&["link", "set", &net.host_if, "up"]);
-    c.wait_for("the end", |e| e.iter().any(|x| x["event"] == "end"));
+    c.wait_for("the end", |e| e.iter().any(|x| matches!(x.event, LogEvent::End { .. })));
     let events = c.events();
     let plan = c.plan.clone();
     let (codes, audit, dir) = c.finish();
     let r1 = trace(&dir.path().join("trace-r1.csv"));
     let r2 = trace(&dir.path().join("trace-r2.csv"));
     let at = |ev: &str, from: u64| {
-        events
-            .iter()
-            .find(|x| {
-                x["event"] == ev && x["robot"] == "r2" && x["wall_ns"].as_u64().unwrap() >= from
-            })
-            .unwrap_or_else(|| panic!("no {ev} of r2 after {from}"))["wall_ns"]
-            .as_u64()
-            .unwrap()
+        event_at(&events, ev, "r2", from).unwrap_or_else(|| panic!("no {ev} of r2 after {from}"))
     };
     let lost = at("agent_lost", t_cut);
     let back = at("agent_joined", t_restore);

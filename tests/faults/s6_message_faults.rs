@@ -29,6 +29,8 @@
 //! trusted again 2.3–3.9 ms after the thaw.
 
 use crate::harness::*;
+use crate::oracle::*;
+use weldcell_proto::event_log::LogEvent;
 
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
@@ -75,7 +77,7 @@ fn s6_message_faults_are_rejected_or_tolerated_counted_and_never_move_a_robot_un
         .spawn()
         .unwrap();
     c.wait_for("r2's first session joined", |e| {
-        e.iter().any(|x| x["event"] == "agent_joined" && x["robot"] == "r2")
+        e.iter().any(|x| matches!(&x.event, LogEvent::AgentJoined { robot, .. } if robot == "r2"))
     });
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
     loop {
@@ -134,7 +136,10 @@ fn s6_message_faults_are_rejected_or_tolerated_counted_and_never_move_a_robot_un
     // traces, well inside Zenoh's 1 s link lease, so both of the relay's sessions survive and
     // the held-back samples go on through the relay's faults, counted as the rest.
     c.wait_for("r2's second weld", |e| {
-        e.iter().filter(|x| x["event"] == "weld_done" && x["robot"] == "r2").count() >= 2
+        e.iter()
+            .filter(|x| matches!(&x.event, LogEvent::WeldDone { robot, .. } if robot == "r2"))
+            .count()
+            >= 2
     });
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
     loop {
@@ -164,7 +169,7 @@ fn s6_message_faults_are_rejected_or_tolerated_counted_and_never_move_a_robot_un
     }
     let t_thaw = now_ns();
     signal(p2.id(), "CONT");
-    c.wait_for("the end", |e| e.iter().any(|x| x["event"] == "end"));
+    c.wait_for("the end", |e| e.iter().any(|x| matches!(x.event, LogEvent::End { .. })));
     // The relay's last report (it rewrites it every 100 ms; nothing flows after the end).
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
     let mut rep = report(&c);

@@ -10,6 +10,8 @@
 //! its node counter.
 
 use crate::harness::*;
+use crate::oracle::*;
+use weldcell_proto::event_log::LogEvent;
 
 #[test]
 fn s7_a_skewed_agent_clock_is_caught_and_both_robots_stand() {
@@ -19,10 +21,10 @@ fn s7_a_skewed_agent_clock_is_caught_and_both_robots_stand() {
     c.start_agent("r1", &[]);
     c.start_agent("r2", &["--fault", "clock-skew=1.5"]);
     c.wait_for("r2 untrusted", |e| {
-        e.iter().any(|x| x["event"] == "untrusted" && x["robot"] == "r2" && x["reason"] == "clock")
+        e.iter().any(|x| matches!(&x.event, LogEvent::Untrusted { robot, reason, .. } if robot == "r2" && reason == "clock"))
     });
     let t_bad =
-        c.events().iter().find(|x| x["event"] == "untrusted").unwrap()["wall_ns"].as_u64().unwrap();
+        c.events().iter().find(|x| matches!(x.event, LogEvent::Untrusted { .. })).unwrap().wall_ns;
     // Both stand for 0.3 s (their own traces), then the operator ends the cell.
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
     loop {
@@ -57,7 +59,11 @@ fn s7_a_skewed_agent_clock_is_caught_and_both_robots_stand() {
         println!("S7: {name} stood {ms:.1} ms after r2's clock was caught");
         assert!(ms <= 250.0, "I2: {name} moved {ms} ms after the clock fault was caught");
     }
-    assert!(events.iter().any(|x| x["event"] == "agent_lost" && x["robot"] == "r2"));
+    assert!(
+        events
+            .iter()
+            .any(|x| matches!(&x.event, LogEvent::AgentLost { robot, .. } if robot == "r2"))
+    );
     // I3 up to where the cell stalled: every weld counted once and dwelt in full.
     for (name, t) in [("r1", &r1), ("r2", &r2)] {
         check_i3(t, &c_plan, name, t.last().map_or(0, |k| k.welds));

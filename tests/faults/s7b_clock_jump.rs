@@ -19,6 +19,8 @@
 //! I4 (every process exits 0, nothing left but the node counter).
 
 use crate::harness::*;
+use crate::oracle::*;
+use weldcell_proto::event_log::LogEvent;
 
 fn jump(secs: f64, name: &str) {
     let _serial = serial();
@@ -26,7 +28,7 @@ fn jump(secs: f64, name: &str) {
     c.start_coordinator(&[]);
     c.start_agent("r1", &[]);
     c.start_agent("r2", &["--fault", &format!("clock-jump={secs}")]);
-    c.wait_for("the end", |e| e.iter().any(|x| x["event"] == "end"));
+    c.wait_for("the end", |e| e.iter().any(|x| matches!(x.event, LogEvent::End { .. })));
     let events = c.events();
     let plan = c.plan.clone();
     let (codes, audit, dir) = c.finish();
@@ -37,12 +39,12 @@ fn jump(secs: f64, name: &str) {
     let bad = events
         .iter()
         .find(|x| {
-            x["event"] == "untrusted"
-                && x["robot"] == "r2"
-                && x["wall_ns"].as_u64().unwrap_or(0) >= third
+            matches!(&x.event, LogEvent::Untrusted { robot, .. } if robot == "r2")
+                && x.wall_ns >= third
         })
         .unwrap_or_else(|| panic!("{name}: the jump was not caught: {events:#?}"));
-    let t_bad = bad["wall_ns"].as_u64().unwrap();
+    let t_bad = bad.wall_ns;
+    let LogEvent::Untrusted { reason, .. } = &bad.event else { unreachable!() };
     let back = event_at(&events, "agent_joined", "r2", t_bad)
         .unwrap_or_else(|| panic!("{name}: r2 was never trusted again: {events:#?}"));
     // The bound: one lease, the Hold's braking, two ticks and 10 ms of scheduling; the window
@@ -54,7 +56,7 @@ fn jump(secs: f64, name: &str) {
         let ms = stood.saturating_sub(t_bad) as f64 * 1e-6;
         println!(
             "{name}: {robot} stood {ms:.1} ms after the verdict ({}), until r2 was trusted again {:.0} ms later",
-            bad["reason"],
+            reason,
             (back - t_bad) as f64 * 1e-6
         );
         assert!(

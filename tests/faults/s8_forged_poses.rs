@@ -29,6 +29,8 @@
 //! (I4).
 
 use crate::harness::*;
+use crate::oracle::*;
+use weldcell_proto::event_log::LogEvent;
 
 #[test]
 fn s8_impossible_poses_and_claims_of_another_id_are_rejected_and_counted() {
@@ -55,7 +57,7 @@ fn s8_over_zenoh_the_same_is_rejected_and_counted() {
 
 /// The checks: `jumper`'s impossible poses, `claimer`'s claims.
 fn check(c: Cell, jumper: &str, claimer: &str) {
-    c.wait_for("the end", |e| e.iter().any(|x| x["event"] == "end"));
+    c.wait_for("the end", |e| e.iter().any(|x| matches!(x.event, LogEvent::End { .. })));
     let events = c.events();
     let plan = c.plan.clone();
     let (codes, audit, dir) = c.finish();
@@ -69,8 +71,8 @@ fn check(c: Cell, jumper: &str, claimer: &str) {
                 .collect();
             let lines: Vec<String> = events
                 .iter()
-                .filter(|x| x["event"] != "weld_done")
-                .map(|x| x.to_string())
+                .filter(|x| !matches!(x.event, LogEvent::WeldDone { .. }))
+                .map(|x| serde_json::to_string(x).unwrap())
                 .collect();
             panic!("no summary ({e}): {err:?}\n{}", lines.join("\n"))
         }),
@@ -146,21 +148,25 @@ fn check(c: Cell, jumper: &str, claimer: &str) {
         Some(rejected),
         "the impossible poses, rejected: {summary}"
     );
-    let untrusted: Vec<_> = events.iter().filter(|x| x["event"] == "untrusted").collect();
+    let untrusted: Vec<_> =
+        events.iter().filter(|x| matches!(x.event, LogEvent::Untrusted { .. })).collect();
     assert!(
-        untrusted.iter().any(|x| x["robot"] == jumper && x["reason"] == "impossible_motion"),
+        untrusted.iter().any(|x| matches!(
+            &x.event,
+            LogEvent::Untrusted { robot, reason, .. } if robot == jumper && reason == "impossible_motion"
+        )),
         "{untrusted:?}"
     );
     assert_eq!(untrusted.len(), episodes, "one untrusted event per episode: {untrusted:?}");
     assert!(
-        !untrusted.iter().any(|x| x["robot"] == claimer),
+        !untrusted.iter().any(|x| x.event.robot() == Some(claimer)),
         "{claimer}'s genuine poses stay trusted"
     );
     // I2: from the untrusted event the jumper counts as silent; the claimer, the robot it
     // could endanger, is held until the jumper's genuine poses are trusted again
     // (`agent_joined`), measured on the claimer's own trace; the jumper itself stands by its
     // lease (its last accepted pose: the tick before the first forged one).
-    let t_u = untrusted[0]["wall_ns"].as_u64().unwrap();
+    let t_u = untrusted[0].wall_ns;
     let lost = event_at(&events, "agent_lost", jumper, t_u).expect("the jumper lost");
     let back = event_at(&events, "agent_joined", jumper, lost).expect("the jumper trusted again");
     let held = stopped_at(&traces[claimer], t_u, back).unwrap().saturating_sub(t_u) as f64 * 1e-6;
