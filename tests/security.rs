@@ -46,7 +46,7 @@ fn session(ep: &str, dir: &Path, role: &str) -> zenoh::Result<zenoh::Session> {
     zenoh::open(c).wait()
 }
 
-/// Counts in an agent's last line, e.g. `[agent r2] … (malformed 0, addressee 0, session 1, order 1)`.
+/// Counts in an agent's last line, e.g. `[agent r2] … (malformed …, addressee …, session …, order …)`.
 fn refusals(stderr: &str, robot: &str) -> [u64; 4] {
     let line = stderr
         .lines()

@@ -364,7 +364,7 @@ mod tests {
         v.take(1, &Msg::Status(status(1, 0.12, 0.11, [0.004, f64::INFINITY], 1)));
         let t = v.text();
         for want in [
-            "cell demo — coordinator session 0000000000000009, t = 4.00 s, running",
+            "cell demo — coordinator session id 0000000000000009, t = 4.00 s, running",
             "r1       moving       3/18",
             "r2       waiting      7/13",
             "0.0040 m",

@@ -173,7 +173,7 @@ impl View {
         };
         let _ = writeln!(
             o,
-            "cell {} — coordinator session {:016x}, t = {:.2} s, {phase}",
+            "cell {} — coordinator session id {:016x}, t = {:.2} s, {phase}",
             self.cell,
             s.session,
             s.t_ns as f64 * 1e-9

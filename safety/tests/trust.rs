@@ -209,19 +209,19 @@ fn a_new_session_takes_a_robot_over_only_after_silence_and_an_old_one_never_agai
     joined(&mut core);
     let home = c.robots[1].home;
     core.step(c, Event::Pose { robot: 1, pose: pose(20, 1, home, 10.0, 0.0) }, 0.001);
-    // Session 99 while 20 is live: refused; its pose is rejected as of another session.
+    // A session with id 99 while id 20 is live: refused; its pose is rejected as of another session.
     let out = core.step(c, Event::Joined { robot: 1, session: 99 }, 0.002);
     assert!(out.events.is_empty());
     assert_eq!(core.session(1), Some(20));
     let before = core.rejected.session;
     core.step(c, Event::Pose { robot: 1, pose: pose(99, 1, home, 10.0, 0.0) }, 0.002);
     assert_eq!(core.rejected.session, before + 1);
-    // Silence past the deadline: a restarted agent (session 30) takes over.
+    // Silence past the deadline: a restarted agent (session id 30) takes over.
     let t = 0.001 + cfg.deadline * 1.5;
     let out = core.step(c, Event::Joined { robot: 1, session: 30 }, t);
     assert!(out.events.iter().any(|e| matches!(e, CellEvent::AgentJoined { robot: 1, .. })));
     assert_eq!(core.session(1), Some(30));
-    // The old session 20, replayed after 30 fell silent too: never again.
+    // The old session (id 20), replayed after id 30 fell silent too: never again.
     let out = core.step(c, Event::Joined { robot: 1, session: 20 }, t + 10.0);
     assert!(out.events.is_empty());
     assert_eq!(core.session(1), Some(30));
