@@ -299,7 +299,8 @@ fn infinite_vertex_in_an_obj_mesh() {
 /// A 12-triangle box under the joints, as ASCII STL and as OBJ: both formats load.
 #[test]
 fn ascii_stl_and_obj_meshes_load() {
-    let (x0, x1, y0, y1, z0, z1) = (-500.0, 500.0, -380.0, 380.0, 690.0, 698.0);
+    // A slab 1 mm under the floor joints (within the joints' 2 mm surface tolerance).
+    let (x0, x1, y0, y1, z0, z1) = (-500.0, 500.0, -380.0, 380.0, 690.0, 699.0);
     let v = [
         [x0, y0, z0],
         [x1, y0, z0],
@@ -344,6 +345,14 @@ fn ascii_stl_and_obj_meshes_load() {
         let c = CellCopy::new();
         c.write(name, &text);
         c.edit("cell.toml", "mesh = \"workpiece.stl\"", &format!("mesh = \"{name}\""));
+        // Only the floor's joints lie on the slab.
+        let joints: String = c
+            .read("joints.csv")
+            .lines()
+            .filter(|l| l.starts_with('#') || l.starts_with("id,") || l.ends_with(",floor"))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        c.write("joints.csv", &joints);
         let (code, stdout, stderr) = c.run("check");
         assert_eq!(code, 0, "{name}: {stderr}");
         assert!(stdout.contains("workpiece: 12 triangles"), "{name}: {stdout}");
@@ -541,4 +550,65 @@ fn busy_poll_with_realtime_is_refused() {
         assert!(!run_dir.exists(), "{args:?}: a run directory was made");
         assert!(!log.exists(), "{args:?}: an event log was made");
     }
+}
+
+#[test]
+fn a_millimetre_mesh_declared_in_metres_names_the_unit() {
+    // Once an allocation of 187 TB for the distance field; now a message naming the unit.
+    let c = CellCopy::new();
+    c.edit("cell.toml", "unit = \"mm\"", "unit = \"m\"");
+    c.rejects(&["workpiece.stl", "across", "workpiece.unit = \"mm\""]);
+}
+
+#[test]
+fn a_mesh_a_thousand_times_too_small_names_the_unit() {
+    // A mesh in metres declared in millimetres: 1.3 mm across.
+    let c = CellCopy::new();
+    let stl = std::fs::read(c.path("workpiece.stl")).unwrap();
+    // Binary STL: 80-byte header, u32 count, then 50 bytes per triangle (normal, 3 vertices).
+    let mut out = stl.clone();
+    let n = u32::from_le_bytes(stl[80..84].try_into().unwrap()) as usize;
+    for t in 0..n {
+        for v in 1..4 {
+            for k in 0..3 {
+                let at = 84 + t * 50 + v * 12 + k * 4;
+                let x = f32::from_le_bytes(out[at..at + 4].try_into().unwrap()) / 1000.0;
+                out[at..at + 4].copy_from_slice(&x.to_le_bytes());
+            }
+        }
+    }
+    std::fs::write(c.path("workpiece.stl"), out).unwrap();
+    c.rejects(&["workpiece.stl", "across", "workpiece.unit = \"m\""]);
+}
+
+#[test]
+fn every_joint_off_the_part_is_named_in_one_pass() {
+    // Two joints floating above the floor plate (z = 700 mm) and one no robot reaches: all
+    // three in one message, each by id, with its distance.
+    let c = CellCopy::new();
+    let mut t = c.read("joints.csv");
+    t.push_str("float40,-335.0,-300.0,740.0,0.0,0.0,1.0,floor\n");
+    t.push_str("float5,-335.0,-60.0,705.0,0.0,0.0,1.0,floor\n");
+    t.push_str("far,3000.0,0.0,700.0,0.0,0.0,1.0,floor\n");
+    c.write("joints.csv", &t);
+    c.rejects(&[
+        "joints.csv",
+        "joint 'float40': 40.0 mm from the workpiece's surface",
+        "joint 'float5': 5.0 mm from the workpiece's surface",
+        "joint 'far'",
+        "no robot reaches",
+        "problems with weld joints",
+    ]);
+}
+
+#[test]
+fn a_joint_within_the_surface_tolerance_loads() {
+    // 1 mm above the plate, under the default 2 mm tolerance: the cell loads.
+    let c = CellCopy::new();
+    let mut t = c.read("joints.csv");
+    t.push_str("near,-250.0,-120.0,701.0,0.0,0.0,1.0,floor\n");
+    c.write("joints.csv", &t);
+    let (code, stdout, stderr) = c.run("check");
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("reach (32 weld joints"), "{stdout}");
 }

@@ -129,6 +129,13 @@ impl Cell {
         let joints_text = files.read_text(&raw.joints.file)?;
         hash_file(&raw.joints.file, joints_text.as_bytes());
         let joints = load_joints(&files.display(&raw.joints.file), &joints_text)?;
+        check_mesh_size(
+            &files.display(&raw.workpiece.mesh),
+            &cell_file,
+            &mesh,
+            raw.workpiece.unit,
+            &robots,
+        )?;
         let workpiece = Workpiece::new(mesh);
 
         // Overlapping robots: any two robots whose capsules intersect at their home poses.
@@ -164,20 +171,43 @@ impl Cell {
                     .collect()
             })
             .collect();
+        // Every bad joint in one pass: off the part (or inside it), and reached by no robot.
+        let tol = raw.process.joint_tolerance;
+        let mut bad: Vec<String> = Vec::new();
         for (j, rs) in joints.iter().zip(&reach) {
+            let d = workpiece.point_distance(&j.position).map_or(f64::INFINITY, |h| h.distance);
+            if d > tol {
+                let (at, limit) = crate::robot::distinct_mm(d, tol);
+                bad.push(format!(
+                    "joint '{}': {at} mm from the workpiece's surface (process.joint_tolerance {limit} mm): off the part, or inside its material",
+                    j.id
+                ));
+            }
             if rs.iter().all(Result::is_err) {
                 let why: Vec<String> = robots
                     .iter()
                     .zip(rs)
                     .filter_map(|(r, x)| x.as_ref().err().map(|e| format!("{}: {e}", r.id)))
                     .collect();
-                return Err(CellError::new(
-                    ErrorKind::Cell,
-                    &files.display(&raw.joints.file),
-                    Some(format!("joint '{}'", j.id)),
-                    format!("no robot reaches this joint ({})", why.join("; ")),
+                bad.push(format!(
+                    "joint '{}': no robot reaches this joint ({})",
+                    j.id,
+                    why.join("; ")
                 ));
             }
+        }
+        if !bad.is_empty() {
+            let location = if bad.len() == 1 {
+                None
+            } else {
+                Some(format!("{} problems with weld joints", bad.len()))
+            };
+            return Err(CellError::new(
+                ErrorKind::Cell,
+                &files.display(&raw.joints.file),
+                location,
+                if bad.len() == 1 { bad.remove(0) } else { format!("\n  {}", bad.join("\n  ")) },
+            ));
         }
         let hash = hasher.finalize().iter().map(|b| format!("{b:02x}")).collect();
         let zenoh_tls = match (&raw.zenoh, &files) {
@@ -345,4 +375,66 @@ pub fn reach_joint(
     }
     let (part, clearance, need) = closest.unwrap_or(("gun".into(), 0.0, d_ws));
     Err(Unreachable::Collides { part, clearance, need })
+}
+
+/// The workpiece must be of a size the robots can weld: a mesh whose size fits the robots' reach
+/// only in another unit is refused naming that unit, and no mesh may need a distance field over
+/// [`MAX_FIELD_CELLS`](crate::workpiece::MAX_FIELD_CELLS).
+fn check_mesh_size(
+    mesh_file: &Path,
+    cell_file: &Path,
+    mesh: &crate::workpiece::Mesh,
+    unit: crate::config::LengthUnit,
+    robots: &[Robot],
+) -> Result<(), CellError> {
+    let (lo, hi) = mesh.bounds();
+    let size = (hi - lo).norm();
+    // An upper bound of the arms' reach: every link's length and the tool's.
+    let reach = robots
+        .iter()
+        .map(|r| {
+            r.chain.joints.iter().map(|j| j.origin.translation.vector.norm()).sum::<f64>()
+                + r.tool.tcp.translation.vector.norm()
+        })
+        .fold(0.0, f64::max);
+    let plausible = |s: f64| s >= reach / 200.0 && s <= 20.0 * reach;
+    if !plausible(size) {
+        let other = match unit {
+            crate::config::LengthUnit::Metre if plausible(size * 1e-3) => Some(("mm", size * 1e-3)),
+            crate::config::LengthUnit::Millimetre if plausible(size * 1e3) => {
+                Some(("m", size * 1e3))
+            }
+            _ => None,
+        };
+        let hint = match other {
+            Some((u, s)) => format!(
+                "; in {} it would be {s:.3} m: set workpiece.unit = \"{u}\"",
+                if u == "mm" { "millimetres" } else { "metres" }
+            ),
+            None => String::new(),
+        };
+        return Err(CellError::new(
+            ErrorKind::Mesh,
+            mesh_file,
+            None,
+            format!(
+                "the workpiece is {size:.4} m across (its bounding box's diagonal, in the unit of {}: workpiece.unit) while the robots reach at most {reach:.2} m{hint}",
+                cell_file.display()
+            ),
+        ));
+    }
+    let cells = crate::workpiece::field_cells_for(&lo, &hi);
+    if cells > crate::workpiece::MAX_FIELD_CELLS as f64 {
+        return Err(CellError::new(
+            ErrorKind::Mesh,
+            mesh_file,
+            None,
+            format!(
+                "the workpiece's distance field would need {cells:.0} cells of {} mm, over the limit of {}: the mesh is {size:.2} m across",
+                crate::workpiece::FIELD_CELL * 1e3,
+                crate::workpiece::MAX_FIELD_CELLS
+            ),
+        ));
+    }
+    Ok(())
 }

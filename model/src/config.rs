@@ -73,6 +73,17 @@ pub struct Process {
     pub balance_tolerance: f64,
     /// Distance of a joint's approach point along its approach direction (m); ours: 0.03.
     pub standoff: f64,
+    /// How far a weld joint may lie from the workpiece's surface (m); default 0.002. A joint
+    /// farther away is off the part, or inside its material.
+    #[serde(default = "default_joint_tolerance")]
+    pub joint_tolerance: f64,
+}
+
+/// [`Process::joint_tolerance`]'s default (m).
+pub const DEFAULT_JOINT_TOLERANCE: f64 = 0.002;
+
+fn default_joint_tolerance() -> f64 {
+    DEFAULT_JOINT_TOLERANCE
 }
 
 /// A pose as position plus roll-pitch-yaw (URDF convention: fixed axes x, y, z).
@@ -257,6 +268,7 @@ impl Process {
         positive(path, &f("d_safe"), self.d_safe)?;
         positive(path, &f("standoff"), self.standoff)?;
         positive(path, &f("balance_tolerance"), self.balance_tolerance)?;
+        positive(path, &f("joint_tolerance"), self.joint_tolerance)?;
         for (n, v) in [
             ("weld_time", self.weld_time),
             ("reversal_time", self.reversal_time),

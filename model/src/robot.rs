@@ -114,14 +114,28 @@ impl std::fmt::Display for Unreachable {
             Unreachable::JointLimits { joint } => {
                 write!(f, "every IK solution breaks the limits of joint {}", joint + 1)
             }
-            Unreachable::Collides { part, clearance, need } => write!(
-                f,
-                "every IK solution brings the arm too close to the part ({part} at {:.1} mm, needs {:.1} mm)",
-                clearance * 1e3,
-                need * 1e3
-            ),
+            Unreachable::Collides { part, clearance, need } => {
+                let (at, needs) = distinct_mm(*clearance, *need);
+                write!(
+                    f,
+                    "every IK solution brings the arm too close to the part ({part} at {at} mm, needs {needs} mm)"
+                )
+            }
         }
     }
+}
+
+/// Two lengths (m) as millimetres with as many decimals (1 to 4) as it takes for a smaller
+/// `a` not to print as `b`: a clearance just short of its limit never reads as a pass.
+pub fn distinct_mm(a: f64, b: f64) -> (String, String) {
+    let (a, b) = (a * 1e3, b * 1e3);
+    for d in 1..4 {
+        let (x, y) = (format!("{a:.d$}"), format!("{b:.d$}"));
+        if x != y || a == b {
+            return (x, y);
+        }
+    }
+    (format!("{a:.4}"), format!("{b:.4}"))
 }
 
 /// Why a Cartesian path has no continuous IK.
@@ -547,5 +561,18 @@ impl Robot {
     /// Whether `q` is within the joint limits.
     pub fn within_limits(&self, q: &Joints) -> bool {
         self.chain.within_limits(q)
+    }
+}
+
+#[cfg(test)]
+mod distinct_mm_tests {
+    use super::distinct_mm;
+
+    #[test]
+    fn a_clearance_short_of_its_limit_never_prints_as_the_limit() {
+        assert_eq!(distinct_mm(0.0123, 0.013), ("12.3".into(), "13.0".into()));
+        assert_eq!(distinct_mm(0.012_96, 0.013), ("12.96".into(), "13.00".into()));
+        assert_eq!(distinct_mm(0.012_999_6, 0.013), ("12.9996".into(), "13.0000".into()));
+        assert_eq!(distinct_mm(0.013, 0.013), ("13.0".into(), "13.0".into()));
     }
 }

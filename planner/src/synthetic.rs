@@ -1,6 +1,7 @@
 //! Synthetic cells of the default workpiece family, for scaling benchmarks: the default cell's
 //! robots, guns and workpiece with `n` weld joints. The joints are the default cell's joints
-//! moved along their own surfaces on a fixed lattice of offsets, in an order a seed shuffles;
+//! moved along their own surfaces on a fixed lattice of offsets (20 mm apart, out to 300 mm
+//! each way), in an order a seed shuffles;
 //! a candidate is kept only when it lies on the mesh, its approach point is clear, it is at
 //! least [`MIN_SPACING`] from every joint kept before, and some robot reaches it (the cell's
 //! own reach rule). The same `n` and seed give the same cell on every machine.
@@ -19,8 +20,10 @@ use weldcell_model::joints::WeldJoint;
 /// Closest two joints of a synthetic cell may be (m).
 pub const MIN_SPACING: f64 = 0.012;
 
-/// The lattice of offsets (m) along a joint's surface, nearest first.
-const STEPS: [f64; 8] = [0.0, 0.015, -0.015, 0.03, -0.03, 0.045, -0.045, 0.06];
+/// The lattice of offsets along a joint's surface: `STEP` apart, out to `REACH` each way (m),
+/// so the joints spread over the part's faces as a real cell's do.
+const STEP: f64 = 0.02;
+const REACH: f64 = 0.3;
 
 /// Why a synthetic cell cannot be made.
 #[derive(Debug, thiserror::Error)]
@@ -58,8 +61,10 @@ fn tangents(a: &V3) -> (V3, V3) {
 pub fn joints(n: usize, seed: u64) -> Result<Vec<WeldJoint>, SyntheticError> {
     let cell = Cell::load_default()?;
     let p = &cell.process;
+    let k = (REACH / STEP).round() as i32;
+    let steps: Vec<f64> = (-k..=k).map(|i| f64::from(i) * STEP).collect();
     let mut offsets: Vec<(f64, f64)> =
-        STEPS.iter().flat_map(|&u| STEPS.iter().map(move |&v| (u, v))).collect();
+        steps.iter().flat_map(|&u| steps.iter().map(move |&v| (u, v))).collect();
     offsets.sort_by(|a, b| (a.0.hypot(a.1)).total_cmp(&b.0.hypot(b.1)));
     let mut cands: Vec<(usize, usize)> = Vec::new();
     for k in 0..offsets.len() {
@@ -67,7 +72,7 @@ pub fn joints(n: usize, seed: u64) -> Result<Vec<WeldJoint>, SyntheticError> {
             cands.push((j, k));
         }
     }
-    // The originals first, as they are; the rest in the seed's order, ring by ring.
+    // The originals first, as they are; the rest in the seed's order.
     let (first, rest) = cands.split_at_mut(cell.joints.len());
     let _ = first;
     rest.shuffle(&mut rand_pcg::Pcg64::seed_from_u64(seed));

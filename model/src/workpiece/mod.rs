@@ -67,6 +67,14 @@ pub const FIELD_CELL: f64 = 0.02;
 /// How far the field extends beyond the mesh bounds (m).
 pub const FIELD_MARGIN: f64 = 0.25;
 
+/// The most distance-field cells a workpiece may have (8 bytes each: 400 MB).
+pub const MAX_FIELD_CELLS: usize = 50_000_000;
+
+/// How many distance-field cells a mesh with bounds `lo`–`hi` needs (f64: it may be absurd).
+pub fn field_cells_for(lo: &P3, hi: &P3) -> f64 {
+    (0..3).map(|k| (((hi[k] - lo[k]) + 2.0 * FIELD_MARGIN) / FIELD_CELL).ceil().max(1.0)).product()
+}
+
 impl Workpiece {
     /// Builds the tree and the distance field for a mesh already in the world frame.
     pub fn new(mesh: Mesh) -> Self {
