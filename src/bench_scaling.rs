@@ -89,20 +89,30 @@ pub fn plan_scaling(
     );
     let _ = writeln!(
         s,
-        "| joints | load + reach (s) | cost model (s) | sequencing (s) | whole plan (s) | peak memory (MB) | cell time (s) | note |"
+        "| joints | load + reach (s) | cost model (s): grid / moves / cache write | sequencing (s) | whole plan (s) | peak memory (MB) | cell time (s) | note |"
     );
-    let _ = writeln!(s, "|---:|---:|---:|---:|---:|---:|---:|---|");
+    let _ = writeln!(s, "|---:|---:|---|---:|---:|---:|---:|---|");
     let f = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |x| format!("{x:.2}"));
     for r in &rows {
         let j = |k: &str| r.json.as_ref().and_then(|v| v[k].as_f64());
         let planning = j("planning_s");
+        let split = |k: &str| r.json.as_ref().and_then(|v| v["cost_model_split_s"][k].as_f64());
+        let cost = match j("cost_model_s") {
+            Some(c) => format!(
+                "{c:.2}: {} / {} / {}",
+                f(split("grid")),
+                f(split("moves")),
+                f(split("cache_write"))
+            ),
+            None => "—".into(),
+        };
         let load = planning.map(|p| (r.wall_s - p).max(0.0));
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} | {:.2} | {} | {} | {} |",
             r.joints,
             f(load),
-            f(j("cost_model_s")),
+            cost,
             f(j("sequencing_s")),
             r.wall_s,
             j("peak_rss_mb").map_or_else(|| "—".into(), |m| format!("{m:.0}")),

@@ -308,12 +308,23 @@ pub enum CostError {
 }
 
 /// Where a cost model came from.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Source {
-    /// Computed now (and written to the cache if possible).
-    Computed,
+    /// Computed now (and written to the cache if possible), in this time.
+    Computed(Timing),
     /// Read from this cache file.
     Cache(PathBuf),
+}
+
+/// Where a cost model computed now spent its time (s, wall).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Timing {
+    /// Building the voxel grid.
+    pub grid_s: f64,
+    /// Planning every move: the gun's path search and the arm's checks (in parallel).
+    pub moves_s: f64,
+    /// Encoding the model and writing the cache file.
+    pub write_s: f64,
 }
 
 /// A cost model read back from cache file bytes, if it is whole and is the one for `cell`
@@ -399,10 +410,14 @@ pub fn load_or_compute(
     {
         return Ok((CostModel { seconds: 0.0, ..m }, None, Source::Cache(file)));
     }
+    let t0 = Instant::now();
     let grid = VoxelGrid::build(&cell.workpiece.mesh, &grid_params(cell, p))?;
+    let grid_s = t0.elapsed().as_secs_f64();
     let m = compute(cell, &grid, p);
+    let t1 = Instant::now();
     let _ = write_atomic(&file, &serde_json::to_vec(&m).unwrap_or_default());
-    Ok((m, Some(grid), Source::Computed))
+    let timing = Timing { grid_s, moves_s: m.seconds, write_s: t1.elapsed().as_secs_f64() };
+    Ok((m, Some(grid), Source::Computed(timing)))
 }
 
 fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {

@@ -643,7 +643,7 @@ fn the_cost_cache_reads_back_and_a_damaged_one_is_recomputed() {
     m.robots[0].edges[0].time = -1.0;
     std::fs::write(&file, serde_json::to_vec(&m).unwrap()).unwrap();
     let (fresh, _, src) = load_or_compute(c, &p, dir.path()).unwrap();
-    assert!(matches!(src, Source::Computed), "{src:?}");
+    assert!(matches!(src, Source::Computed(_)), "{src:?}");
     assert!(fresh.robots[0].edges.iter().all(|e| e.time >= 0.0));
     let rewritten = std::fs::read(&file).unwrap();
     assert!(decode_cache(&rewritten, c, &key).is_ok(), "the rewritten cache is whole");

@@ -88,7 +88,7 @@ fn plan_cell(
         weldcell_planner::costs::Source::Cache(f) => {
             tracing::info!("cost model from cache {}", f.display())
         }
-        weldcell_planner::costs::Source::Computed => tracing::info!(
+        weldcell_planner::costs::Source::Computed(_) => tracing::info!(
             "cost model computed in {:.2} s (cached in {})",
             costs.seconds,
             cache.display()
@@ -133,6 +133,12 @@ fn plan_cell(
             "robots": tours,
             "planning_s": secs,
             "cost_model_s": cost_model_s,
+            "cost_model_split_s": match &source {
+                weldcell_planner::costs::Source::Computed(t) => serde_json::json!({
+                    "grid": t.grid_s, "moves": t.moves_s, "cache_write": t.write_s,
+                }),
+                weldcell_planner::costs::Source::Cache(_) => serde_json::Value::Null,
+            },
             "sequencing_s": sequencing_s,
             "peak_rss_mb": peak_rss_mb(),
         });
