@@ -125,6 +125,16 @@ pub struct PlanArgs {
 pub struct RunArgs {
     /// A cell.toml, or a directory holding one (default: the embedded cell).
     pub cell: Option<PathBuf>,
+    /// Run this plan file (`weldcell plan --out`) instead of planning: checked against the
+    /// cell first, as every role checks a plan, and copied into the run directory.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["seed", "cache"])]
+    pub plan: Option<PathBuf>,
+    /// Seed of the planner's GC-PSO and ant colony (as `plan --seed`; default 1).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// The planner's cost-model cache directory (as `plan --cache`).
+    #[arg(long, value_name = "DIR")]
+    pub cache: Option<PathBuf>,
     /// Cell-time speed-up (leases, deadlines and the plan run in cell time).
     #[arg(long, default_value_t = 1.0)]
     pub time_scale: f64,

@@ -15,6 +15,12 @@ pub const EXIT_OPERATOR_STOP: u8 = 3;
 /// Launcher settings.
 #[derive(Clone, Debug)]
 pub struct LaunchArgs {
+    /// A plan file to run instead of planning (already checked against the cell).
+    pub plan: Option<PathBuf>,
+    /// The planner's seed, if given.
+    pub seed: Option<u64>,
+    /// The planner's cost-model cache, if given.
+    pub cache: Option<PathBuf>,
     /// The cell (`None`: embedded default).
     pub cell: Option<PathBuf>,
     /// The cell's name.
@@ -115,18 +121,33 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         Ok(_) => {}
         Err(e) => tracing::error!("[run] iceoryx2 pre-run cleanup failed: {e}"),
     }
-    // 1. The planner, as its own process.
-    tracing::info!("[run] planner: weldcell plan → {}", plan.display());
-    let _ = std::fs::remove_file(&plan);
-    let mut planner = cmd(&exe, "plan", &args.cell);
-    planner.arg("--out").arg(&plan).stdout(Stdio::null());
-    for (_, f) in args.faults.iter().filter(|(x, _)| x == "planner") {
-        planner.args(["--fault", f]);
-    }
-    let st = planner.status()?;
-    if !st.success() {
-        tracing::error!("[run] the planner failed ({st}); no robot was started");
-        return Ok(ExitCode::from(st.code().map_or(1, |c| c.clamp(1, 255) as u8)));
+    // 1. The plan: the one given, copied into the run directory whole (through a temporary
+    //    file), or the planner's, as its own process.
+    if let Some(given) = &args.plan {
+        tracing::info!("[run] plan: {} (not replanned) → {}", given.display(), plan.display());
+        let bytes = std::fs::read(given)?;
+        let part = plan.with_extension("json.part");
+        std::fs::write(&part, &bytes)?;
+        std::fs::rename(&part, &plan)?;
+    } else {
+        tracing::info!("[run] planner: weldcell plan → {}", plan.display());
+        let _ = std::fs::remove_file(&plan);
+        let mut planner = cmd(&exe, "plan", &args.cell);
+        planner.arg("--out").arg(&plan).stdout(Stdio::null());
+        if let Some(s) = args.seed {
+            planner.arg("--seed").arg(s.to_string());
+        }
+        if let Some(c) = &args.cache {
+            planner.arg("--cache").arg(c);
+        }
+        for (_, f) in args.faults.iter().filter(|(x, _)| x == "planner") {
+            planner.args(["--fault", f]);
+        }
+        let st = planner.status()?;
+        if !st.success() {
+            tracing::error!("[run] the planner failed ({st}); no robot was started");
+            return Ok(ExitCode::from(st.code().map_or(1, |c| c.clamp(1, 255) as u8)));
+        }
     }
     // 2. The coordinator, then the agents.
     let scale = format!("{}", args.time_scale);

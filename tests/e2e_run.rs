@@ -317,3 +317,78 @@ fn the_production_binary_refuses_fault_injection() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("--inject r7=crash"), "{err}");
 }
+
+/// One `weldcell run`, its exit status, stderr and summary.
+fn run_with(args: &[&str], run_dir: &Path) -> (bool, String, Option<serde_json::Value>) {
+    let prefix = format!("wce2eplan{}_{}_", std::process::id(), args.len());
+    let out = Command::new(BIN)
+        .args(["run", "--time-scale", "4", "--prefix", &prefix])
+        .args(args)
+        .arg("--dir")
+        .arg(run_dir)
+        .output()
+        .unwrap();
+    let summary = std::fs::read(run_dir.join("summary.json"))
+        .ok()
+        .map(|b| serde_json::from_slice(&b).unwrap());
+    (out.status.success(), String::from_utf8_lossy(&out.stderr).into(), summary)
+}
+
+#[test]
+fn run_plans_with_the_given_seed_and_cache_or_runs_a_given_plan_as_it_is() {
+    let _g = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    let mine = dir.path().join("mine.json");
+    let out = Command::new(BIN)
+        .args(["plan", "--seed", "2", "--out"])
+        .arg(&mine)
+        .arg("--cache")
+        .arg(&cache)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let mine_bytes = std::fs::read(&mine).unwrap();
+    // --seed and --cache reach the planner: the same plan, its cost model from that cache.
+    let d1 = dir.path().join("seeded");
+    let cache_arg = cache.to_str().unwrap();
+    let (ok, stderr, summary) = run_with(&["--seed", "2", "--cache", cache_arg], &d1);
+    assert!(ok, "{stderr}");
+    assert!(stderr.contains("cost model from cache"), "{stderr}");
+    assert_eq!(std::fs::read(d1.join("plan.json")).unwrap(), mine_bytes, "the seed-2 plan");
+    let summary = summary.expect("a summary");
+    assert_eq!(field(&summary, "violations").as_u64(), Some(0), "{summary}");
+    // --plan: checked, copied whole, not replanned, and run to its end.
+    let d2 = dir.path().join("given");
+    let (ok, stderr, summary) = run_with(&["--plan", mine.to_str().unwrap()], &d2);
+    assert!(ok, "{stderr}");
+    assert!(stderr.contains("(not replanned)") && !stderr.contains("[run] planner:"), "{stderr}");
+    assert_eq!(std::fs::read(d2.join("plan.json")).unwrap(), mine_bytes);
+    let summary = summary.expect("a summary");
+    let welds: u64 =
+        field(&summary, "welds").as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).sum();
+    assert_eq!(welds, 31, "{summary}");
+    assert_eq!(field(&summary, "violations").as_u64(), Some(0), "{summary}");
+}
+
+#[test]
+fn run_refuses_a_bad_plan_file_before_anything_starts() {
+    let _g = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("run");
+    // Missing, not a plan, and a plan with --seed (which only the planner takes).
+    let junk = dir.path().join("junk.json");
+    std::fs::write(&junk, b"{\"format\": 1}").unwrap();
+    for (args, needle) in [
+        (vec!["--plan", "/nonexistent/plan.json"], "cannot read"),
+        (vec!["--plan", junk.to_str().unwrap()], "junk.json"),
+        (vec!["--plan", junk.to_str().unwrap(), "--seed", "3"], "cannot be used with"),
+    ] {
+        let out =
+            Command::new(BIN).arg("run").args(&args).arg("--dir").arg(&run_dir).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+        assert!(!run_dir.join("events.jsonl").exists(), "{args:?}: nothing started");
+    }
+}

@@ -14,6 +14,9 @@ use crate::exit::{Outcome, bad};
 pub fn run(a: RunArgs) -> Outcome {
     let RunArgs {
         cell,
+        plan,
+        seed,
+        cache,
         time_scale,
         dir,
         prefix,
@@ -28,6 +31,10 @@ pub fn run(a: RunArgs) -> Outcome {
         tls,
     } = a;
     let c = load(cell.clone())?;
+    if let Some(p) = &plan {
+        // Refused before anything starts, as the coordinator and the agents would refuse it.
+        load_with_plan(cell.clone(), p, true)?;
+    }
     if !(time_scale.is_finite() && time_scale > 0.0) {
         return Err(bad(format!("--time-scale must be a positive number, got {time_scale}")));
     }
@@ -54,6 +61,9 @@ pub fn run(a: RunArgs) -> Outcome {
     let robots = c.robots.iter().map(|r| r.id.clone()).collect();
     Ok(crate::launch::run(&crate::launch::LaunchArgs {
         cell,
+        plan,
+        seed,
+        cache,
         cell_name: c.name.clone(),
         dir,
         time_scale,
