@@ -25,7 +25,7 @@ fn run_one(exe: &Path, dir: &Path, n: usize, seed: u64, timeout: Duration) -> an
     let cell = weldcell_planner::synthetic::write_cell(&cell_dir, n, seed)?;
     let cache = cell_dir.join("cache");
     let t0 = Instant::now();
-    let mut child = Command::new(exe)
+    let child = Command::new(exe)
         .arg("plan")
         .arg(&cell)
         .arg("--json")
@@ -38,13 +38,21 @@ fn run_one(exe: &Path, dir: &Path, n: usize, seed: u64, timeout: Duration) -> an
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
         .spawn()?;
-    loop {
-        if child.try_wait()?.is_some() {
-            break;
-        }
-        if t0.elapsed() > timeout {
-            let _ = child.kill();
-            let _ = child.wait();
+    // The child is waited for on a thread of its own; this one waits on the answer until the
+    // deadline, then stops the child by its pid and reaps it.
+    let pid = child.id();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(child.wait_with_output());
+    });
+    let out = match rx.recv_timeout(timeout) {
+        Ok(out) => out?,
+        Err(_) => {
+            let _ = iceoryx2_bb_posix::process::Process::from_pid(
+                iceoryx2_bb_posix::process::ProcessId::new(pid as _),
+            )
+            .send_signal(iceoryx2_bb_posix::signal::Signal::Kill);
+            let _ = rx.recv();
             return Ok(Row {
                 joints: n,
                 wall_s: t0.elapsed().as_secs_f64(),
@@ -52,9 +60,7 @@ fn run_one(exe: &Path, dir: &Path, n: usize, seed: u64, timeout: Duration) -> an
                 note: format!("stopped after {:.0} s", timeout.as_secs_f64()),
             });
         }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let out = child.wait_with_output()?;
+    };
     let wall_s = t0.elapsed().as_secs_f64();
     if !out.status.success() {
         return Ok(Row { joints: n, wall_s, json: None, note: format!("failed ({})", out.status) });

@@ -6,7 +6,7 @@
 
 use std::path::PathBuf;
 
-use weldcell_transport::IceError;
+use weldcell_transport::{IceError, ZenohError};
 
 /// An error of the coordinator ([`crate::run::run`], [`crate::recover`]); each names what
 /// failed and where.
@@ -21,14 +21,9 @@ pub enum CoordinatorError {
     /// An iceoryx2 operation failed.
     #[error(transparent)]
     Ice(#[from] IceError),
-    /// A Zenoh operation failed.
-    #[error("{what}: {detail}")]
-    Zenoh {
-        /// The operation, as the message names it (`zenoh session`, `zenoh put`, …).
-        what: String,
-        /// Zenoh's report.
-        detail: String,
-    },
+    /// A Zenoh failure.
+    #[error(transparent)]
+    Zenoh(#[from] ZenohError),
     /// The Zenoh settings (endpoints, TLS material) are not usable.
     #[error("{0}")]
     Config(String),
@@ -74,14 +69,9 @@ pub enum OperatorError {
     /// An iceoryx2 operation failed.
     #[error(transparent)]
     Ice(#[from] IceError),
-    /// A Zenoh operation failed.
-    #[error("{what}: {detail}")]
-    Zenoh {
-        /// The operation, as the message names it (`zenoh session`, `put`, …).
-        what: String,
-        /// Zenoh's report.
-        detail: String,
-    },
+    /// A Zenoh failure.
+    #[error(transparent)]
+    Zenoh(#[from] ZenohError),
     /// The Zenoh settings (endpoints, TLS material) are not usable.
     #[error("{0}")]
     Config(String),
@@ -102,20 +92,8 @@ pub enum OperatorError {
 }
 
 impl CoordinatorError {
-    /// A Zenoh failure of operation `what` (as its message names it), keeping Zenoh's text.
-    pub(crate) fn zenoh<E: std::fmt::Display>(what: &str) -> impl FnOnce(E) -> Self + '_ {
-        move |e| Self::Zenoh { what: what.to_string(), detail: e.to_string() }
-    }
-
     /// A failure to write or flush the event log at `path`.
     pub(crate) fn log_io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Self + '_ {
         move |error| Self::Io { path: path.to_path_buf(), error }
-    }
-}
-
-impl OperatorError {
-    /// A Zenoh failure of operation `what` (as its message names it), keeping Zenoh's text.
-    pub(crate) fn zenoh<E: std::fmt::Display>(what: &str) -> impl FnOnce(E) -> Self + '_ {
-        move |e| Self::Zenoh { what: what.to_string(), detail: e.to_string() }
     }
 }

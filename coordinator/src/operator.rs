@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use weldcell_proto::status::{EventKind, EventSample};
 use weldcell_proto::wire::OperatorSample;
-use weldcell_transport::{IceResult, ice, zen};
+use weldcell_transport::{IceResult, ZenohResult, ice, zen};
 
 use weldcell_safety::OperatorCommand;
 
@@ -86,21 +86,21 @@ pub fn send(args: &OperatorArgs, command: OperatorCommand) -> Result<f64, Operat
                 .and_then(|t| zen::secure_config(&[], &args.connect, Some(&t), None)),
         }
         .map_err(OperatorError::Config)?;
-        let session = zenoh::open(cfg).wait().map_err(OperatorError::zenoh("zenoh session"))?;
+        let session = zenoh::open(cfg).wait().zenoh("zenoh session")?;
         let events = session
             .declare_subscriber(zen::event_key(&args.cell))
             .wait()
-            .map_err(OperatorError::zenoh("zenoh subscriber"))?;
+            .zenoh("zenoh subscriber")?;
         let publisher = session
             .declare_publisher(zen::operator_key(&args.cell))
             .wait()
-            .map_err(OperatorError::zenoh("zenoh publisher"))?;
+            .zenoh("zenoh publisher")?;
         // Put again every 100 ms until applied: a put made before the session knew of the
         // coordinator's subscriber goes nowhere; the coordinator applies each command once.
         let mut next_put = Instant::now();
         while Instant::now() < deadline {
             if Instant::now() >= next_put {
-                publisher.put(sample.encode()).wait().map_err(OperatorError::zenoh("put"))?;
+                publisher.put(sample.encode()).wait().zenoh("put")?;
                 next_put = Instant::now() + Duration::from_millis(100);
             }
             if let Ok(Some(s)) = events.recv_timeout(Duration::from_millis(5))

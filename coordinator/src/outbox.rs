@@ -12,7 +12,7 @@ use weldcell_proto::status::{
 use weldcell_proto::wire::LeaseSample;
 
 use weldcell_safety::{Core, Lease, Motion};
-use weldcell_transport::IceResult;
+use weldcell_transport::{IceResult, ZenohResult};
 
 use crate::CoordinatorError;
 use crate::event_log::*;
@@ -250,7 +250,7 @@ pub(crate) fn publish<T: std::fmt::Debug + ZeroCopySend + Copy>(
         let _ = n.notify();
     }
     if let Some(z) = zen {
-        z.put(encoded).wait().map_err(CoordinatorError::zenoh("zenoh put"))?;
+        z.put(encoded).wait().zenoh("zenoh put")?;
     }
     Ok(())
 }

@@ -17,7 +17,7 @@ use weldcell_model::stats::percentile;
 use weldcell_proto::plan::Plan;
 use weldcell_proto::status::{ENDED, EventKind, EventSample, INTERRUPTED, NONE, wall_ns};
 use weldcell_proto::wire::{MotionState, OperatorSample, PoseSample, WireError};
-use weldcell_transport::{IceError, IceResult, ice};
+use weldcell_transport::{IceError, IceResult, ZenohResult, ice};
 
 use weldcell_safety::timeline::{SPEED_HORIZON, SPEED_STEP};
 use weldcell_safety::{SpeedBound, Timeline};
@@ -95,7 +95,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
             }),
         }
         .map_err(CoordinatorError::Config)?;
-        let session = zenoh::open(cfg).wait().map_err(CoordinatorError::zenoh("zenoh session"))?;
+        let session = zenoh::open(cfg).wait().zenoh("zenoh session")?;
         // A remote pose wakes the pass as a local one does: the subscriber's callback hands the
         // sample over and pokes the waker, a thread whose own iceoryx2 node notifies the
         // coordinator's wake-up event (iceoryx2 ports stay in the thread that made them), so
@@ -151,14 +151,10 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
                 }
             })
             .wait()
-            .map_err(CoordinatorError::zenoh("zenoh subscriber"))?;
+            .zenoh("zenoh subscriber")?;
         let poses = (poses, pose_rx, Waker { stop, thread: Some(waker) });
-        let publisher = |key: String| {
-            session
-                .declare_publisher(key)
-                .wait()
-                .map_err(CoordinatorError::zenoh("zenoh publisher"))
-        };
+        let publisher =
+            |key: String| session.declare_publisher(key).wait().zenoh("zenoh publisher");
         let mut leases = Vec::new();
         for &r in &robots {
             leases.push(publisher(weldcell_transport::zen::command_key(&cell.name, r))?);
@@ -172,11 +168,11 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
             .liveliness()
             .declare_token(weldcell_transport::zen::alive_key(&cell.name, "coordinator", "0"))
             .wait()
-            .map_err(CoordinatorError::zenoh("zenoh liveliness"))?;
+            .zenoh("zenoh liveliness")?;
         let ops = session
             .declare_subscriber(weldcell_transport::zen::operator_key(&cell.name))
             .wait()
-            .map_err(CoordinatorError::zenoh("zenoh subscriber"))?;
+            .zenoh("zenoh subscriber")?;
         // The plan, for remote agents started without a plan file.
         let plan_bytes = plan.encode();
         let plan_queryable = session
@@ -185,7 +181,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
                 let _ = q.reply(q.key_expr().clone(), plan_bytes.clone()).wait();
             })
             .wait()
-            .map_err(CoordinatorError::zenoh("zenoh queryable"))?;
+            .zenoh("zenoh queryable")?;
         (Some((session, poses, (token, plan_queryable), ops)), Some(out))
     };
     // A restarted coordinator recovers from its log: the event numbering goes on, and welds

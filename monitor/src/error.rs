@@ -2,20 +2,17 @@
 
 use std::path::PathBuf;
 
+use weldcell_transport::ZenohError;
+
 /// An error of the monitor, the recorder or the report; each names what failed and where.
 #[derive(Debug, thiserror::Error)]
 pub enum MonitorError {
     /// An iceoryx2 operation failed.
     #[error(transparent)]
     Ice(#[from] weldcell_transport::IceError),
-    /// A Zenoh operation failed.
-    #[error("zenoh {what}: {detail}")]
-    Zenoh {
-        /// The operation.
-        what: &'static str,
-        /// Zenoh's report.
-        detail: String,
-    },
+    /// A Zenoh failure.
+    #[error(transparent)]
+    Zenoh(#[from] ZenohError),
     /// The Zenoh or TLS settings are not usable.
     #[error("{0}")]
     Config(String),

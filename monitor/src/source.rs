@@ -3,7 +3,7 @@
 
 use weldcell_proto::status::{EventSample, StatusSample, wall_ns};
 use weldcell_proto::wire::PoseSample;
-use weldcell_transport::{IceResult, ice, zen};
+use weldcell_transport::{IceResult, ZenohResult, ice, zen};
 
 use crate::MonitorError;
 
@@ -84,15 +84,8 @@ impl Source {
                     .and_then(|t| zen::secure_config(&[], connect, Some(&t), None)),
             }
             .map_err(MonitorError::Config)?;
-            let session = zenoh::open(cfg)
-                .wait()
-                .map_err(|e| MonitorError::Zenoh { what: "session", detail: e.to_string() })?;
-            let sub = |k: String| {
-                session
-                    .declare_subscriber(k)
-                    .wait()
-                    .map_err(|e| MonitorError::Zenoh { what: "subscriber", detail: e.to_string() })
-            };
+            let session = zenoh::open(cfg).wait().zenoh("zenoh session")?;
+            let sub = |k: String| session.declare_subscriber(k).wait().zenoh("zenoh subscriber");
             let status = sub(zen::status_key(cell))?;
             let events = sub(zen::event_key(cell))?;
             let poses =

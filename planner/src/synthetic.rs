@@ -66,16 +66,10 @@ pub fn joints(n: usize, seed: u64) -> Result<Vec<WeldJoint>, SyntheticError> {
     let mut offsets: Vec<(f64, f64)> =
         steps.iter().flat_map(|&u| steps.iter().map(move |&v| (u, v))).collect();
     offsets.sort_by(|a, b| (a.0.hypot(a.1)).total_cmp(&b.0.hypot(b.1)));
-    let mut cands: Vec<(usize, usize)> = Vec::new();
-    for k in 0..offsets.len() {
-        for j in 0..cell.joints.len() {
-            cands.push((j, k));
-        }
-    }
+    let mut cands: Vec<(usize, usize)> =
+        (0..offsets.len()).flat_map(|k| (0..cell.joints.len()).map(move |j| (j, k))).collect();
     // The originals first, as they are; the rest in the seed's order.
-    let (first, rest) = cands.split_at_mut(cell.joints.len());
-    let _ = first;
-    rest.shuffle(&mut rand_pcg::Pcg64::seed_from_u64(seed));
+    cands[cell.joints.len()..].shuffle(&mut rand_pcg::Pcg64::seed_from_u64(seed));
     let mut out: Vec<WeldJoint> = Vec::with_capacity(n);
     for (j, k) in cands {
         if out.len() == n {

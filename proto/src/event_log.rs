@@ -233,3 +233,67 @@ pub fn parse_log(text: &str) -> Result<Vec<LogRecord>, LogError> {
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::status::EventKind;
+
+    /// One event of every kind.
+    fn every_kind() -> Vec<LogEvent> {
+        let r = || "r1".to_string();
+        vec![
+            LogEvent::Violation {
+                t: 1.0,
+                robot: r(),
+                other: "r2".into(),
+                distance_m: 0.1,
+                limit_m: 0.15,
+            },
+            LogEvent::ViolationEnd {
+                t: 1.0,
+                robot: r(),
+                other: "workpiece".into(),
+                min_distance_m: 0.01,
+            },
+            LogEvent::WaitStart {
+                t: 1.0,
+                robot: r(),
+                for_robot: "r2".into(),
+                clearance_m: 0.3,
+                reason: "closing".into(),
+                remaining_s: 3.0,
+                other_remaining_s: 4.0,
+            },
+            LogEvent::WaitEnd { t: 1.0, robot: r() },
+            LogEvent::AgentLost { t: 1.0, robot: r() },
+            LogEvent::AgentJoined { t: 1.0, robot: r() },
+            LogEvent::Deadlock { t: 1.0 },
+            LogEvent::WeldDone { t: 1.0, robot: r(), welds: 3 },
+            LogEvent::WeldInterrupted { t: 1.0, robot: r(), weld: 4 },
+            LogEvent::Untrusted { t: 1.0, robot: r(), reason: "clock".into() },
+            LogEvent::Operator { t: 1.0, command: "pause".into(), command_seq: 7 },
+            LogEvent::Recovered { t: 0.0, prior_events: 9, welds: BTreeMap::from([(r(), 2)]) },
+            LogEvent::End { t: 2.0, interrupted: false, failed: false },
+        ]
+    }
+
+    #[test]
+    fn every_kind_round_trips_under_its_name_the_samples_share() {
+        for (i, event) in every_kind().into_iter().enumerate() {
+            let rec = LogRecord { event, seq: i as u64 + 1, wall_ns: 42 };
+            let line = serde_json::to_string(&rec).unwrap();
+            let v: serde_json::Value = serde_json::from_str(&line).unwrap();
+            // The tag serde writes is the name the code reads, and the event samples' name.
+            assert_eq!(v["event"], rec.event.name(), "{line}");
+            assert_eq!(v["seq"], i as u64 + 1);
+            if rec.event.name() != "recovered" {
+                assert!(EventKind::from_name(rec.event.name()).is_some(), "{line}");
+            }
+            assert_eq!(parse_log(&format!("{line}\n")).unwrap(), vec![rec]);
+        }
+        // A torn last line is skipped; a bad line before the end is named.
+        assert_eq!(parse_log("{\"event\":\"deadl").unwrap(), vec![]);
+        assert_eq!(parse_log("nope\n{}\n").unwrap_err().line, 1);
+    }
+}

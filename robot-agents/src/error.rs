@@ -6,6 +6,8 @@
 
 use std::path::PathBuf;
 
+use weldcell_transport::ZenohError;
+
 /// An error of the agent ([`crate::run()`], [`crate::fetch_plan`]); each names what failed and
 /// where.
 #[derive(Debug, thiserror::Error)]
@@ -36,14 +38,9 @@ pub enum AgentError {
     /// An iceoryx2 operation failed.
     #[error(transparent)]
     Ice(#[from] weldcell_transport::IceError),
-    /// A Zenoh operation failed.
-    #[error("{what}: {detail}")]
-    Zenoh {
-        /// The operation, as the message names it (`zenoh session`, `zenoh get KEY`, …).
-        what: String,
-        /// Zenoh's report.
-        detail: String,
-    },
+    /// A Zenoh failure.
+    #[error(transparent)]
+    Zenoh(#[from] ZenohError),
     /// The Zenoh settings (endpoints, TLS material) are not usable.
     #[error("{0}")]
     Config(String),
@@ -124,11 +121,6 @@ pub enum StateError {
 }
 
 impl AgentError {
-    /// A Zenoh failure of operation `what` (as its message names it), keeping Zenoh's text.
-    pub(crate) fn zenoh<E: std::fmt::Display>(what: &str) -> impl FnOnce(E) -> Self + '_ {
-        move |e| Self::Zenoh { what: what.to_string(), detail: e.to_string() }
-    }
-
     /// A failure to write the file at `path`.
     pub(crate) fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Self + '_ {
         move |error| Self::Io { path: path.to_path_buf(), error }

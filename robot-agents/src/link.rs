@@ -4,7 +4,7 @@ use std::time::{Duration, Instant};
 
 use weldcell_model::Cell;
 use weldcell_proto::wire::{LeaseSample, PoseSample, WireError};
-use weldcell_transport::{IceResult, ice, zen};
+use weldcell_transport::{IceResult, ZenohResult, ice, zen};
 
 use crate::{AgentArgs, AgentError};
 
@@ -66,20 +66,20 @@ impl Link {
                     .and_then(|t| zen::secure_config(&[], &args.connect, Some(&t), None)),
             }
             .map_err(AgentError::Config)?;
-            let session = zenoh::open(cfg).wait().map_err(AgentError::zenoh("zenoh session"))?;
+            let session = zenoh::open(cfg).wait().zenoh("zenoh session")?;
             let publisher = session
                 .declare_publisher(zen::pose_key(&cell.name, r))
                 .wait()
-                .map_err(AgentError::zenoh("zenoh publisher"))?;
+                .zenoh("zenoh publisher")?;
             let commands = session
                 .declare_subscriber(zen::command_key(&cell.name, r))
                 .wait()
-                .map_err(AgentError::zenoh("zenoh subscriber"))?;
+                .zenoh("zenoh subscriber")?;
             let token = session
                 .liveliness()
                 .declare_token(zen::alive_key(&cell.name, "agent", &args.robot))
                 .wait()
-                .map_err(AgentError::zenoh("zenoh liveliness"))?;
+                .zenoh("zenoh liveliness")?;
             Ok(Link::Zen { _session: session, publisher, commands, _token: token })
         }
     }
@@ -115,9 +115,7 @@ impl Link {
                     .ice("pose send")?;
                 let _ = notifier.notify_with_custom_event_id(ice::POSE_PUBLISHED);
             }
-            Link::Zen { publisher, .. } => {
-                publisher.put(p.encode()).wait().map_err(AgentError::zenoh("zenoh put"))?
-            }
+            Link::Zen { publisher, .. } => publisher.put(p.encode()).wait().zenoh("zenoh put")?,
         }
         Ok(())
     }

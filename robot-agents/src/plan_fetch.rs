@@ -4,7 +4,7 @@ use std::time::{Duration, Instant};
 
 use weldcell_model::Cell;
 use weldcell_proto::plan::Plan;
-use weldcell_transport::zen;
+use weldcell_transport::{ZenohResult, zen};
 
 use crate::AgentError;
 
@@ -25,13 +25,15 @@ pub fn fetch_plan(
             .and_then(|t| zen::secure_config(&[], connect, Some(&t), None)),
     }
     .map_err(AgentError::Config)?;
-    let session = zenoh::open(cfg).wait().map_err(AgentError::zenoh("zenoh session"))?;
+    let session = zenoh::open(cfg).wait().zenoh("zenoh session")?;
     let deadline = Instant::now() + Duration::from_secs_f64(timeout);
     let key = zen::plan_key(&cell.name);
     loop {
-        let replies = session.get(&key).timeout(Duration::from_secs(1)).wait().map_err(|e| {
-            AgentError::Zenoh { what: format!("zenoh get {key}"), detail: e.to_string() }
-        })?;
+        let replies = session
+            .get(&key)
+            .timeout(Duration::from_secs(1))
+            .wait()
+            .zenoh(&format!("zenoh get {key}"))?;
         if let Ok(reply) = replies.recv() {
             match reply.result() {
                 Ok(sample) => {

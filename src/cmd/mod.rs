@@ -67,13 +67,23 @@ fn load_with_plan(
     execute: bool,
 ) -> Result<(weldcell_model::Cell, weldcell_proto::Plan), Failure> {
     let c = load(cell)?;
+    let p = read_plan(&c, plan, execute)?;
+    Ok((c, p))
+}
+
+/// [`load_with_plan`]'s plan, for a cell already loaded.
+fn read_plan(
+    c: &weldcell_model::Cell,
+    plan: &Path,
+    execute: bool,
+) -> Result<weldcell_proto::Plan, Failure> {
     let bytes =
         std::fs::read(plan).map_err(|e| bad(format!("{}: cannot read: {e}", plan.display())))?;
     let p = weldcell_proto::Plan::decode(&bytes, &c.hash)
         .and_then(|p| if execute { p.check_executable().map(|()| p) } else { Ok(p) })
         .bad_input_at(plan)?;
-    weldcell_safety::check_plan(&c, &p).bad_input_at(plan)?;
-    Ok((c, p))
+    weldcell_safety::check_plan(c, &p).bad_input_at(plan)?;
+    Ok(p)
 }
 
 /// Set in `weldcell-rogue`, the fault-injection build of this CLI (`src/bin/weldcell-rogue.rs`):

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use weldcell_proto::wire::OperatorCommand;
 use weldcell_robot_agents::Fault;
 
-use super::{load, load_with_plan, refuse_fault, session_id, set_realtime, stderr_line};
+use super::{load, load_with_plan, read_plan, refuse_fault, session_id, set_realtime, stderr_line};
 use crate::cli::{AgentArgs, CertsArgs, CoordinatorArgs, OperatorTarget, RunArgs};
 use crate::exit::{Outcome, bad};
 
@@ -33,7 +33,7 @@ pub fn run(a: RunArgs) -> Outcome {
     let c = load(cell.clone())?;
     if let Some(p) = &plan {
         // Refused before anything starts, as the coordinator and the agents would refuse it.
-        load_with_plan(cell.clone(), p, true)?;
+        read_plan(&c, p, true)?;
     }
     if !(time_scale.is_finite() && time_scale > 0.0) {
         return Err(bad(format!("--time-scale must be a positive number, got {time_scale}")));

@@ -2,7 +2,9 @@
 //! Zenoh keys, liveliness tokens and TLS settings across hosts ([`zen`]). Both carry the
 //! samples of `weldcell-proto` as they are; nothing here decides anything.
 
+mod error;
 pub mod ice;
 pub mod zen;
 
+pub use error::{ZenohError, ZenohResult};
 pub use ice::{IceError, IceResult};
