@@ -1,38 +1,44 @@
-//! `weldcell bench plan-scaling`: how planning grows with the cell. For each size, a synthetic
-//! cell of the default workpiece family (`weldcell_planner::synthetic`) is written to a
-//! scratch directory and planned cold by a `weldcell plan --json` child process with a fresh
-//! cost-model cache; the table shows the cell's load (reach of every joint), the cost model,
-//! the sequencing (split, GC-PSO with the conflict table, the diagram, the simulation), the
-//! whole command, the child's peak memory and the planned cell time. A size that runs past
-//! `--timeout` is reported as such and the larger ones are skipped.
+//! `weldcell bench plan-scaling`: how planning grows with the cell. For each size and cost
+//! model, a synthetic cell of the default workpiece family (`weldcell_planner::synthetic`) is
+//! written to a scratch directory and planned by `weldcell plan --json` child processes:
+//! cold (an empty move store), warm (the same cell again) and after one joint is edited. The
+//! table shows the cell's load (reach of every joint), the cost model, the sequencing (split,
+//! GC-PSO with the conflict table, the diagram, the simulation), the whole command, the
+//! child's peak memory and the planned cell time. A size that runs past `--timeout` is
+//! reported as such and the larger ones are skipped.
 
 use std::fmt::Write as _;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// One size's figures.
+/// One plan's figures.
 struct Row {
-    joints: usize,
     wall_s: f64,
     json: Option<serde_json::Value>,
     note: String,
 }
 
-fn run_one(exe: &Path, dir: &Path, n: usize, seed: u64, timeout: Duration) -> anyhow::Result<Row> {
-    let cell_dir = dir.join(format!("cell-{n}"));
-    let _ = std::fs::remove_dir_all(&cell_dir);
-    let cell = weldcell_planner::synthetic::write_cell(&cell_dir, n, seed)?;
-    let cache = cell_dir.join("cache");
+/// Plans `cell` with a `weldcell plan --json` child on `cache`, under `mode`.
+fn plan_once(
+    exe: &Path,
+    cell: &Path,
+    out: &Path,
+    cache: &Path,
+    mode: &str,
+    timeout: Duration,
+) -> anyhow::Result<Row> {
     let t0 = Instant::now();
     let child = Command::new(exe)
         .arg("plan")
-        .arg(&cell)
+        .arg(cell)
         .arg("--json")
+        .arg("--cost-model")
+        .arg(mode)
         .arg("--out")
-        .arg(cell_dir.join("plan.json"))
+        .arg(out)
         .arg("--cache")
-        .arg(&cache)
+        .arg(cache)
         .arg("--log-level")
         .arg("warn")
         .stdout(Stdio::piped())
@@ -54,7 +60,6 @@ fn run_one(exe: &Path, dir: &Path, n: usize, seed: u64, timeout: Duration) -> an
             .send_signal(iceoryx2_bb_posix::signal::Signal::Kill);
             let _ = rx.recv();
             return Ok(Row {
-                joints: n,
                 wall_s: t0.elapsed().as_secs_f64(),
                 json: None,
                 note: format!("stopped after {:.0} s", timeout.as_secs_f64()),
@@ -63,67 +68,124 @@ fn run_one(exe: &Path, dir: &Path, n: usize, seed: u64, timeout: Duration) -> an
     };
     let wall_s = t0.elapsed().as_secs_f64();
     if !out.status.success() {
-        return Ok(Row { joints: n, wall_s, json: None, note: format!("failed ({})", out.status) });
+        return Ok(Row { wall_s, json: None, note: format!("failed ({})", out.status) });
     }
     let json: serde_json::Value = serde_json::from_slice(&out.stdout)?;
-    Ok(Row { joints: n, wall_s, json: Some(json), note: String::new() })
+    Ok(Row { wall_s, json: Some(json), note: String::new() })
 }
 
-/// Runs the benchmark over `sizes` (joints) with synthetic cells of seed `seed`.
+/// One size under one mode: cold (an empty move store), warm (the same cell again) and
+/// edited (one joint moved, on the warm store).
+struct Size {
+    joints: usize,
+    mode: String,
+    cold: Row,
+    warm: Option<Row>,
+    edit: Option<Row>,
+}
+
+fn run_size(
+    exe: &Path,
+    dir: &Path,
+    n: usize,
+    seed: u64,
+    mode: &str,
+    timeout: Duration,
+) -> anyhow::Result<Size> {
+    let base = dir.join(format!("cell-{n}-{mode}"));
+    let _ = std::fs::remove_dir_all(&base);
+    let cell = weldcell_planner::synthetic::write_cell(&base.join("cell"), n, seed)?;
+    let edited = weldcell_planner::synthetic::write_edited_cell(&base.join("edited"), n, seed)?;
+    let cache = base.join("cache");
+    let out = base.join("plan.json");
+    let cold = plan_once(exe, &cell, &out, &cache, mode, timeout)?;
+    if cold.json.is_none() {
+        return Ok(Size { joints: n, mode: mode.into(), cold, warm: None, edit: None });
+    }
+    let warm = plan_once(exe, &cell, &out, &cache, mode, timeout)?;
+    let edit = plan_once(exe, &edited, &out, &cache, mode, timeout)?;
+    Ok(Size { joints: n, mode: mode.into(), cold, warm: Some(warm), edit: Some(edit) })
+}
+
+/// Runs the benchmark over `sizes` (joints) and `modes` (`lazy`, `exhaustive`) with
+/// synthetic cells of seed `seed`.
 pub fn plan_scaling(
     exe: &Path,
     sizes: &[usize],
+    modes: &[String],
     seed: u64,
     timeout_s: f64,
     dir: &Path,
 ) -> anyhow::Result<String> {
     let timeout = Duration::from_secs_f64(timeout_s.max(1.0));
     let mut rows = Vec::new();
-    for &n in sizes {
-        tracing::info!("[bench] planning a synthetic cell of {n} joints…");
-        let row = run_one(exe, dir, n, seed, timeout)?;
-        let stop = row.json.is_none();
-        rows.push(row);
-        if stop {
-            break;
+    for mode in modes {
+        for &n in sizes {
+            tracing::info!("[bench] planning a synthetic cell of {n} joints ({mode})…");
+            let row = run_size(exe, dir, n, seed, mode, timeout)?;
+            let stop = row.cold.json.is_none();
+            rows.push(row);
+            if stop {
+                break;
+            }
         }
     }
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "plan scaling: synthetic cells of the default workpiece family (seed {seed}), cold cache, one run each\n"
+        "plan scaling: synthetic cells of the default workpiece family (seed {seed}), one run each\n\
+         cold: an empty move store; warm: the same cell again; edit: one joint moved, on the warm store\n"
     );
     let _ = writeln!(
         s,
-        "| joints | load + reach (s) | cost model (s): grid / moves / cache write | sequencing (s) | whole plan (s) | peak memory (MB) | cell time (s) | note |"
+        "| joints | cost model | load + reach (s) | moves planned | cost model (s): grid / moves / store write | sequencing (s) | cold plan (s) | peak memory (MB) | cell time (s) | warm plan (s) | edit: plan (s), moves planned | note |"
     );
-    let _ = writeln!(s, "|---:|---:|---|---:|---:|---:|---:|---|");
+    let _ = writeln!(s, "|---:|---|---:|---:|---|---:|---:|---:|---:|---:|---|---|");
     let f = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |x| format!("{x:.2}"));
     for r in &rows {
-        let j = |k: &str| r.json.as_ref().and_then(|v| v[k].as_f64());
+        let j = |k: &str| r.cold.json.as_ref().and_then(|v| v[k].as_f64());
         let planning = j("planning_s");
-        let split = |k: &str| r.json.as_ref().and_then(|v| v["cost_model_split_s"][k].as_f64());
+        let split =
+            |k: &str| r.cold.json.as_ref().and_then(|v| v["cost_model_split_s"][k].as_f64());
         let cost = match j("cost_model_s") {
             Some(c) => format!(
                 "{c:.2}: {} / {} / {}",
                 f(split("grid")),
                 f(split("moves")),
-                f(split("cache_write"))
+                f(split("store_write"))
             ),
             None => "—".into(),
         };
-        let load = planning.map(|p| (r.wall_s - p).max(0.0));
+        let load = planning.map(|p| (r.cold.wall_s - p).max(0.0));
+        let warm = r.warm.as_ref().map(|w| w.wall_s);
+        let edit = r.edit.as_ref().map_or_else(
+            || "—".to_string(),
+            |e| {
+                let planned = e.json.as_ref().and_then(|v| v["moves_planned"].as_u64());
+                format!("{:.2}, {}", e.wall_s, planned.map_or("—".into(), |p| p.to_string()))
+            },
+        );
+        let mut note = r.cold.note.clone();
+        for x in [&r.warm, &r.edit].into_iter().flatten() {
+            if !x.note.is_empty() {
+                note = format!("{note} {}", x.note);
+            }
+        }
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {:.2} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {} | {} | {} |",
             r.joints,
+            r.mode,
             f(load),
+            j("moves_planned").map_or_else(|| "—".into(), |m| format!("{m:.0}")),
             cost,
             f(j("sequencing_s")),
-            r.wall_s,
+            r.cold.wall_s,
             j("peak_rss_mb").map_or_else(|| "—".into(), |m| format!("{m:.0}")),
             f(j("cell_time_s")),
-            r.note
+            f(warm),
+            edit,
+            note.trim()
         );
     }
     Ok(s)

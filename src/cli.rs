@@ -108,10 +108,14 @@ pub struct PlanArgs {
     /// paper's plain `paper` (L / v: for study and export; coordinator and agents refuse it).
     #[arg(long, default_value = "limits")]
     pub time_model: TimeModelArg,
+    /// Which moves are planned before sequencing: `lazy` (each joint's nearest candidates,
+    /// the rest on demand) or `exhaustive` (every pair: n² moves, the reference).
+    #[arg(long, default_value = "lazy")]
+    pub cost_model: CostModeArg,
     /// Print the summary as JSON instead of text.
     #[arg(long)]
     pub json: bool,
-    /// Cost-model cache directory (default: $WELDCELL_CACHE, $XDG_CACHE_HOME/weldcell or ~/.cache/weldcell).
+    /// Move-store directory (default: $WELDCELL_CACHE, $XDG_CACHE_HOME/weldcell or ~/.cache/weldcell).
     #[arg(long)]
     pub cache: Option<PathBuf>,
     /// Fault injection (weldcell-rogue only): `crash` aborts the process before it writes a
@@ -452,6 +456,9 @@ pub enum Bench {
         /// Joint counts (comma-separated).
         #[arg(long, value_delimiter = ',', default_values_t = [30, 60, 120, 240])]
         sizes: Vec<usize>,
+        /// Cost models to run (comma-separated): `lazy`, `exhaustive`.
+        #[arg(long, value_delimiter = ',', default_values_t = ["lazy".to_string()])]
+        cost_model: Vec<String>,
         /// Seed of the synthetic cells' joint order.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -489,6 +496,24 @@ impl From<Avoidance> for weldcell_planner::moves::Avoidance {
         match a {
             Avoidance::Astar => weldcell_planner::moves::Avoidance::AStar,
             Avoidance::Aco => weldcell_planner::moves::Avoidance::Aco,
+        }
+    }
+}
+
+/// Which moves the cost model plans before sequencing.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum CostModeArg {
+    /// Candidate moves first, the rest on demand.
+    Lazy,
+    /// Every pair of nodes.
+    Exhaustive,
+}
+
+impl From<CostModeArg> for weldcell_planner::costs::CostMode {
+    fn from(m: CostModeArg) -> Self {
+        match m {
+            CostModeArg::Lazy => weldcell_planner::costs::CostMode::Lazy,
+            CostModeArg::Exhaustive => weldcell_planner::costs::CostMode::Exhaustive,
         }
     }
 }

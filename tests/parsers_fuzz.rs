@@ -169,16 +169,18 @@ fn plan_json() -> &'static serde_json::Value {
     })
 }
 
-/// The default cell's cost model as cache-file JSON, and its key.
-fn cost_cache() -> &'static (Vec<u8>, String) {
-    static M: std::sync::OnceLock<(Vec<u8>, String)> = std::sync::OnceLock::new();
+/// The default cell's move-store file, as the planner writes it.
+fn move_store() -> &'static Vec<u8> {
+    static M: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
     M.get_or_init(|| {
-        use weldcell_planner::costs::{CostParams, cache_key, compute, grid_params};
+        use weldcell_planner::costs::{CostParams, engine, store_key};
         let c = cell();
         let p = CostParams::default();
-        let grid = weldcell_planner::grid::VoxelGrid::build(&c.workpiece.mesh, &grid_params(c, &p))
-            .unwrap();
-        (serde_json::to_vec(&compute(c, &grid, &p)).unwrap(), cache_key(c, &p))
+        let dir = tempfile::tempdir().unwrap();
+        let (mut e, _) = engine(c, &p, dir.path());
+        e.model().unwrap();
+        e.save().unwrap();
+        std::fs::read(dir.path().join(format!("moves-{}.json", store_key(c, &p)))).unwrap()
     })
 }
 
@@ -330,10 +332,10 @@ proptest! {
     }
 
     #[test]
-    fn cost_caches_never_panic((f, c, i) in mutation()) {
-        let (good, key) = cost_cache();
-        let bytes = mutate(good, &f, c, &i);
-        let _ = weldcell_planner::costs::decode_cache(&bytes, cell(), key);
+    fn move_stores_never_panic((f, c, i) in mutation()) {
+        let bytes = mutate(move_store(), &f, c, &i);
+        let p = weldcell_planner::costs::CostParams::default();
+        let _ = weldcell_planner::costs::MoveStore::from_bytes(&bytes, cell(), &p);
     }
 
     #[test]

@@ -45,6 +45,10 @@ pub struct Cell {
     pub reach: Vec<Vec<Result<Reach, Unreachable>>>,
     /// SHA-256 (hex) of the cell format and every file the cell reads: plans are tied to it.
     pub hash: String,
+    /// SHA-256 (hex) of every input but the joint list (the cell file, the URDFs, the mesh):
+    /// a planned move between two configurations depends on these only, so moves are cached
+    /// under it and survive an edit of the joints.
+    pub geometry_hash: String,
     /// The cell's TLS certificate directory (`[zenoh] tls`, resolved against the cell file's
     /// directory), if it names one.
     pub zenoh_tls: Option<PathBuf>,
@@ -72,14 +76,23 @@ impl Cell {
         let cell_file = files.display(cell_name);
         let mut hasher = Sha256::new();
         hasher.update(format!("weldcell-cell-format-{CELL_FORMAT}\n"));
-        let mut hash_file = |name: &str, bytes: &[u8]| {
-            hasher.update((name.len() as u64).to_le_bytes());
-            hasher.update(name.as_bytes());
-            hasher.update((bytes.len() as u64).to_le_bytes());
-            hasher.update(bytes);
+        // Everything but the joint list: what a planned move between two configurations
+        // depends on (the robots, the tools, the workpiece, the process).
+        let mut geometry = hasher.clone();
+        let mut hash_into = |name: &str, bytes: &[u8], with_geometry: bool| {
+            let update = |h: &mut Sha256| {
+                h.update((name.len() as u64).to_le_bytes());
+                h.update(name.as_bytes());
+                h.update((bytes.len() as u64).to_le_bytes());
+                h.update(bytes);
+            };
+            update(&mut hasher);
+            if with_geometry {
+                update(&mut geometry);
+            }
         };
         let text = files.read_text(cell_name)?;
-        hash_file(cell_name, text.as_bytes());
+        hash_into(cell_name, text.as_bytes(), true);
         let raw = config::parse(&cell_file, &text)?;
         if raw.format != CELL_FORMAT {
             return Err(CellError::invalid(
@@ -105,7 +118,7 @@ impl Cell {
                 ));
             }
             let urdf = files.read(&r.urdf)?;
-            hash_file(&r.urdf, &urdf);
+            hash_into(&r.urdf, &urdf, true);
             robots.push(Robot::from_raw(&cell_file, &files, i, r, &raw.tools)?);
         }
         for (ti, t) in raw.tools.iter().enumerate() {
@@ -119,7 +132,7 @@ impl Cell {
         }
         config::check_pose(&cell_file, "workpiece.pose", &raw.workpiece.pose)?;
         let mesh_bytes = files.read(&raw.workpiece.mesh)?;
-        hash_file(&raw.workpiece.mesh, &mesh_bytes);
+        hash_into(&raw.workpiece.mesh, &mesh_bytes, true);
         let (mesh, mesh_stats) = load_mesh(
             &files.display(&raw.workpiece.mesh),
             mesh_bytes,
@@ -127,7 +140,7 @@ impl Cell {
             &raw.workpiece.pose.iso(),
         )?;
         let joints_text = files.read_text(&raw.joints.file)?;
-        hash_file(&raw.joints.file, joints_text.as_bytes());
+        hash_into(&raw.joints.file, joints_text.as_bytes(), false);
         let joints = load_joints(&files.display(&raw.joints.file), &joints_text)?;
         check_mesh_size(
             &files.display(&raw.workpiece.mesh),
@@ -210,6 +223,7 @@ impl Cell {
             ));
         }
         let hash = hasher.finalize().iter().map(|b| format!("{b:02x}")).collect();
+        let geometry_hash = geometry.finalize().iter().map(|b| format!("{b:02x}")).collect();
         let zenoh_tls = match (&raw.zenoh, &files) {
             (None, _) => None,
             (Some(z), _) if z.tls.trim().is_empty() => {
@@ -233,6 +247,7 @@ impl Cell {
             joints,
             reach,
             hash,
+            geometry_hash,
             zenoh_tls,
         })
     }

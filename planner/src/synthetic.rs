@@ -115,7 +115,29 @@ pub fn joints(n: usize, seed: u64) -> Result<Vec<WeldJoint>, SyntheticError> {
 /// Writes a synthetic cell of `n` joints into `dir` (created if missing): the default cell's
 /// files with its own `joints.csv` and the name `synthetic-<n>`. Returns the cell.toml path.
 pub fn write_cell(dir: &Path, n: usize, seed: u64) -> Result<std::path::PathBuf, SyntheticError> {
-    let js = joints(n, seed)?;
+    write_joints(dir, n, &joints(n, seed)?)
+}
+
+/// Writes the cell of [`write_cell`] with one joint edited: joint `n / 2 + 1` moved to the
+/// place the family would give an (n + 1)-th joint, everything else the same (the cell's
+/// name included). For timing a re-plan after one joint changes.
+pub fn write_edited_cell(
+    dir: &Path,
+    n: usize,
+    seed: u64,
+) -> Result<std::path::PathBuf, SyntheticError> {
+    let mut js = joints(n + 1, seed)?;
+    let extra = js.pop().expect("n + 1 joints");
+    let k = n / 2;
+    js[k] = WeldJoint { id: js[k].id.clone(), ..extra };
+    write_joints(dir, n, &js)
+}
+
+fn write_joints(
+    dir: &Path,
+    n: usize,
+    js: &[WeldJoint],
+) -> Result<std::path::PathBuf, SyntheticError> {
     let io = |path: &Path| {
         let path = path.to_path_buf();
         move |source| SyntheticError::Io { path, source }
@@ -132,7 +154,7 @@ pub fn write_cell(dir: &Path, n: usize, seed: u64) -> Result<std::path::PathBuf,
                     "# weldcell weld joints — unit: mm (a synthetic cell of the default family)\n\
                      id,x,y,z,ax,ay,az,group\n",
                 );
-                for j in &js {
+                for j in js {
                     let (p, a) = (j.position * 1000.0, j.approach.into_inner());
                     let _ = writeln!(
                         s,

@@ -26,7 +26,7 @@ use weldcell_model::Cell;
 use weldcell_model::geometry::P3;
 use weldcell_model::kinematics::Joints;
 use weldcell_model::robot::Robot;
-use weldcell_planner::costs::{CostModel, CostParams, Edge, Node, compute, grid_params};
+use weldcell_planner::costs::{CostMode, CostModel, CostParams, Edge, Node, compute, grid_params};
 use weldcell_planner::grid::VoxelGrid;
 use weldcell_planner::moves::{Avoidance, MovePlanner};
 
@@ -35,8 +35,9 @@ fn cell() -> &'static Cell {
     C.get_or_init(|| Cell::load_default().unwrap())
 }
 
+/// Every move (the exhaustive model): the checks below cover all of them.
 fn params() -> CostParams {
-    CostParams { avoidance: Avoidance::AStar, ..CostParams::default() }
+    CostParams { avoidance: Avoidance::AStar, mode: CostMode::Exhaustive, ..CostParams::default() }
 }
 
 fn grid() -> &'static VoxelGrid {
@@ -484,10 +485,48 @@ mod dual_robot_plan {
         }
     }
 
+    /// The plan of seed `seed` under `mode`, and the cost model it was made on: the
+    /// exhaustive model as it is, or the lazy one as the lazy planner left it (its candidate
+    /// moves and those planned on demand).
+    fn planned(mode: CostMode, seed: u64) -> (CostModel, weldcell_planner::cellplan::CellPlan) {
+        match mode {
+            CostMode::Exhaustive => {
+                (costs().clone(), plan(cell(), costs(), &params(seed)).unwrap())
+            }
+            CostMode::Lazy => {
+                let p = CostParams { mode, ..super::params() };
+                let mut e = weldcell_planner::costs::CostEngine::with_grid(cell(), grid(), &p);
+                let mut m = e.model().unwrap();
+                let cp =
+                    weldcell_planner::cellplan::plan_lazily(cell(), &mut e, &mut m, &params(seed))
+                        .unwrap();
+                (m, cp)
+            }
+        }
+    }
+
+    const MODES: [CostMode; 2] = [CostMode::Exhaustive, CostMode::Lazy];
+
+    /// The lazy model plans fewer moves than every pair, and the lazy plan's cell time is
+    /// near the exhaustive one's (the same seed; GC-PSO's spread over seeds is larger).
+    #[test]
+    fn the_lazy_planner_plans_fewer_moves_for_a_plan_as_fast() {
+        let (lazy, lp) = planned(CostMode::Lazy, 3);
+        let (_, ep) = planned(CostMode::Exhaustive, 3);
+        assert!(lazy.known() < costs().known(), "{} of {}", lazy.known(), costs().known());
+        assert!(lp.cell_time <= ep.cell_time * 1.05, "{} vs {}", lp.cell_time, ep.cell_time);
+    }
+
     #[test]
     fn every_joint_is_welded_once_by_a_robot_that_reaches_it_safely_and_without_deadlock() {
+        for mode in MODES {
+            welded_once_safely(mode);
+        }
+    }
+
+    fn welded_once_safely(mode: CostMode) {
         let c = cell();
-        let p = plan(c, costs(), &params(3)).unwrap();
+        let (costs, p) = planned(mode, 3);
         let mut seen = vec![0usize; c.joints.len()];
         for t in &p.tours {
             for &j in &t.order {
@@ -526,7 +565,7 @@ mod dual_robot_plan {
         assert!(!pred.deadlock);
         // The tour time is the sum of the cost model's move times, home to home.
         for t in &p.tours {
-            let rc = &costs().robots[t.robot];
+            let rc = &costs.robots[t.robot];
             let mut nodes = vec![Node::Home];
             nodes.extend(t.order.iter().map(|&j| Node::Joint(j)));
             nodes.push(Node::Home);
@@ -543,8 +582,8 @@ mod dual_robot_plan {
         use weldcell_planner::coordination::Diagram;
         use weldcell_safety::Timeline;
         let c = cell();
-        let p = plan(c, costs(), &params(3)).unwrap();
-        let f = plan_file(c, costs(), &p);
+        let (costs, p) = planned(CostMode::Lazy, 3);
+        let f = plan_file(c, &costs, &p);
         let robots = [p.tours[0].robot, p.tours[1].robot];
         let lines = [
             Timeline::new(c, robots[0], &f.robots[0], f.time_model),
@@ -572,15 +611,22 @@ mod dual_robot_plan {
 
     #[test]
     fn the_plan_is_reproducible_by_seed() {
-        let c = cell();
-        assert_eq!(plan(c, costs(), &params(5)).unwrap(), plan(c, costs(), &params(5)).unwrap());
+        for mode in MODES {
+            assert_eq!(planned(mode, 5).1, planned(mode, 5).1, "{mode:?}");
+        }
     }
 
     #[test]
     fn the_plan_file_is_tied_to_the_cell_and_its_paths_connect() {
+        for mode in MODES {
+            plan_file_connects(mode);
+        }
+    }
+
+    fn plan_file_connects(mode: CostMode) {
         let c = cell();
-        let p = plan(c, costs(), &params(3)).unwrap();
-        let f = plan_file(c, costs(), &p);
+        let (costs, p) = planned(mode, 3);
+        let f = plan_file(c, &costs, &p);
         let bytes = f.encode();
         let back = Plan::decode(&bytes, &c.hash).unwrap();
         assert!(Plan::decode(&bytes, "another-cell").is_err());
@@ -607,44 +653,60 @@ mod dual_robot_plan {
     }
 }
 
-/// The disk cache: what `compute` made reads back whole and as a cache hit; a damaged file
-/// (a joint sample out of the joint's limits, an unknown joint, a truncated file, a foreign
-/// key) is refused by name, and `load_or_compute` then plans afresh and rewrites it.
+/// The move store on disk: what the engine planned reads back whole, so a second engine on
+/// the same directory plans no move and builds the same model to the bit; a damaged file (a
+/// joint sample out of the joint's limits, a truncated file, a foreign key) is refused by
+/// name, and the engine then plans afresh and rewrites it whole.
 #[test]
-fn the_cost_cache_reads_back_and_a_damaged_one_is_recomputed() {
-    use weldcell_planner::costs::{Source, cache_key, decode_cache, load_or_compute};
+fn the_move_store_reads_back_and_a_damaged_one_is_replanned() {
+    use weldcell_planner::costs::{MoveStore, engine, store_key};
     let c = cell();
-    let p = params();
-    let key = cache_key(c, &p);
-    let bytes = serde_json::to_vec(costs()).unwrap();
-    let back = decode_cache(&bytes, c, &key).expect("a model compute made decodes");
-    assert_eq!(serde_json::to_vec(&back).unwrap(), bytes);
-    assert!(decode_cache(&bytes, c, "0000").unwrap_err().contains("key"));
-    assert!(decode_cache(&bytes[..bytes.len() / 2], c, &key).is_err());
-    let mut m = costs().clone();
-    m.robots[0].edges[3].samples[1][2] = 100.0;
-    let e = decode_cache(&serde_json::to_vec(&m).unwrap(), c, &key).unwrap_err();
-    assert!(e.contains("r1") && e.contains("damaged"), "{e}");
-    let mut m = costs().clone();
-    m.robots[1].edges[0].to = Node::Joint(0); // joint 1: r1's side, out of r2's reach
-    assert!(decode_cache(&serde_json::to_vec(&m).unwrap(), c, &key).is_err());
-    let mut m = costs().clone();
-    m.robots[1].joints.pop();
-    assert!(
-        decode_cache(&serde_json::to_vec(&m).unwrap(), c, &key).unwrap_err().contains("joints")
-    );
-    // Through the file: a good cache is a hit; a damaged one is recomputed and rewritten.
+    let p = CostParams { mode: CostMode::Lazy, ..params() };
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join(format!("costs-{key}.json"));
-    std::fs::write(&file, &bytes).unwrap();
-    let (_, _, src) = load_or_compute(c, &p, dir.path()).unwrap();
-    assert!(matches!(src, Source::Cache(_)), "{src:?}");
-    let mut m = costs().clone();
-    m.robots[0].edges[0].time = -1.0;
-    std::fs::write(&file, serde_json::to_vec(&m).unwrap()).unwrap();
-    let (fresh, _, src) = load_or_compute(c, &p, dir.path()).unwrap();
-    assert!(matches!(src, Source::Computed(_)), "{src:?}");
-    assert!(fresh.robots[0].edges.iter().all(|e| e.time >= 0.0));
-    let rewritten = std::fs::read(&file).unwrap();
-    assert!(decode_cache(&rewritten, c, &key).is_ok(), "the rewritten cache is whole");
+    let (mut e, why) = engine(c, &p, dir.path());
+    assert!(why.is_none(), "{why:?}");
+    let first = e.model().unwrap();
+    assert!(e.timing().planned > 0 && e.timing().reused == 0);
+    e.save().unwrap();
+    let file = dir.path().join(format!("moves-{}.json", store_key(c, &p)));
+    let bytes = std::fs::read(&file).unwrap();
+    let bits = |m: &CostModel| {
+        let mut v: Vec<u64> = Vec::new();
+        for rc in &m.robots {
+            for e in &rc.edges {
+                v.extend(e.samples.iter().flatten().map(|x| x.to_bits()));
+                v.extend([e.length, e.time, e.min_clearance].map(f64::to_bits));
+            }
+            v.push(rc.infeasible.len() as u64);
+        }
+        v
+    };
+    let (mut warm, why) = engine(c, &p, dir.path());
+    assert!(why.is_none(), "{why:?}");
+    let again = warm.model().unwrap();
+    assert_eq!(warm.timing().planned, 0, "a warm store plans no move");
+    assert_eq!(bits(&again), bits(&first), "the warm model is the cold one, to the bit");
+    // Damaged: a sample far outside the joint limits; a truncated file; another key.
+    let text = String::from_utf8(bytes.clone()).unwrap();
+    // The second sample's first joint: past its limit.
+    let at = text.find("\"samples\":[[").unwrap();
+    let at = at + text[at..].find("],[").unwrap() + "],[".len();
+    let end = at + text[at..].find(',').unwrap();
+    let damaged = format!("{}100.0{}", &text[..at], &text[end..]);
+    for (what, b) in [
+        ("a sample out of the limits", damaged.into_bytes()),
+        ("a truncated file", bytes[..bytes.len() / 2].to_vec()),
+        ("another key", text.replacen(&store_key(c, &p), "0000", 1).into_bytes()),
+    ] {
+        std::fs::write(&file, &b).unwrap();
+        let (store, why) = MoveStore::open(c, &p, dir.path());
+        assert!(store.is_empty() && why.is_some(), "{what}: refused");
+        let (mut e, _) = engine(c, &p, dir.path());
+        let fresh = e.model().unwrap();
+        assert!(e.timing().planned > 0, "{what}: planned afresh");
+        assert_eq!(bits(&fresh), bits(&first), "{what}");
+        e.save().unwrap();
+        let (store, why) = MoveStore::open(c, &p, dir.path());
+        assert!(why.is_none() && !store.is_empty(), "{what}: the rewritten store is whole");
+    }
 }

@@ -17,9 +17,17 @@ pub fn bench(what: Bench) -> Outcome {
             p.aco.seed = seed;
             print!("{}", weldcell_planner::report::bench_paths(&c, &p, rounds)?);
         }
-        Bench::PlanScaling { sizes, seed, timeout, dir } => {
+        Bench::PlanScaling { sizes, cost_model, seed, timeout, dir } => {
+            if let Some(m) =
+                cost_model.iter().find(|m| !["lazy", "exhaustive"].contains(&m.as_str()))
+            {
+                return Err(bad(format!("--cost-model: '{m}' is not lazy or exhaustive")));
+            }
             let exe = std::env::current_exe()?;
-            print!("{}", crate::bench_scaling::plan_scaling(&exe, &sizes, seed, timeout, &dir)?);
+            print!(
+                "{}",
+                crate::bench_scaling::plan_scaling(&exe, &sizes, &cost_model, seed, timeout, &dir)?
+            );
         }
         Bench::Runtime { seconds, rate } => {
             let exe = std::env::current_exe()?;

@@ -21,8 +21,19 @@ pub fn check(a: CheckArgs) -> Outcome {
 
 /// `weldcell plan`.
 pub fn plan(a: PlanArgs) -> Outcome {
-    let PlanArgs { cell, paths_only, export, seed, avoidance, out, time_model, json, cache, fault } =
-        a;
+    let PlanArgs {
+        cell,
+        paths_only,
+        export,
+        seed,
+        avoidance,
+        out,
+        time_model,
+        cost_model,
+        json,
+        cache,
+        fault,
+    } = a;
     if fault.is_some() {
         refuse_fault("--fault")?;
     }
@@ -35,6 +46,7 @@ pub fn plan(a: PlanArgs) -> Outcome {
     p.aco.seed = seed;
     p.avoidance = avoidance.into();
     p.time_model = time_model.into();
+    p.mode = cost_model.into();
     if !paths_only {
         let dir = cache.unwrap_or_else(weldcell_planner::costs::default_cache_dir);
         return plan_cell(&c, &p, seed, &dir, &out, json);
@@ -81,24 +93,29 @@ fn plan_cell(
         cell.name,
         p.avoidance
     );
-    let (costs, _, source) =
-        weldcell_planner::costs::load_or_compute(cell, p, cache).bad_input()?;
-    let cost_model_s = t0.elapsed().as_secs_f64();
-    match &source {
-        weldcell_planner::costs::Source::Cache(f) => {
-            tracing::info!("cost model from cache {}", f.display())
-        }
-        weldcell_planner::costs::Source::Computed(_) => tracing::info!(
-            "cost model computed in {:.2} s (cached in {})",
-            costs.seconds,
-            cache.display()
-        ),
+    let (mut engine, unused) = weldcell_planner::costs::engine(cell, p, cache);
+    if let Some(why) = unused {
+        tracing::warn!("move store not used (it is rewritten): {why}");
     }
+    let mut costs = engine.model().bad_input()?;
+    let cost_model_s = t0.elapsed().as_secs_f64();
+    let first = engine.timing();
+    tracing::info!(
+        "cost model: {} moves planned, {} from the store {}, in {cost_model_s:.2} s",
+        first.planned,
+        first.reused,
+        cache.display()
+    );
     let pp =
         PlanParams { pso: weldcell_planner::tsp::Params { seed, ..PlanParams::default().pso } };
     let t1 = Instant::now();
-    let cp = weldcell_planner::cellplan::plan(cell, &costs, &pp).bad_input()?;
+    let cp =
+        weldcell_planner::cellplan::plan_lazily(cell, &mut engine, &mut costs, &pp).bad_input()?;
     let sequencing_s = t1.elapsed().as_secs_f64();
+    if let Err(e) = engine.save() {
+        tracing::warn!("could not write the move store in {}: {e}", cache.display());
+    }
+    let timing = engine.timing();
     let file = plan_file(cell, &costs, &cp);
     file.write_atomic(out)?;
     let secs = t0.elapsed().as_secs_f64();
@@ -132,13 +149,16 @@ fn plan_cell(
             "violations": cp.prediction.as_ref().map(|p| p.violations),
             "robots": tours,
             "planning_s": secs,
+            "cost_model": format!("{:?}", p.mode).to_lowercase(),
             "cost_model_s": cost_model_s,
-            "cost_model_split_s": match &source {
-                weldcell_planner::costs::Source::Computed(t) => serde_json::json!({
-                    "grid": t.grid_s, "moves": t.moves_s, "cache_write": t.write_s,
-                }),
-                weldcell_planner::costs::Source::Cache(_) => serde_json::Value::Null,
-            },
+            "cost_model_split_s": serde_json::json!({
+                "grid": timing.grid_s,
+                "moves": timing.moves_s,
+                "store_write": timing.write_s,
+            }),
+            "moves_planned": timing.planned,
+            "moves_reused": timing.reused,
+            "moves_on_demand": timing.planned + timing.reused - first.planned - first.reused,
             "sequencing_s": sequencing_s,
             "peak_rss_mb": peak_rss_mb(),
         });

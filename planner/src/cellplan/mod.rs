@@ -37,11 +37,12 @@
 //! Each split variant is sequenced with [`SEEDS_PER_SPLIT`] GC-PSO seeds (one run of the
 //! swarm on one split lands within about ±10 % of the others, depending on its seed), and
 //! its best safe plan stands for it. The (variant, seed) jobs are independent and run on
-//! threads of their own; they are reduced in a fixed order, so the plan is the same on any
+//! the cores (a worker per core takes the next job); they are reduced in a fixed order, so the plan is the same on any
 //! number of cores.
 //!
 //! [`Algorithm::GcPso`]: crate::tsp::Algorithm::GcPso
 
+mod lazy;
 mod output;
 mod sequencing;
 
@@ -53,6 +54,7 @@ use crate::costs::{CostModel, Node, RobotCosts};
 use crate::tsp::Params;
 use sequencing::{DEADLOCK, coordinate, quick, score, sequence};
 
+pub use lazy::{LAZY_ROUNDS, SPLIT_ROUNDS, plan_lazily};
 pub use output::{plan_file, summary};
 
 /// Why a cell cannot be planned.
@@ -72,6 +74,9 @@ pub enum PlanError {
     /// The cell has fewer than two robots.
     #[error("the dual-robot planner needs two robots, the cell has {0}")]
     Robots(usize),
+    /// Moves the sequencing asked for could not be planned.
+    #[error("cost model: {0}")]
+    Costs(String),
     /// A joint has no feasible move from or to some robot's other nodes.
     #[error(
         "joint '{joint}': robot {robot} reaches it but no collision-free move connects it ({reason})"
@@ -182,6 +187,19 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
     if cell.robots.len() < 2 || costs.robots.len() < 2 {
         return Err(PlanError::Robots(cell.robots.len()));
     }
+    // The conflict table of the two robots' segments: the waits inside every fitness below.
+    let conf = Conflicts::new(cell, costs, [0, 1]);
+    let variants = split(cell, costs, &conf)?;
+    plan_split(cell, costs, &conf, &variants, p)
+}
+
+/// The split variants of `cell`'s joints between its first two robots (see the module doc):
+/// `side[j]` is the robot of joint `j`. A split whose local-search tours use a move that is
+/// not known is scored by the tours' travel, and the move is noted missing in `costs`.
+fn split(cell: &Cell, costs: &CostModel, conf: &Conflicts) -> Result<Vec<Vec<usize>>, PlanError> {
+    if cell.robots.len() < 2 || costs.robots.len() < 2 {
+        return Err(PlanError::Robots(cell.robots.len()));
+    }
     let rcs = [&costs.robots[0], &costs.robots[1]];
     // Which robots can do each joint: reach, and a feasible move from home.
     let can = |r: usize, j: usize| rcs[r].edge(Node::Home, Node::Joint(j)).is_some();
@@ -227,18 +245,15 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
     let assigned = |side: &[usize], r: usize| -> Vec<usize> {
         (0..side.len()).filter(|&j| side[j] == r).collect()
     };
-    // The conflict table of the two robots' segments: the waits inside every fitness below.
-    let conf = Conflicts::new(cell, costs, [0, 1]);
-    let walk = |orders: [&[usize]; 2]| -> Option<Walk> {
-        let (mut a, mut b) = (Vec::new(), Vec::new());
-        conf.segments(0, orders[0], &mut a)?;
-        conf.segments(1, orders[1], &mut b)?;
-        Some(conf.walk([&a, &b]))
-    };
+    let walk = |orders: [&[usize]; 2]| walk(conf, orders);
     // A split's score: both robots' local-search orders, walked against each other.
     let eval = |side: &[usize]| -> (f64, [f64; 2]) {
         let (o0, t0) = quick(rcs[0], &assigned(side, 0));
         let (o1, t1) = quick(rcs[1], &assigned(side, 1));
+        if !(costs.complete(0, &o0) & costs.complete(1, &o1)) {
+            // A move is not known yet (noted missing): the travel alone, as without waits.
+            return (t0.max(t1) + 1e-3 * (t0 + t1), [t0, t1]);
+        }
         let w = walk([&o0, &o1]);
         let finish = w.filter(|w| !w.deadlock).map_or([t0, t1], |w| w.finish);
         // Deadlocked splits are compared by the slower robot's travel, as without waits.
@@ -270,12 +285,6 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
             None => break,
         }
     }
-    // Sequence each split with waits in the fitness, check the candidates exactly (see the
-    // module doc), keep the fastest safe plan.
-    let mut best: Option<CellPlan> = None;
-    let mut last: Option<CellPlan> = None;
-    let mut balanced_time: Option<f64> = None;
-    let mut simulated = 0usize;
     // Split variants: the descent's split first; then the same with every conflicting pair (a
     // joint of each robot whose approach points lie within d_safe + 0.1 m, so the guns cannot
     // be at both at once) given to one robot, first r1, then r2.
@@ -296,6 +305,38 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
             variants.push(v);
         }
     }
+    Ok(variants)
+}
+
+/// The walk of two robots' orders through `conf`, if every move of them is in it.
+fn walk(conf: &Conflicts, orders: [&[usize]; 2]) -> Option<Walk> {
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    conf.segments(0, orders[0], &mut a)?;
+    conf.segments(1, orders[1], &mut b)?;
+    Some(conf.walk([&a, &b]))
+}
+
+/// A split variant's best safe plan, its last unsafe one, and the simulations it ran.
+type VariantResult = (Option<CellPlan>, Option<CellPlan>, usize);
+
+/// Sequences and checks each split of `variants` (see the module doc) and keeps the fastest
+/// safe plan.
+fn plan_split(
+    cell: &Cell,
+    costs: &CostModel,
+    conf: &Conflicts,
+    variants: &[Vec<usize>],
+    p: &PlanParams,
+) -> Result<CellPlan, PlanError> {
+    let rcs = [&costs.robots[0], &costs.robots[1]];
+    let assigned = |side: &[usize], r: usize| -> Vec<usize> {
+        (0..side.len()).filter(|&j| side[j] == r).collect()
+    };
+    let walk = |orders: [&[usize]; 2]| walk(conf, orders);
+    let mut best: Option<CellPlan> = None;
+    let mut last: Option<CellPlan> = None;
+    let mut balanced_time: Option<f64> = None;
+    let mut simulated = 0usize;
     // A candidate's plan before any simulation: the tours, the cell time without waits, and
     // the walk's estimate.
     let unsimulated = |orders: &[Vec<usize>; 2]| -> (CellPlan, Option<Walk>) {
@@ -329,12 +370,21 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
         let mut simulated = 0usize;
         for attempt in 0..SEQUENCE_TRIES {
             let pso = Params { seed: seed.wrapping_add(attempt as u64 * 7919), ..p.pso };
-            let mut cands = coordinate(rcs, &conf, side, &pso);
+            let mut cands = coordinate(rcs, conf, side, &pso);
             // The travel-only sequencing (each robot by GC-PSO on its own time) competes too.
             let plain: [Vec<usize>; 2] =
                 std::array::from_fn(|r| sequence(rcs[r], &assigned(side, r), &pso).0);
             if !cands.contains(&plain) {
                 cands.push(plain);
+            }
+            // Only tours of known moves go on (a lazy cost model notes the others missing,
+            // for [`plan_lazily`] to plan).
+            cands.retain(|orders| {
+                let complete: Vec<bool> = (0..2).map(|r| costs.complete(r, &orders[r])).collect();
+                complete.iter().all(|&c| c)
+            });
+            if cands.is_empty() {
+                continue;
             }
             if costs.time_model == TimeModel::Paper {
                 // The paper's L / v ignores the joint-speed limits, so the coordinator's core
@@ -357,7 +407,8 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
                     // The walk is coarse (a robot between two pieces holds the one it
                     // finished): where it deadlocks every candidate, keep the travel-only
                     // orders and say that waits are not modelled.
-                    let (mut cp, _) = unsimulated(cands.last().expect("the travel-only candidate"));
+                    let (mut cp, _) =
+                        unsimulated(cands.last().expect("a candidate: the list is not empty"));
                     cp.estimate = None;
                     cp.note = Some(
                         "every candidate deadlocks in the conflict walk: the cell time is without waits".into(),
@@ -433,18 +484,32 @@ pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, 
             (0..SEEDS_PER_SPLIT as u64).map(move |k| (vi, p.pso.seed.wrapping_add(k * 1_000_003)))
         })
         .collect();
-    let results: Vec<(Option<CellPlan>, Option<CellPlan>, usize)> = std::thread::scope(|sc| {
-        let (run_variant, variants) = (&run_variant, &variants);
-        let others: Vec<_> = jobs[1..]
-            .iter()
-            .map(|&(vi, seed)| sc.spawn(move || run_variant(&variants[vi], seed)))
+    // As many workers as cores, each taking the next job: the jobs' results do not depend on
+    // which worker ran them, and at most one diagram per core is in memory at once.
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, jobs.len());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut results: Vec<(usize, VariantResult)> = std::thread::scope(|sc| {
+        let (run_variant, variants, jobs, next) = (&run_variant, &variants, &jobs, &next);
+        let handles: Vec<_> = (0..workers)
+            .map(|_| {
+                sc.spawn(move || {
+                    let mut done = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        let Some(&(vi, seed)) = jobs.get(i) else { break };
+                        done.push((i, run_variant(&variants[vi], seed)));
+                    }
+                    done
+                })
+            })
             .collect();
-        let mut out = vec![run_variant(&variants[jobs[0].0], jobs[0].1)];
-        out.extend(
-            others.into_iter().map(|h| h.join().expect("a split variant's planning panicked")),
-        );
-        out
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("a split variant's planning panicked"))
+            .collect()
     });
+    results.sort_by_key(|(i, _)| *i);
+    let results = results.into_iter().map(|(_, r)| r);
     let mut per_variant: Vec<Option<CellPlan>> = vec![None; variants.len()];
     for (&(vi, _), (plan, variant_last, sims)) in jobs.iter().zip(results) {
         simulated += sims;

@@ -6,14 +6,21 @@ use crate::conflicts::{Conflicts, Segment, Walk};
 use crate::costs::{Node, RobotCosts};
 use crate::tsp::{Algorithm, Matrix, Params, Problem, TourProblem};
 
-/// Node 0 is home, node k ≥ 1 is `joints[k - 1]`.
-fn matrix(rc: &RobotCosts, joints: &[usize]) -> Matrix {
+/// The time of a move that cannot be made, or is not known, in a sequencing matrix (s): far
+/// above any tour, and small enough that the local search's sums of a few of them keep
+/// their precision (its gain test is absolute, 1e-9 s).
+pub(super) const UNREACHABLE: f64 = 1e4;
+
+/// Node 0 is home, node k ≥ 1 is `joints[k - 1]`. A move that is not known counts at its
+/// lower bound when `optimistic` (the split's local search, whose tours' missing moves are
+/// then planned), else as [`UNREACHABLE`] (GC-PSO keeps to the known moves).
+fn matrix(rc: &RobotCosts, joints: &[usize], optimistic: bool) -> Matrix {
     let node = |k: usize| if k == 0 { Node::Home } else { Node::Joint(joints[k - 1]) };
     Matrix::from_fn(joints.len() + 1, |a, b| {
         if a == b {
             return 0.0;
         }
-        rc.edge(node(a), node(b)).map_or(1e6, |e| e.time)
+        rc.estimate(node(a), node(b), optimistic, UNREACHABLE)
     })
 }
 
@@ -21,7 +28,7 @@ pub(super) fn sequence(rc: &RobotCosts, joints: &[usize], params: &Params) -> (V
     if joints.is_empty() {
         return (Vec::new(), 0.0);
     }
-    let m = matrix(rc, joints);
+    let m = matrix(rc, joints, false);
     let problem = TourProblem::new(m);
     let out = if joints.len() <= 2 {
         let mut t: Vec<u32> = (0..=joints.len() as u32).collect();
@@ -47,7 +54,7 @@ pub(super) fn quick(rc: &RobotCosts, joints: &[usize]) -> (Vec<usize>, f64) {
     if joints.is_empty() {
         return (Vec::new(), 0.0);
     }
-    let problem = TourProblem::new(matrix(rc, joints));
+    let problem = TourProblem::new(matrix(rc, joints, true));
     let mut t: Vec<u32> = (0..=joints.len() as u32).collect();
     let mut s = problem.scratch();
     let f = problem.improve(&mut s, &mut t);
@@ -149,7 +156,7 @@ pub(super) fn coordinate(
                 continue;
             }
             let problem = Coordinated {
-                inner: TourProblem::new(matrix(rcs[k], &joints[k])),
+                inner: TourProblem::new(matrix(rcs[k], &joints[k], false)),
                 joints: &joints[k],
                 k,
                 conf,

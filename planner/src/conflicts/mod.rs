@@ -18,8 +18,8 @@
 //! samples, pruned in three levels: per-capsule boxes of the whole item, per-chunk boxes, and
 //! capsule–capsule distances only where the boxes come within the margin.
 //!
-//! The table is judged **on demand**: the items' volumes are built up front, a pair is tested
-//! the first time a walk asks for it, and the answer is kept (one byte per pair, shared by
+//! The table is judged **on demand**: a pair is tested the first time a walk asks for it
+//! (an item's volume is built then, from the samples it keeps), and the answer is kept (one byte per pair, shared by
 //! every thread; two threads asking at once both test and store the same answer). On the
 //! default cell the planner's walks ask for about a tenth of the pairs, so most of the
 //! expensive proofs that two far pieces never meet are never needed. The answers are the
@@ -50,7 +50,8 @@ use weldcell_safety::Config;
 use weldcell_safety::timeline::{approach_time, planned_ramp, step_time};
 
 use crate::costs::{CostModel, Node};
-use volume::{Volume, thin};
+use volume::{LazyVolume, thin};
+use weldcell_model::robot::Robot;
 
 pub use volume::DQ;
 pub use walk::Walk;
@@ -72,8 +73,10 @@ pub struct Conflicts {
     joints: usize,
     /// Items per robot: stands (`joints + 1`), works (`joints`), then the moves' pieces.
     items: [usize; 2],
-    /// Per robot, per item: its sampled volume.
-    vols: [Vec<Volume>; 2],
+    /// Per robot, per item: its sampled volume, built when first judged.
+    vols: [Vec<LazyVolume>; 2],
+    /// The two robots (their capsules build the volumes).
+    robots: Vec<Robot>,
     /// The coordinator's tunables: the hold margin a pair is judged against.
     cfg: Config,
     /// Row-major per pair (item of robot 0 × item of robot 1): [`UNJUDGED`], [`CLEAR`] or
@@ -105,6 +108,7 @@ impl Clone for Conflicts {
             joints: self.joints,
             items: self.items,
             vols: self.vols.clone(),
+            robots: self.robots.clone(),
             cfg: self.cfg,
             memo: self.memo.iter().map(|m| AtomicU8::new(m.load(Ordering::Relaxed))).collect(),
             work: self.work.clone(),
@@ -164,6 +168,7 @@ impl Conflicts {
             joints,
             items: [0, 0],
             vols: [Vec::new(), Vec::new()],
+            robots: robots.iter().map(|&r| cell.robots[r].clone()).collect(),
             cfg,
             memo: Vec::new(),
             work: [vec![f64::NAN; joints], vec![f64::NAN; joints]],
@@ -175,12 +180,12 @@ impl Conflicts {
         };
         let v = p.travel_speed;
         let tm = costs.time_model;
-        let mut vols: [Vec<Volume>; 2] = [Vec::new(), Vec::new()];
+        let mut vols: [Vec<LazyVolume>; 2] = [Vec::new(), Vec::new()];
         for k in 0..2 {
             let r = robots[k];
             let robot = &cell.robots[r];
             let rc = &costs.robots[r];
-            let mut vol = vec![Volume::default(); n + joints];
+            let mut vol = vec![LazyVolume::default(); n + joints];
             let node_q = |u: usize| {
                 if u == 0 {
                     Some(robot.home)
@@ -190,13 +195,13 @@ impl Conflicts {
             };
             for u in 0..n {
                 if let Some(q) = node_q(u) {
-                    vol[me.stand_item(u) as usize] = Volume::new(cell, r, &[q], 0.0);
+                    vol[me.stand_item(u) as usize] = LazyVolume::new(&[q], 0.0);
                 }
             }
             for j in 0..joints {
                 if let Ok(x) = &cell.reach[j][r] {
                     vol[me.work_item(j) as usize] =
-                        Volume::new(cell, r, &thin(&[x.approach, x.weld.q]), v);
+                        LazyVolume::new(&thin(&[x.approach, x.weld.q]), v);
                     let nominal = approach_time(cell, r, &x.approach, &x.weld.q, tm);
                     me.work[k][j] =
                         p.weld_time + 2.0 * profiled_duration(nominal, planned_ramp(cell, tm));
@@ -227,7 +232,7 @@ impl Conflicts {
                     acc += dt;
                     let last = i + 2 == dense.len();
                     if acc >= PIECE_SECS || last {
-                        vol.push(Volume::new(cell, r, &dense[start..=i + 1], v));
+                        vol.push(LazyVolume::new(&dense[start..=i + 1], v));
                         share.push(if total > 0.0 { acc / total } else { 1.0 });
                         start = i + 1;
                         acc = 0.0;
@@ -235,12 +240,12 @@ impl Conflicts {
                 }
                 if vol.len() as u32 == first {
                     // A move of one sample: one piece that does not move.
-                    vol.push(Volume::new(cell, r, &dense, v));
+                    vol.push(LazyVolume::new(&dense, v));
                     share.push(1.0);
                 }
                 me.pieces[k][pi] = (first, vol.len() as u32 - first);
             }
-            me.live[k] = vol.iter().filter(|x| !x.poses.is_empty()).count();
+            me.live[k] = vol.iter().filter(|x| !x.is_empty()).count();
             me.items[k] = vol.len();
             me.share[k] = share;
             vols[k] = vol;
@@ -259,7 +264,8 @@ impl Conflicts {
             CLEAR => false,
             CONFLICT => true,
             _ => {
-                let (va, vb) = (&self.vols[0][a as usize], &self.vols[1][b as usize]);
+                let va = self.vols[0][a as usize].get(&self.robots[0]);
+                let vb = self.vols[1][b as usize].get(&self.robots[1]);
                 let th = self.cfg.margin(va.speed, vb.speed) + self.cfg.hysteresis;
                 let near = va.near(vb, th);
                 self.memo[i].store(if near { CONFLICT } else { CLEAR }, Ordering::Relaxed);
@@ -358,23 +364,18 @@ mod tests {
                 };
                 let mut back = line.clone();
                 back.reverse();
-                crate::costs::RobotCosts {
-                    robot: cell.robots[r].id.clone(),
-                    joints: vec![j],
-                    edges: vec![
+                crate::costs::RobotCosts::new(
+                    cell.robots[r].id.clone(),
+                    vec![j],
+                    vec![
                         edge(Node::Home, Node::Joint(j), line, 3.0),
                         edge(Node::Joint(j), Node::Home, back, 1.5),
                     ],
-                    infeasible: vec![],
-                }
+                    vec![],
+                )
             })
             .collect();
-        let costs = CostModel {
-            key: "test".into(),
-            robots,
-            seconds: 0.0,
-            time_model: weldcell_proto::plan::TimeModel::Limits,
-        };
+        let costs = CostModel::new("test".into(), robots, weldcell_proto::plan::TimeModel::Limits);
         let c = Conflicts::new(&cell, &costs, [0, 1]);
         for k in 0..2 {
             let j = costs.robots[k].joints[0];

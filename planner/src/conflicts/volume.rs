@@ -1,10 +1,9 @@
 //! An item's volume: a robot's capsules at joint steps of about [`DQ`] along the item, with
 //! the boxes that prune the exact test of whether two volumes come within a margin.
 
-use weldcell_model::Cell;
 use weldcell_model::geometry::{Capsule, P3, capsule_capsule};
 use weldcell_model::kinematics::Joints;
-use weldcell_model::robot::PosedRobot;
+use weldcell_model::robot::{PosedRobot, Robot};
 
 /// Largest joint step between two samples of an item's volume (rad).
 pub const DQ: f64 = 0.05;
@@ -77,10 +76,36 @@ pub(super) struct Volume {
     pub(super) speed: f64,
 }
 
+/// An item's volume, built the first time a pair with it is judged: the samples it is made
+/// of are kept, the capsules only once they are needed (most items of a large cell are never
+/// judged).
+#[derive(Clone, Debug, Default)]
+pub(super) struct LazyVolume {
+    samples: Vec<Joints>,
+    speed: f64,
+    built: std::sync::OnceLock<Volume>,
+}
+
+impl LazyVolume {
+    /// The volume of `samples` at `speed` (m/s), not built yet.
+    pub(super) fn new(samples: &[Joints], speed: f64) -> LazyVolume {
+        LazyVolume { samples: samples.to_vec(), speed, built: std::sync::OnceLock::new() }
+    }
+
+    /// Whether it has no pose.
+    pub(super) fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+
+    /// The volume, built on first use with `robot`'s capsules.
+    pub(super) fn get(&self, robot: &Robot) -> &Volume {
+        self.built.get_or_init(|| Volume::new(robot, &self.samples, self.speed))
+    }
+}
+
 impl Volume {
     /// The volume of `dense` (already at [`DQ`] steps: see [`thin`]).
-    pub(super) fn new(cell: &Cell, r: usize, dense: &[Joints], speed: f64) -> Volume {
-        let robot = &cell.robots[r];
+    pub(super) fn new(robot: &Robot, dense: &[Joints], speed: f64) -> Volume {
         let caps = robot.capsules.len();
         let mut links = Vec::new();
         let mut pr = PosedRobot::default();
@@ -234,7 +259,7 @@ mod tests {
         // Paths of both robots of the default cell from near home to somewhere else; `near`
         // (boxes, then capsules) must agree with the brute-force whole-arm clearance over the
         // same sampled poses just above and just below it.
-        let cell = Cell::load_default().expect("default cell");
+        let cell = weldcell_model::Cell::load_default().expect("default cell");
         let caps = [cell.robots[0].capsules.len(), cell.robots[1].capsules.len()];
         let mut checked = 0;
         for trial in 0..12 {
@@ -243,8 +268,8 @@ mod tests {
                 let h = cell.robots[r].home;
                 std::array::from_fn(|i| h[i] + 0.6 * (1.7 * t + 0.9 * i as f64 + k).sin())
             };
-            let va = Volume::new(&cell, 0, &thin(&[q(0, 0.0), q(0, 2.0)]), 0.0);
-            let vb = Volume::new(&cell, 1, &thin(&[q(1, 1.0), q(1, 3.5)]), 0.0);
+            let va = Volume::new(&cell.robots[0], &thin(&[q(0, 0.0), q(0, 2.0)]), 0.0);
+            let vb = Volume::new(&cell.robots[1], &thin(&[q(1, 1.0), q(1, 3.5)]), 0.0);
             let posed = |v: &Volume, s: usize, c: usize| PosedRobot {
                 caps: v.poses[s * c..(s + 1) * c].to_vec(),
             };

@@ -124,6 +124,7 @@ mod tests {
             joints: 0,
             items: [items, items],
             vols: [vec![], vec![]],
+            robots: vec![],
             cfg,
             memo: (0..items * items).map(|_| AtomicU8::new(CLEAR)).collect(),
             work: [vec![], vec![]],
