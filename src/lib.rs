@@ -10,7 +10,9 @@ mod cli;
 mod cmd;
 mod exit;
 mod launch;
+mod log_summary;
 mod logging;
+mod plan_cache;
 
 use std::process::ExitCode;
 

@@ -349,12 +349,12 @@ fn run_plans_with_the_given_seed_and_cache_or_runs_a_given_plan_as_it_is() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let mine_bytes = std::fs::read(&mine).unwrap();
-    // --seed and --cache reach the planner: the same plan, its cost model from that cache.
+    // --seed and --cache reach the planner: the same plan, from that cache.
     let d1 = dir.path().join("seeded");
     let cache_arg = cache.to_str().unwrap();
     let (ok, stderr, summary) = run_with(&["--seed", "2", "--cache", cache_arg], &d1);
     assert!(ok, "{stderr}");
-    assert!(stderr.contains("cost model from cache"), "{stderr}");
+    assert!(stderr.contains("from the plan cache"), "{stderr}");
     assert_eq!(std::fs::read(d1.join("plan.json")).unwrap(), mine_bytes, "the seed-2 plan");
     let summary = summary.expect("a summary");
     assert_eq!(field(&summary, "violations").as_u64(), Some(0), "{summary}");
@@ -391,4 +391,67 @@ fn run_refuses_a_bad_plan_file_before_anything_starts() {
         assert!(stderr.contains(needle), "{args:?}: {stderr}");
         assert!(!run_dir.join("events.jsonl").exists(), "{args:?}: nothing started");
     }
+}
+
+/// A coordinator SIGKILLed under `weldcell run` writes no summary and no `end` event; the
+/// launcher, still alive, writes `summary.json` from the event log, marked as written after a
+/// coordinator failure, with at least every weld the log shows at the kill, and exits 1.
+#[test]
+fn a_killed_coordinator_leaves_a_summary_written_from_its_log() {
+    use std::os::unix::process::CommandExt;
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("wckill{}_", std::process::id());
+    let mut child = Command::new(BIN)
+        .args(["run", "--time-scale", "2", "--prefix", &prefix])
+        .arg("--dir")
+        .arg(dir.path())
+        .env("WELDCELL_CACHE", dir.path().join("cache"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::fs::File::create(dir.path().join("run.err")).unwrap())
+        .process_group(0)
+        .spawn()
+        .unwrap();
+    let pgid = child.id();
+    let log = dir.path().join("events.jsonl");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    let welds_at_kill = loop {
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        let welds = parse_log(&text)
+            .unwrap_or_default()
+            .iter()
+            .filter(|e| matches!(e.event, LogEvent::WeldDone { .. }))
+            .count();
+        if welds >= 3 {
+            break welds;
+        }
+        assert!(std::time::Instant::now() < deadline, "the cell did not weld");
+        assert!(child.try_wait().unwrap().is_none(), "weldcell run ended early");
+        std::thread::yield_now();
+    };
+    // The coordinator of this group: `weldcell coordinator …`.
+    let ps = Command::new("pgrep").args(["-g", &pgid.to_string(), "-a"]).output().unwrap();
+    let list = String::from_utf8_lossy(&ps.stdout);
+    let pid = list
+        .lines()
+        .find(|l| l.contains(" coordinator "))
+        .and_then(|l| l.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no coordinator in {list}"))
+        .to_string();
+    assert!(Command::new("kill").args(["-9", &pid]).status().unwrap().success());
+    let status = child.wait().unwrap();
+    let err = std::fs::read_to_string(dir.path().join("run.err")).unwrap_or_default();
+    assert_eq!(status.code(), Some(1), "{err}");
+    let summary: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(dir.path().join("summary.json"))
+            .unwrap_or_else(|e| panic!("no summary ({e}): {err}")),
+    )
+    .unwrap();
+    assert!(summary["written_by"].as_str().unwrap().contains("coordinator failure"), "{summary}");
+    assert_eq!(summary["ended"], false, "{summary}");
+    let welds: u64 = summary["welds"].as_array().unwrap().iter().map(|w| w.as_u64().unwrap()).sum();
+    assert!(welds as usize >= welds_at_kill, "{summary}");
+    assert_eq!(summary["violations"], 0, "{summary}");
+    let left = Command::new("pgrep").args(["-g", &pgid.to_string()]).output().unwrap();
+    assert!(left.stdout.is_empty(), "processes left: {}", String::from_utf8_lossy(&left.stdout));
 }

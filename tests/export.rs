@@ -447,7 +447,11 @@ fn bad_input_is_refused_and_nothing_is_written() {
         ),
         (
             "off-joint",
-            Box::new(|v| v["robots"][0]["tasks"][0]["weld_q"][1] = (0.05).into()),
+            Box::new(|v| {
+                // 10 mrad on the shoulder: centimetres off the joint, a step no check refuses.
+                let q = &mut v["robots"][0]["tasks"][0]["weld_q"][1];
+                *q = (q.as_f64().unwrap() + 0.01).into();
+            }),
             "the weld configuration is not on the joint",
         ),
         (
@@ -519,12 +523,33 @@ fn bad_input_is_refused_and_nothing_is_written() {
 /// A gate `(at, other, until)` keeps its robot from passing planned work time `at` until
 /// `other` has reached `until`. Robot A's gate `(a, B, b')` and B's gate `(b, A, a')` would
 /// hold both for each other if `a' > a` and `b' > b`: each waits for a point the other can only
-/// reach by passing its own gate. Checked on the real plan of the default cell, which has gates.
+/// reach by passing its own gate. Checked on real plans of the default cell: both cost
+/// models, seeds 1 and 2; some of them have gates (else this test shows nothing).
 #[test]
 fn the_plans_gates_never_hold_both_robots_for_each_other() {
-    let plan = &fixture().plan;
-    let total: usize = plan.robots.iter().map(|r| r.gates.len()).sum();
-    assert!(total > 0, "the default plan has gates (else this test shows nothing)");
+    let dir = tempfile::tempdir().unwrap();
+    let cell = Cell::load_default().unwrap();
+    let mut total = 0;
+    for mode in ["lazy", "exhaustive"] {
+        for seed in ["1", "2"] {
+            let f = dir.path().join(format!("{mode}-{seed}.json"));
+            let o = Command::new(BIN)
+                .args(["plan", "--cost-model", mode, "--seed", seed, "--out"])
+                .arg(&f)
+                .arg("--cache")
+                .arg(PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("export-cost-cache"))
+                .output()
+                .unwrap();
+            ok(&o);
+            let plan = Plan::decode(&std::fs::read(&f).unwrap(), &cell.hash).unwrap();
+            total += plan.robots.iter().map(|r| r.gates.len()).sum::<usize>();
+            gates_never_hold_both(&plan);
+        }
+    }
+    assert!(total > 0, "no plan has gates: this test shows nothing");
+}
+
+fn gates_never_hold_both(plan: &Plan) {
     for (i, a) in plan.robots.iter().enumerate() {
         for b in &plan.robots[i + 1..] {
             for ga in a.gates.iter().filter(|g| g.other == b.robot) {

@@ -93,6 +93,32 @@ fn plan_cell(
         cell.name,
         p.avoidance
     );
+    let pp =
+        PlanParams { pso: weldcell_planner::tsp::Params { seed, ..PlanParams::default().pso } };
+    let cached = crate::plan_cache::file(cell, p, &pp, cache);
+    if let Some((f, (entry, plan))) =
+        cached.as_deref().and_then(|f| crate::plan_cache::read(f, cell).map(|x| (f, x)))
+    {
+        tracing::info!("plan from the plan cache {}", f.display());
+        plan.write_atomic(out)?;
+        let secs = t0.elapsed().as_secs_f64();
+        if json {
+            let mut v = entry.report;
+            v["plan"] = out.display().to_string().into();
+            v["plan_cache"] = "hit".into();
+            v["planning_s"] = secs.into();
+            v["peak_rss_mb"] = peak_rss_mb().into();
+            for k in ["cost_model_s", "sequencing_s", "moves_planned", "moves_on_demand"] {
+                v[k] = 0.into();
+            }
+            v["cost_model_split_s"] = serde_json::Value::Null;
+            println!("{}", serde_json::to_string_pretty(&v)?);
+        } else {
+            print!("{}", entry.summary);
+            println!("plan written to {} in {secs:.2} s (from the plan cache)", out.display());
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     let (mut engine, unused) = weldcell_planner::costs::engine(cell, p, cache);
     if let Some(why) = unused {
         tracing::warn!("move store not used (it is rewritten): {why}");
@@ -106,8 +132,6 @@ fn plan_cell(
         first.reused,
         cache.display()
     );
-    let pp =
-        PlanParams { pso: weldcell_planner::tsp::Params { seed, ..PlanParams::default().pso } };
     let t1 = Instant::now();
     let cp =
         weldcell_planner::cellplan::plan_lazily(cell, &mut engine, &mut costs, &pp).bad_input()?;
@@ -119,7 +143,8 @@ fn plan_cell(
     let file = plan_file(cell, &costs, &cp);
     file.write_atomic(out)?;
     let secs = t0.elapsed().as_secs_f64();
-    if json {
+    let text = summary(cell, &cp);
+    {
         let tours: Vec<serde_json::Value> = cp
             .tours
             .iter()
@@ -161,10 +186,19 @@ fn plan_cell(
             "moves_on_demand": timing.planned + timing.reused - first.planned - first.reused,
             "sequencing_s": sequencing_s,
             "peak_rss_mb": peak_rss_mb(),
+            "plan_cache": "miss",
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
-    } else {
-        print!("{}", summary(cell, &cp));
+        if let Some(f) = &cached {
+            let plan = String::from_utf8_lossy(&file.encode()).into_owned();
+            let entry = crate::plan_cache::Entry { plan, summary: text.clone(), report: v.clone() };
+            crate::plan_cache::write(f, &entry);
+        }
+        if json {
+            println!("{}", serde_json::to_string_pretty(&v)?);
+        }
+    }
+    if !json {
+        print!("{text}");
         println!("plan written to {} in {secs:.2} s", out.display());
     }
     Ok(ExitCode::SUCCESS)

@@ -235,9 +235,13 @@ impl CostModel {
             .unwrap_or_default()
     }
 
-    /// Whether every move of robot `r`'s tour home → `order` → home is known and feasible;
-    /// the unknown ones are noted missing.
+    /// Whether every move of robot `r`'s tour home → `order` → home is known and feasible (an
+    /// empty order has none); the unknown ones are noted missing.
     pub fn complete(&self, r: usize, order: &[usize]) -> bool {
+        if order.is_empty() {
+            // No welds: the robot stays home, no move.
+            return true;
+        }
         let rc = &self.robots[r];
         let mut nodes = vec![Node::Home];
         nodes.extend(order.iter().map(|&j| Node::Joint(j)));
