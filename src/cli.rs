@@ -184,6 +184,12 @@ pub struct RunArgs {
     /// certificates `weldcell certs DIR` made (endpoints must then be quic/HOST:PORT).
     #[arg(long, value_name = "DIR")]
     pub tls: Option<PathBuf>,
+    /// Accept pause, resume and stop from any Zenoh sender, and listen on addresses other
+    /// hosts reach, without TLS. Without TLS no sender has an identity, so anyone who reaches
+    /// the endpoint can then pause, resume and stop the cell. Without this flag such commands
+    /// are refused (and counted), and a non-loopback --listen needs --tls.
+    #[arg(long)]
+    pub allow_unauthenticated_control: bool,
 }
 
 /// Arguments of `weldcell bench-echo`.
@@ -289,6 +295,12 @@ pub struct CoordinatorArgs {
     /// TLS material (`weldcell certs`): TLS with mutual authentication and access control.
     #[arg(long, value_name = "DIR")]
     pub tls: Option<PathBuf>,
+    /// Accept pause, resume and stop from any Zenoh sender, and listen on addresses other
+    /// hosts reach, without TLS. Without TLS no sender has an identity, so anyone who reaches
+    /// the endpoint can then pause, resume and stop the cell. Without this flag such commands
+    /// are refused (and counted), and a non-loopback --listen needs --tls.
+    #[arg(long)]
+    pub allow_unauthenticated_control: bool,
     /// Run the decision loop on the real-time FIFO scheduler (root or CAP_SYS_NICE).
     #[arg(long)]
     pub realtime: bool,

@@ -52,6 +52,8 @@ pub struct LaunchArgs {
     pub realtime: bool,
     /// The coordinator spins on its wake-up event instead of blocking (one core kept busy).
     pub busy_poll: bool,
+    /// Operator commands over Zenoh without TLS are accepted (`--allow-unauthenticated-control`).
+    pub allow_unauthenticated_control: bool,
 }
 
 /// How long (ms, wall) the launcher lets the cell run on after a child failed, before it ends
@@ -192,6 +194,9 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     }
     if let Some(t) = &args.tls {
         coord_cmd.arg("--tls").arg(t);
+    }
+    if args.allow_unauthenticated_control {
+        coord_cmd.arg("--allow-unauthenticated-control");
     }
     if args.realtime {
         coord_cmd.arg("--realtime");
@@ -370,6 +375,28 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     if !failed.is_empty() {
         for (n, s) in &failed {
             tracing::error!("[run] {n} failed: {s}");
+        }
+        if let Some((_, why)) = failed.iter().find(|(n, _)| n == "coordinator")
+            && !summary.exists()
+        {
+            // The coordinator wrote no summary: one from its event log, marked as such.
+            let text = std::fs::read_to_string(&log).unwrap_or_default();
+            let predicted_cell_time = std::fs::read(&plan)
+                .ok()
+                .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+                .and_then(|v| v["predicted_cell_time"].as_f64())
+                .unwrap_or(f64::NAN);
+            let s = crate::log_summary::from_log(&text, &args.robots, predicted_cell_time, why);
+            match std::fs::write(&summary, &s) {
+                Ok(()) => {
+                    println!("{s}");
+                    tracing::error!(
+                        "[run] the coordinator wrote no summary: {} written from the event log",
+                        summary.display()
+                    );
+                }
+                Err(e) => tracing::error!("[run] could not write {}: {e}", summary.display()),
+            }
         }
         tracing::error!("[run] every robot was stopped; event log {}", log.display());
         return Ok(ExitCode::FAILURE);

@@ -6,6 +6,9 @@
 //!   paused), resume lets the cell finish every weld with no violation.
 //! - Stop (over Zenoh) stops every robot and ends the cell: every process exits, `weldcell run`
 //!   with status 3, the summary says so, no shared memory is left.
+//! - Without TLS a Zenoh sender has no identity: its commands are refused, logged and counted
+//!   unless the cell was started with `--allow-unauthenticated-control`, and a `--listen` on an
+//!   address other hosts reach is refused before anything starts.
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -139,7 +142,10 @@ fn stop_over_zenoh_stops_every_robot_and_ends_the_cell_cleanly() {
     let prefix = format!("wcops{}_", std::process::id());
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let ep = format!("tcp/127.0.0.1:{port}");
-    let run = start_run(tmp.path(), &["--prefix", &prefix, "--listen", &ep]);
+    let run = start_run(
+        tmp.path(),
+        &["--prefix", &prefix, "--listen", &ep, "--allow-unauthenticated-control"],
+    );
     wait_welds(tmp.path(), 4);
     let out = operator("stop", &["--connect", &ep, "--timeout", "20"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -169,4 +175,54 @@ fn stop_over_zenoh_stops_every_robot_and_ends_the_cell_cleanly() {
     assert!(stop.is_some() && end.is_some() && stop < end, "{ev:?}");
     // No weld after the stop.
     assert!(!ev[stop.unwrap()..].iter().any(|e| matches!(e.event, LogEvent::WeldDone { .. })));
+    // A weld the End cut mid-dwell is counted alike by the agents (their last lines), the
+    // event log and the summary.
+    let by_agents: u64 = stderr
+        .lines()
+        .filter(|l| l.contains("weld(s) interrupted mid-dwell"))
+        .filter_map(|l| {
+            l.split(" weld(s) interrupted").next()?.split(' ').next_back()?.parse::<u64>().ok()
+        })
+        .sum();
+    let logged =
+        ev.iter().filter(|e| matches!(e.event, LogEvent::WeldInterrupted { .. })).count() as u64;
+    assert_eq!(summary["welds_interrupted"].as_u64(), Some(by_agents), "{summary}\n{stderr}");
+    assert_eq!(logged, by_agents, "{ev:?}");
+}
+
+/// A cell without TLS refuses a stop sent over Zenoh (the operator tool times out waiting for
+/// it to be applied), logs it with its sender's session and counts it in the summary, and
+/// obeys the same stop over iceoryx2 from its own host. A `--listen` on an address other
+/// hosts reach is refused without TLS: exit 2, naming the flag, nothing started.
+#[test]
+fn zenoh_commands_without_tls_are_refused_and_counted() {
+    let _s = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = Command::new(BIN)
+        .args(["run", "--listen", "tcp/0.0.0.0:7447", "--dir"])
+        .arg(tmp.path().join("open"))
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{e}");
+    assert!(e.contains("--tls") && e.contains("--allow-unauthenticated-control"), "{e}");
+    assert!(!tmp.path().join("open").exists(), "nothing was started or written");
+
+    let prefix = format!("wcopr{}_", std::process::id());
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let run = start_run(tmp.path(), &["--prefix", &prefix, "--listen", &ep]);
+    wait_welds(tmp.path(), 2);
+    let out = operator("stop", &["--connect", &ep, "--timeout", "3"]);
+    assert!(!out.status.success(), "a stop over Zenoh without TLS was applied");
+    let out = operator("stop", &["--prefix", &prefix, "--timeout", "20"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = run.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{stderr}");
+    assert!(stderr.contains("refused operator command stop"), "{stderr}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(tmp.path().join("summary.json")).unwrap()).unwrap();
+    assert!(summary["operator_refused"].as_u64().unwrap() >= 1, "{summary}");
+    assert_eq!(summary["stopped_by_operator"], true, "{summary}");
 }

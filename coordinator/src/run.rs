@@ -33,6 +33,10 @@ use weldcell_proto::event_log::{LogEvent, LogRecord};
 /// The deadline tick: the loop's longest wait for a pose before it judges silence.
 pub const TICK: Duration = Duration::from_millis(1);
 
+/// How long the coordinator reads the agents' last poses after End (wall time): an agent
+/// answers End at its next tick, a few milliseconds.
+pub const END_DRAIN: Duration = Duration::from_millis(500);
+
 /// Most pose samples taken from one source (a robot's iceoryx2 service, or per robot from
 /// the Zenoh subscriber) in one pass of the loop (~1 ms): 64 000 per second, over 100 × what
 /// an agent at 500 Hz sends, so it binds only on a flood — which then cannot keep the loop
@@ -62,6 +66,25 @@ pub struct CoordArgs {
     /// run. The deadline tick stays 1 ms. An option for a machine with a core to spare, never
     /// the default.
     pub busy_poll: bool,
+    /// Without TLS a Zenoh sender has no identity. Then operator commands over Zenoh are
+    /// refused, and so is `listen` on an address other hosts can reach, unless this is set: it
+    /// lets anyone who reaches the endpoint pause, resume and stop the cell.
+    pub allow_unauthenticated_control: bool,
+}
+
+/// Why a Zenoh endpoint cannot be listened on without TLS, if it cannot.
+pub fn refuse_listen(listen: &[String], tls: bool, allow: bool) -> Option<String> {
+    if tls || allow {
+        return None;
+    }
+    let open: Vec<&String> =
+        listen.iter().filter(|e| !weldcell_transport::zen::is_loopback(e)).collect();
+    (!open.is_empty()).then(|| {
+        format!(
+            "--listen {}: other hosts can reach this endpoint, and without --tls nothing tells who sends what; use --tls DIR (weldcell certs), a loopback address, or --allow-unauthenticated-control to accept anyone's commands",
+            open.iter().map(|e| e.as_str()).collect::<Vec<_>>().join(", ")
+        )
+    })
 }
 
 /// Runs the coordinator until every robot of the plan reports done.
@@ -81,6 +104,15 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
     let waitset = WaitSetBuilder::new().create::<ipc::Service>().ice("waitset")?;
     let _guard = waitset.attach_notification(&listener).ice("waitset attach")?;
     // Zenoh, for remote agents and monitors: the same samples in their documented encoding.
+    if let Some(why) =
+        refuse_listen(&args.listen, args.tls.is_some(), args.allow_unauthenticated_control)
+    {
+        return Err(CoordinatorError::Config(why));
+    }
+    // Operator commands over Zenoh count only where the sender has an identity (TLS) or the
+    // user accepted anyone's.
+    let zenoh_control = args.tls.is_some() || args.allow_unauthenticated_control;
+    let mut refused_ops = 0u64;
     let (zen_in, zen_out) = if args.listen.is_empty() {
         (None, None)
     } else {
@@ -387,26 +419,10 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
                 events |= !out.events.is_empty();
                 outbox.apply(out, core.violations, None)?;
             }
-            let state = MotionState::from_u8(p.state).unwrap_or(MotionState::Idle);
+            let (state, pose) = pose_of(&p, &bounds[k]);
             last_state[k] = state;
             counters.done[k] = state == MotionState::Done;
             welds[k] = p.welds_done;
-            let motion = match state {
-                MotionState::Moving => Motion::Air,
-                MotionState::AtJoint => Motion::AtJoint,
-                _ => Motion::Idle,
-            };
-            let pose = Pose {
-                session: p.session,
-                seq: p.seq,
-                t: p.t_ns as f64 * 1e-9,
-                q: p.q,
-                remaining: p.remaining,
-                progress: p.progress,
-                motion,
-                v_plan: bounds[k].at(p.progress),
-                welds: p.welds_done,
-            };
             // A pose that moved: the core computes its geometry (else it reuses the last).
             let moved = !core.has_angles(robots[k], &p.q);
             let t_step = Instant::now();
@@ -447,7 +463,18 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
         if let Some((_, _, _, zops)) = &zen_in {
             while let Ok(Some(s)) = zops.try_recv() {
                 match OperatorSample::decode(&s.payload().to_bytes()) {
-                    Ok(o) => ops.push(o),
+                    Ok(o) if zenoh_control => ops.push(o),
+                    Ok(o) => {
+                        refused_ops += 1;
+                        tracing::warn!(
+                            "[coordinator] refused operator command {} (session {:#x}, seq {}) from an unauthenticated Zenoh sender on {}: this cell runs without TLS (--allow-unauthenticated-control accepts it)",
+                            weldcell_safety::OperatorCommand::from_wire(o.command)
+                                .map_or("?", |c| c.name()),
+                            o.session,
+                            o.seq,
+                            s.key_expr()
+                        );
+                    }
                     Err(_) => counters.corrupt += 1,
                 }
             }
@@ -513,6 +540,48 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
         events: Vec::new(),
     };
     let _ = outbox.apply(stop, core.violations, None);
+    // An agent cuts the weld it dwells in when End arrives, and says so in one more pose (its
+    // progress past the dwell, the weld not counted). Those last poses are read here, until
+    // every agent that is not lost has answered End or END_DRAIN has passed, so that the
+    // summary counts the interrupted welds the agents count (`Core::after_end`: welds only, no
+    // lease follows End).
+    let end_seq = outbox.lease_seq.clone();
+    let mut answered: Vec<bool> = robots.iter().map(|&r| core.view(r).lost).collect();
+    let drain = Instant::now();
+    while !answered.iter().all(|a| *a) && drain.elapsed() < END_DRAIN {
+        let mut got: Vec<(usize, PoseSample)> = Vec::new();
+        for (k, sub) in subs.iter().enumerate() {
+            while let Ok(Some(s)) = sub.receive() {
+                let p: PoseSample = *s;
+                if p.verify().is_ok() {
+                    got.push((k, p));
+                }
+            }
+        }
+        if let Some((_, (_, zsub, _), _, _)) = &zen_in {
+            while let Ok(s) = zsub.try_recv() {
+                let keyed =
+                    weldcell_transport::zen::robot_of_pose_key(&pose_prefix, s.key_expr().as_str());
+                if let (Ok(p), Some(kr)) = (PoseSample::decode(&s.payload().to_bytes()), keyed)
+                    && p.robot as usize == kr
+                    && let Some(k) = robots.iter().position(|&r| r == kr)
+                {
+                    got.push((k, p));
+                }
+            }
+        }
+        for (k, p) in got {
+            if p.robot as usize != robots[k] || core.session(robots[k]) != Some(p.session) {
+                continue;
+            }
+            answered[k] |= p.lease_seq >= end_seq[k];
+            welds[k] = p.welds_done;
+            let (_, pose) = pose_of(&p, &bounds[k]);
+            let out = core.after_end(robots[k], &pose, clock());
+            let _ = outbox.apply(out, core.violations, None);
+        }
+        std::thread::sleep(TICK);
+    }
     outbox.event_seq += 1;
     let wall = wall_ns();
     let end = LogRecord {
@@ -563,11 +632,35 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
         interrupted,
         busy_poll: args.busy_poll,
         stopped_by_operator: core.operator_stopped(),
+        operator_refused: refused_ops,
         step_ns: p50_p99(step_ns),
         step_moved_ns: p50_p99(step_moved_ns),
         lease_moved_ns: p50_p99(lease_moved_ns),
         cpu_s: own_cpu_seconds(),
     })
+}
+
+/// The motion state and the core's pose of an agent's pose sample; `bound` is the robot's
+/// planned speed ahead.
+fn pose_of(p: &PoseSample, bound: &SpeedBound) -> (MotionState, Pose) {
+    let state = MotionState::from_u8(p.state).unwrap_or(MotionState::Idle);
+    let motion = match state {
+        MotionState::Moving => Motion::Air,
+        MotionState::AtJoint => Motion::AtJoint,
+        _ => Motion::Idle,
+    };
+    let pose = Pose {
+        session: p.session,
+        seq: p.seq,
+        t: p.t_ns as f64 * 1e-9,
+        q: p.q,
+        remaining: p.remaining,
+        progress: p.progress,
+        motion,
+        v_plan: bound.at(p.progress),
+        welds: p.welds_done,
+    };
+    (state, pose)
 }
 
 /// Median and 99th percentile (nearest rank) of `v` (0 for none).

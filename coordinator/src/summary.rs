@@ -40,6 +40,9 @@ pub struct RunSummary {
     pub busy_poll: bool,
     /// An operator stopped the cell (`weldcell stop`): every robot was sent Stop, then End.
     pub stopped_by_operator: bool,
+    /// Operator commands refused: sent over Zenoh without TLS, where the sender has no
+    /// identity (see `CoordArgs::allow_unauthenticated_control`).
+    pub operator_refused: u64,
     /// The core's time per pose decision (ns): median and 99th percentile.
     pub step_ns: (u64, u64),
     /// The same over the poses whose joint angles changed since the robot's previous pose
@@ -75,6 +78,7 @@ impl RunSummary {
             "interrupted": self.interrupted,
             "busy_poll": self.busy_poll,
             "stopped_by_operator": self.stopped_by_operator,
+            "operator_refused": self.operator_refused,
             "step_ns_p50": self.step_ns.0,
             "step_ns_p99": self.step_ns.1,
             "step_moved_ns_p50": self.step_moved_ns.0,

@@ -199,3 +199,44 @@ fn a_weld_cut_off_mid_dwell_is_reported_interrupted_across_sessions() {
     );
     assert_eq!(core.interrupted, 1);
 }
+
+/// After End, an agent cuts the weld it dwells in and reports its progress at the dwell's end
+/// without the weld counted: [`Core::after_end`] counts it interrupted (as the agent does),
+/// and a weld counted done at its end, or a pose of another session, is not.
+#[test]
+fn a_weld_cut_by_the_end_of_the_cell_is_counted_interrupted() {
+    let c = cell();
+    let mut core = Core::new(Config::for_cell(c), 2);
+    core.set_weld_dwells(0, vec![(2.0, 2.5)]);
+    core.set_weld_dwells(1, vec![(2.0, 2.5)]);
+    joined(&mut core);
+    let home = [c.robots[0].home, c.robots[1].home];
+    let pose_at = |r: usize, seq: u64, p: f64, welds: u32| {
+        let mut ps = pose(10 + 10 * r as u64, seq, home[r], 10.0 - p, p);
+        ps.welds = welds;
+        ps
+    };
+    // Both robots mid-dwell when the cell ends.
+    for r in 0..2 {
+        core.step(c, Event::Pose { robot: r, pose: pose_at(r, 1, 2.2, 0) }, 0.002);
+    }
+    // Robot 0 was cut (progress exactly at the dwell's end, the weld not counted); robot 1
+    // finished its weld in the same tick and counted it; a pose of a foreign session is not
+    // looked at.
+    let cut = core.after_end(0, &pose_at(0, 2, 2.5, 0), 0.004);
+    assert!(cut.leases.is_empty());
+    assert!(
+        cut.events
+            .iter()
+            .any(|e| matches!(e, CellEvent::WeldInterrupted { robot: 0, weld: 1, .. }))
+    );
+    let done = core.after_end(1, &pose_at(1, 2, 2.5, 1), 0.004);
+    assert!(
+        done.events.iter().any(|e| matches!(e, CellEvent::WeldDone { robot: 1, welds: 1, .. }))
+    );
+    assert!(!done.events.iter().any(|e| matches!(e, CellEvent::WeldInterrupted { .. })));
+    let mut foreign = pose_at(1, 3, 2.5, 0);
+    foreign.session = 99;
+    assert!(core.after_end(1, &foreign, 0.006).events.is_empty());
+    assert_eq!(core.interrupted, 1);
+}

@@ -29,8 +29,19 @@ pub fn run(a: RunArgs) -> Outcome {
         realtime,
         busy_poll,
         tls,
+        allow_unauthenticated_control,
     } = a;
     let c = load(cell.clone())?;
+    let tls = tls.or_else(|| c.zenoh_tls.clone());
+    // Refused before anything starts, as the coordinator would refuse it.
+    let listening: Vec<String> = listen.iter().cloned().collect();
+    if let Some(why) = weldcell_coordinator::run::refuse_listen(
+        &listening,
+        tls.is_some(),
+        allow_unauthenticated_control,
+    ) {
+        return Err(bad(why));
+    }
     if let Some(p) = &plan {
         // Refused before anything starts, as the coordinator and the agents would refuse it.
         read_plan(&c, p, true)?;
@@ -74,10 +85,11 @@ pub fn run(a: RunArgs) -> Outcome {
         record,
         foxglove,
         faults,
-        tls: tls.or_else(|| c.zenoh_tls.clone()),
+        tls,
         latency_dir,
         realtime,
         busy_poll,
+        allow_unauthenticated_control,
     })?)
 }
 
@@ -122,6 +134,7 @@ pub fn coordinator(a: CoordinatorArgs) -> Outcome {
         listen: a.listen,
         tls: a.tls.or_else(|| c.zenoh_tls.clone()),
         busy_poll: a.busy_poll,
+        allow_unauthenticated_control: a.allow_unauthenticated_control,
     };
     let s = weldcell_coordinator::run::run(&c, &p, &args)?;
     let code = if s.interrupted { ExitCode::from(130) } else { ExitCode::SUCCESS };

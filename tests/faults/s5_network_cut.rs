@@ -83,7 +83,8 @@ fn s5_a_cut_network_stops_the_remote_robot_and_it_rejoins_when_restored() {
     let ep = format!("tcp/{host_ip}:{port}");
 
     let mut c = Cell::plan("s5");
-    c.start_coordinator(&["--listen", &ep]);
+    // The veth address is not loopback: a test network of this host only, opened without TLS.
+    c.start_coordinator(&["--listen", &ep, "--allow-unauthenticated-control"]);
     c.start_agent("r1", &[]);
     let agent = Command::new("ip")
         .args(["netns", "exec", &net.ns, BIN, "agent", "--robot", "r2", "--plan"])

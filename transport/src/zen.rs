@@ -64,6 +64,24 @@ pub fn alive_key(cell: &str, role: &str, id: &str) -> String {
     format!("weldcell/{cell}/alive/{role}/{id}")
 }
 
+/// Whether a Zenoh endpoint (`proto/address`, as `--listen` takes it) can only be reached from
+/// this host: a unix socket, or an IP loopback address (127.0.0.0/8, ::1, `localhost`). An
+/// address that cannot be read counts as reachable from elsewhere.
+pub fn is_loopback(endpoint: &str) -> bool {
+    let ep = endpoint.split('#').next().unwrap_or_default();
+    let Some((proto, addr)) = ep.split_once('/') else { return false };
+    if proto.starts_with("unixsock") {
+        return true;
+    }
+    // host:port, [v6]:port
+    let host = match addr.strip_prefix('[') {
+        Some(rest) => rest.split(']').next().unwrap_or_default(),
+        None => addr.rsplit_once(':').map_or(addr, |(h, _)| h),
+    };
+    host.eq_ignore_ascii_case("localhost")
+        || host.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
+}
+
 /// A peer configuration that listens on `listen` and connects to `connect` endpoints only
 /// (e.g. `tcp/127.0.0.1:7447`), with a 1 s link lease.
 pub fn config(listen: &[String], connect: &[String]) -> Result<zenoh::Config, String> {
