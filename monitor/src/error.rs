@@ -60,7 +60,9 @@ pub enum MonitorError {
         kind: &'static str,
     },
     /// No status arrived at all.
-    #[error("no status from cell '{cell}' within {seconds:.1} s ({from}); is it running?")]
+    #[error(
+        "no status from cell '{cell}' for {seconds:.1} s ({from}): the cell is not running there, or its coordinator publishes nothing (stopped, frozen or overloaded)"
+    )]
     NoStatus {
         /// The cell.
         cell: String,

@@ -36,8 +36,8 @@ pub const SCENE_PERIOD: Duration = Duration::from_millis(50);
 /// The static parts (workpiece, planned paths) are re-sent this often for late viewers.
 pub const STATIC_PERIOD: Duration = Duration::from_secs(2);
 
-const STATUS_SCHEMA: &str = r#"{"type":"object","properties":{"t_s":{"type":"number"},"robot_clearance_m":{"type":"number"},"gun_clearance_m":{"type":"number"},"d_safe_m":{"type":"number"},"margin_m":{"type":"number"},"min_robot_clearance_m":{"type":"number"},"violations":{"type":"integer"},"waits":{"type":"integer"},"events":{"type":"integer"},"ended":{"type":"boolean"},"robots":{"type":"array","items":{"type":"object","properties":{"id":{"type":"string"},"state":{"type":"string"},"welds":{"type":"integer"},"speed":{"type":"number"},"workpiece_clearance_m":{"type":"number"}}}}}}"#;
-const EVENT_SCHEMA: &str = r#"{"type":"object","properties":{"seq":{"type":"integer"},"event":{"type":"string"},"robot":{"type":"string"},"other":{"type":"string"},"t_s":{"type":"number"},"value_m":{"type":"number"},"limit_m":{"type":"number"},"count":{"type":"integer"},"wall_ns":{"type":"integer"}}}"#;
+const STATUS_SCHEMA: &str = r#"{"type":"object","properties":{"t_s":{"type":"number"},"robot_clearance_m":{"type":["number","null"]},"gun_clearance_m":{"type":["number","null"]},"d_safe_m":{"type":"number"},"margin_m":{"type":["number","null"]},"min_robot_clearance_m":{"type":["number","null"]},"violations":{"type":"integer"},"waits":{"type":"integer"},"events":{"type":"integer"},"ended":{"type":"boolean"},"robots":{"type":"array","items":{"type":"object","properties":{"id":{"type":"string"},"state":{"type":"string"},"welds":{"type":"integer"},"speed":{"type":"number"},"workpiece_clearance_m":{"type":["number","null"]}}}}}}"#;
+const EVENT_SCHEMA: &str = r#"{"type":"object","properties":{"seq":{"type":"integer"},"event":{"type":"string"},"robot":{"type":["string","null"]},"other":{"type":["string","null"]},"t_s":{"type":"number"},"value_m":{"type":["number","null"]},"limit_m":{"type":["number","null"]},"count":{"type":"integer"},"wall_ns":{"type":"integer"}}}"#;
 const POSE_SCHEMA: &str = r#"{"type":"object","properties":{"robot":{"type":"string"},"session":{"type":"integer"},"seq":{"type":"integer"},"t_s":{"type":"number"},"q":{"type":"array","items":{"type":"number"}},"state":{"type":"integer"},"welds":{"type":"integer"},"progress_s":{"type":"number"}}}"#;
 
 /// Messages written, per channel topic.
@@ -209,11 +209,23 @@ impl<'a> Recorder<'a> {
                 self.log_json(Which::Status, &v, at);
             }
             Msg::Event(e) => {
+                // 255 is "none": no robot (operator, deadlock and end events), and in `other`
+                // the workpiece for a violation; an operator event's `other` is its command.
+                let kind = e.event_kind();
+                let robot = (e.robot != NONE).then(|| id(e.robot));
+                let other = match kind {
+                    Some(EventKind::Operator) => {
+                        weldcell_proto::wire::OperatorCommand::from_wire(u32::from(e.other))
+                            .map(|c| c.name().to_string())
+                    }
+                    Some(EventKind::Violation | EventKind::ViolationEnd) => Some(id(e.other)),
+                    _ => (e.other != NONE).then(|| id(e.other)),
+                };
                 let v = serde_json::json!({
                     "seq": e.seq,
-                    "event": e.event_kind().map_or("?", EventKind::name),
-                    "robot": id(e.robot),
-                    "other": id(e.other),
+                    "event": kind.map_or("?", EventKind::name),
+                    "robot": robot,
+                    "other": other,
                     "t_s": e.t_ns as f64 * 1e-9,
                     "value_m": e.value,
                     "limit_m": e.limit,

@@ -104,6 +104,7 @@ impl View {
         self.status.is_some_and(|s| s.flags & ENDED != 0)
     }
 
+    /// A robot's id; 255 (none) in the `other` of a violation is the workpiece.
     fn id(&self, r: u8) -> String {
         if r == NONE {
             "workpiece".into()
@@ -150,6 +151,12 @@ impl View {
                 let _ = write!(s, " {} weld {}", self.id(e.robot), e.count);
             }
             Some(EventKind::Deadlock | EventKind::End) => {}
+            Some(EventKind::Operator) => {
+                // `other` holds the command; no robot.
+                let c = weldcell_proto::wire::OperatorCommand::from_wire(u32::from(e.other));
+                let _ = write!(s, " {}", c.map_or("?", |c| c.name()));
+            }
+            _ if e.robot == NONE => {}
             _ => {
                 let _ = write!(s, " {}", self.id(e.robot));
             }
