@@ -564,3 +564,25 @@ fn a_run_whose_coordinator_dies_still_leaves_a_complete_recording() {
     assert_eq!(count, msgs.len() as u64, "the summary counts every message");
     assert!(msgs.iter().any(|m| m.0.contains("pose")), "poses recorded");
 }
+
+/// `monitor --once` under a prefix no cell runs on fails after its timeout with a message that
+/// says how long it waited, not a guess, and leaves nothing in /dev/shm (iceoryx2's per-prefix
+/// node counter included).
+#[test]
+fn a_monitor_of_no_cell_says_so_and_leaves_no_shared_memory() {
+    let prefix = format!("wcnone{}_", std::process::id());
+    let out = Command::new(BIN)
+        .args(["monitor", "--once", "--timeout", "1", "--prefix", &prefix])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{e}");
+    assert!(e.contains("no status from cell 'default' for 1.0 s"), "{e}");
+    let left: Vec<_> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .filter(|f| f.file_name().to_string_lossy().starts_with(&prefix))
+        .map(|f| f.file_name())
+        .collect();
+    assert!(left.is_empty(), "left in /dev/shm: {left:?}");
+}

@@ -306,6 +306,10 @@ fn zenoh_tls_admits_only_the_cells_identities_and_each_only_on_its_own_keys() {
             .unwrap();
     assert_eq!(summary["violations"], 0, "{summary}");
     assert_eq!(summary["rejected"], 0, "no forged pose reached the coordinator: {summary}");
+    assert!(
+        summary["acl_denied"].as_u64().is_some_and(|n| n >= 1),
+        "the forged puts were denied, and counted: {summary}"
+    );
     let welds: u64 = summary["welds"].as_array().unwrap().iter().map(|w| w.as_u64().unwrap()).sum();
     assert_eq!(welds, 31, "{summary}");
     let [malformed, addressee, session, order] = refusals(&stderr, "r2");

@@ -633,6 +633,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
         busy_poll: args.busy_poll,
         stopped_by_operator: core.operator_stopped(),
         operator_refused: refused_ops,
+        acl_denied: weldcell_transport::zen::acl_denials(),
         step_ns: p50_p99(step_ns),
         step_moved_ns: p50_p99(step_moved_ns),
         lease_moved_ns: p50_p99(lease_moved_ns),

@@ -43,6 +43,9 @@ pub struct RunSummary {
     /// Operator commands refused: sent over Zenoh without TLS, where the sender has no
     /// identity (see `CoordArgs::allow_unauthenticated_control`).
     pub operator_refused: u64,
+    /// Messages Zenoh's access control denied in this process (puts of a role on a key that
+    /// is not its own, with TLS): each one a sample that never reached the cell.
+    pub acl_denied: u64,
     /// The core's time per pose decision (ns): median and 99th percentile.
     pub step_ns: (u64, u64),
     /// The same over the poses whose joint angles changed since the robot's previous pose
@@ -79,6 +82,7 @@ impl RunSummary {
             "busy_poll": self.busy_poll,
             "stopped_by_operator": self.stopped_by_operator,
             "operator_refused": self.operator_refused,
+            "acl_denied": self.acl_denied,
             "step_ns_p50": self.step_ns.0,
             "step_ns_p99": self.step_ns.1,
             "step_moved_ns_p50": self.step_moved_ns.0,

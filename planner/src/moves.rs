@@ -57,6 +57,10 @@ const VIA_DISTANCES: [f64; 5] = [0.03, 0.06, 0.1, 0.16, 0.25];
 /// Retract distances tried, in order: none, then leaving and arriving along the torch axis
 /// by 50 mm and 100 mm before and after the free move (m).
 const RETRACTS: [f64; 3] = [0.0, 0.05, 0.1];
+/// Largest change of any joint between two samples of a move (rad): under the plan check's
+/// [`weldcell_safety::plan_check::MAX_PLAN_STEP`].
+pub const JOINT_STEP: f64 = 0.2;
+
 /// Largest joint change between path samples before IK counts it as a flip (rad).
 const FLIP_STEP: f64 = 0.25;
 
@@ -436,7 +440,10 @@ impl MovePlanner<'_> {
         Some((samples.clone(), tcp_length(robot, &samples), true))
     }
 
-    /// Subdivides linearly in joint space until no capsule end moves more than [`MAX_STEP`].
+    /// Subdivides linearly in joint space until no capsule end moves more than [`MAX_STEP`]
+    /// and no joint more than [`JOINT_STEP`] (a turn of the last joint of an axisymmetric gun
+    /// moves no capsule end, yet every role refuses a plan step of over
+    /// [`weldcell_safety::plan_check::MAX_PLAN_STEP`] on any joint).
     pub fn densify(&self, r: usize, qs: &[Joints]) -> Vec<Joints> {
         let robot = &self.cell.robots[r];
         let mut out = vec![qs[0]];
@@ -452,7 +459,10 @@ impl MovePlanner<'_> {
                 .zip(&pb.caps)
                 .map(|(a, b)| (a.a - b.a).norm().max((a.b - b.b).norm()))
                 .fold(0.0, f64::max);
-            let k = ((moved / MAX_STEP).ceil() as usize).max(1);
+            let turned = (0..DOF).map(|i| (w[1][i] - w[0][i]).abs()).fold(0.0, f64::max);
+            let k = ((moved / MAX_STEP).ceil() as usize)
+                .max((turned / JOINT_STEP).ceil() as usize)
+                .max(1);
             for s in 1..=k {
                 let t = s as f64 / k as f64;
                 out.push(std::array::from_fn(|i| w[0][i] + (w[1][i] - w[0][i]) * t));

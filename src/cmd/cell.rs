@@ -141,6 +141,13 @@ fn plan_cell(
     }
     let timing = engine.timing();
     let file = plan_file(cell, &costs, &cp);
+    // Every role checks a plan before a robot moves on it; the planner writes none they refuse.
+    if let Err(e) = weldcell_safety::check_plan(cell, &file) {
+        return Err(Failure::Failed(anyhow::anyhow!(
+            "the plan made for cell '{}' fails the plan check every role runs ({e}); nothing was written",
+            cell.name
+        )));
+    }
     file.write_atomic(out)?;
     let secs = t0.elapsed().as_secs_f64();
     let text = summary(cell, &cp);

@@ -31,7 +31,14 @@ pub fn monitor(a: MonitorArgs) -> Outcome {
         timeout: a.timeout,
         tls: a.tls.or_else(|| c.zenoh_tls.clone()),
     };
-    weldcell_monitor::run(&c, &args)?;
+    let result = weldcell_monitor::run(&c, &args);
+    if args.connect.is_empty() {
+        // The monitor's node is gone; where it was the prefix's last (the cell has ended, or
+        // never ran), iceoryx2's per-prefix node counter would stay in /dev/shm: removed, as
+        // `run` removes it. A live cell's files are never touched.
+        let _ = weldcell_transport::ice::cleanup(&args.prefix);
+    }
+    result?;
     Ok(ExitCode::SUCCESS)
 }
 

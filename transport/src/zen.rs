@@ -64,6 +64,22 @@ pub fn alive_key(cell: &str, role: &str, id: &str) -> String {
     format!("weldcell/{cell}/alive/{role}/{id}")
 }
 
+/// Zenoh's access-control decisions that denied a message in this process: counted by the
+/// binary's log subscriber from Zenoh's own trace of each decision
+/// ([`ACL_TARGET`], "… is unauthorized to …"), read by the coordinator for its summary.
+pub static ACL_DENIALS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// The `tracing` target of Zenoh's access-control decisions.
+pub const ACL_TARGET: &str = "zenoh::net::routing::interceptor::access_control";
+
+/// The words of Zenoh's trace of a denied message.
+pub const ACL_DENIED: &str = "is unauthorized to";
+
+/// Access-control denials counted so far in this process (see [`ACL_DENIALS`]).
+pub fn acl_denials() -> u64 {
+    ACL_DENIALS.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 /// Whether a Zenoh endpoint (`proto/address`, as `--listen` takes it) can only be reached from
 /// this host: a unix socket, or an IP loopback address (127.0.0.0/8, ::1, `localhost`). An
 /// address that cannot be read counts as reachable from elsewhere.

@@ -26,7 +26,7 @@ use super::CostParams;
 use crate::moves::Move;
 
 /// Bumped whenever move planning changes what a stored move would contain.
-pub const STORE_VERSION: u32 = 1;
+pub const STORE_VERSION: u32 = 2;
 
 /// A planned move as the store keeps it: the path and what the cost model reads from it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
