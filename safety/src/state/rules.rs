@@ -55,7 +55,7 @@ impl Core {
 
     /// A pose that arrived after every robot was sent End: only its welds are accounted (an
     /// agent cuts the weld it dwells in when End arrives and reports the progress past it; see
-    /// [`Self::account_welds`]). No lease, no judgement: the cell has ended. A pose of another
+    /// the weld accounting of every pose). No lease, no judgement: the cell has ended. A pose of another
     /// session than the robot's, or not newer than its last, is ignored.
     pub fn after_end(&mut self, robot: usize, pose: &crate::event::Pose, now: f64) -> Output {
         let mut out = Output::default();
