@@ -7,6 +7,7 @@
 pub mod operator;
 pub mod run;
 
+mod adapt;
 mod error;
 mod event_log;
 mod outbox;

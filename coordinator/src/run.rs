@@ -22,9 +22,11 @@ use weldcell_transport::{IceError, IceResult, ZenohResult, ice};
 use weldcell_safety::timeline::{SPEED_HORIZON, SPEED_STEP};
 use weldcell_safety::{SpeedBound, Timeline};
 
-use weldcell_safety::{Config, Core, Event, Lease, Motion, Pose};
+use weldcell_safety::{Config, Core, Event, Lease};
 
 use crate::CoordinatorError;
+use crate::adapt::pose_of;
+pub use crate::adapt::refuse_listen;
 use crate::event_log::*;
 use crate::outbox::*;
 use crate::summary::RunSummary;
@@ -70,21 +72,6 @@ pub struct CoordArgs {
     /// refused, and so is `listen` on an address other hosts can reach, unless this is set: it
     /// lets anyone who reaches the endpoint pause, resume and stop the cell.
     pub allow_unauthenticated_control: bool,
-}
-
-/// Why a Zenoh endpoint cannot be listened on without TLS, if it cannot.
-pub fn refuse_listen(listen: &[String], tls: bool, allow: bool) -> Option<String> {
-    if tls || allow {
-        return None;
-    }
-    let open: Vec<&String> =
-        listen.iter().filter(|e| !weldcell_transport::zen::is_loopback(e)).collect();
-    (!open.is_empty()).then(|| {
-        format!(
-            "--listen {}: other hosts can reach this endpoint, and without --tls nothing tells who sends what; use --tls DIR (weldcell certs), a loopback address, or --allow-unauthenticated-control to accept anyone's commands",
-            open.iter().map(|e| e.as_str()).collect::<Vec<_>>().join(", ")
-        )
-    })
 }
 
 /// Runs the coordinator until every robot of the plan reports done.
@@ -639,29 +626,6 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
         lease_moved_ns: p50_p99(lease_moved_ns),
         cpu_s: own_cpu_seconds(),
     })
-}
-
-/// The motion state and the core's pose of an agent's pose sample; `bound` is the robot's
-/// planned speed ahead.
-fn pose_of(p: &PoseSample, bound: &SpeedBound) -> (MotionState, Pose) {
-    let state = MotionState::from_u8(p.state).unwrap_or(MotionState::Idle);
-    let motion = match state {
-        MotionState::Moving => Motion::Air,
-        MotionState::AtJoint => Motion::AtJoint,
-        _ => Motion::Idle,
-    };
-    let pose = Pose {
-        session: p.session,
-        seq: p.seq,
-        t: p.t_ns as f64 * 1e-9,
-        q: p.q,
-        remaining: p.remaining,
-        progress: p.progress,
-        motion,
-        v_plan: bound.at(p.progress),
-        welds: p.welds_done,
-    };
-    (state, pose)
 }
 
 /// Median and 99th percentile (nearest rank) of `v` (0 for none).
