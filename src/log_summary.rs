@@ -12,19 +12,21 @@ use weldcell_proto::event_log::{LogEvent, parse_log};
 /// JSON; `failure` says what happened to the coordinator. Lines that do not parse are left out
 /// (a line the coordinator was writing when it died) and counted.
 pub fn from_log(text: &str, robots: &[String], predicted_cell_time: f64, failure: &str) -> String {
-    // Whole lines only: a last line without its newline was being written.
-    let whole = match text.rfind('\n') {
-        Some(i) => &text[..=i],
-        None => "",
-    };
-    let mut records = Vec::new();
-    let mut unreadable = 0usize;
-    for line in whole.lines().filter(|l| !l.trim().is_empty()) {
-        match parse_log(line) {
-            Ok(mut r) => records.append(&mut r),
-            Err(_) => unreadable += 1,
+    // `parse_log` skips a last line without its newline (being written when the coordinator
+    // died); a damaged line elsewhere is left out here and counted.
+    let (records, unreadable) = match parse_log(text) {
+        Ok(r) => (r, 0usize),
+        Err(_) => {
+            let mut bad = 0;
+            let r = text
+                .lines()
+                .filter(|l| !l.trim().is_empty())
+                .filter_map(|l| parse_log(l).map_err(|_| bad += 1).ok())
+                .flatten()
+                .collect();
+            (r, bad)
         }
-    }
+    };
     let mut welds: BTreeMap<&str, u32> = robots.iter().map(|r| (r.as_str(), 0)).collect();
     let (mut violations, mut waits, mut interrupted, mut lost) = (0u64, 0u64, 0u64, 0u64);
     let mut last_t = 0.0f64;

@@ -40,6 +40,11 @@ fn operator_t(ev: &[LogRecord], command: &str) -> Option<f64> {
     })
 }
 
+/// The run's `summary.json`.
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap()
+}
+
 fn wait_welds(dir: &Path, n: usize) {
     let deadline = Instant::now() + Duration::from_secs(120);
     while events(dir).iter().filter(|e| matches!(e.event, LogEvent::WeldDone { .. })).count() < n {
@@ -127,8 +132,7 @@ fn pause_holds_every_robot_and_resume_lets_the_cell_finish() {
         .filter(|e| (t_pause + weld_time + 0.1..t_resume).contains(&e.event.t()))
         .collect();
     assert!(during.is_empty(), "welds while paused: {during:?}");
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(tmp.path().join("summary.json")).unwrap()).unwrap();
+    let summary = summary(tmp.path());
     let welds: u64 = summary["welds"].as_array().unwrap().iter().map(|w| w.as_u64().unwrap()).sum();
     assert_eq!(welds, 31, "{summary}");
     assert_eq!(summary["violations"], 0);
@@ -161,8 +165,7 @@ fn stop_over_zenoh_stops_every_robot_and_ends_the_cell_cleanly() {
         .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
         .collect();
     assert!(left.is_empty(), "{left:?}");
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(tmp.path().join("summary.json")).unwrap()).unwrap();
+    let summary = summary(tmp.path());
     assert_eq!(summary["stopped_by_operator"], true, "{summary}");
     assert_eq!(summary["violations"], 0);
     let welds: u64 = summary["welds"].as_array().unwrap().iter().map(|w| w.as_u64().unwrap()).sum();
@@ -221,8 +224,7 @@ fn zenoh_commands_without_tls_are_refused_and_counted() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(3), "{stderr}");
     assert!(stderr.contains("refused operator command stop"), "{stderr}");
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(tmp.path().join("summary.json")).unwrap()).unwrap();
+    let summary = summary(tmp.path());
     assert!(summary["operator_refused"].as_u64().unwrap() >= 1, "{summary}");
     assert_eq!(summary["stopped_by_operator"], true, "{summary}");
 }

@@ -567,7 +567,14 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
             let out = core.after_end(robots[k], &pose, clock());
             let _ = outbox.apply(out, core.violations, None);
         }
-        std::thread::sleep(TICK);
+        // Until an agent's pose wakes the coordinator, or the tick.
+        let _ = waitset.wait_and_process_once_with_timeout(
+            |_| {
+                let _ = listener.try_wait(|_| {});
+                CallbackProgression::Continue
+            },
+            TICK,
+        );
     }
     outbox.event_seq += 1;
     let wall = wall_ns();

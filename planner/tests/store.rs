@@ -1,18 +1,8 @@
 //! The move store on disk, against the default cell (see `weldcell_planner::costs::store`).
 
-use std::sync::OnceLock;
-
-use weldcell_model::Cell;
+mod common;
+use common::{cell, params};
 use weldcell_planner::costs::{CostMode, CostModel, CostParams};
-
-fn cell() -> &'static Cell {
-    static C: OnceLock<Cell> = OnceLock::new();
-    C.get_or_init(|| Cell::load_default().unwrap())
-}
-
-fn params() -> CostParams {
-    CostParams { mode: CostMode::Exhaustive, ..CostParams::default() }
-}
 
 /// The move store on disk: what the engine planned reads back whole, so a second engine on
 /// the same directory plans no move and builds the same model to the bit; a damaged file (a
