@@ -481,6 +481,20 @@ pub enum Bench {
         #[arg(long, default_value = "target/bench-plan-scaling")]
         dir: PathBuf,
     },
+    /// The runtime under CPU load: the default cell run beside busy-loop processes, at each
+    /// time scale and hog count; robots judged lost, the longest pose gap beside the loss
+    /// timeout, the cell time against the plan.
+    Load {
+        /// Time scales (comma-separated).
+        #[arg(long, value_delimiter = ',', default_values_t = [1.0, 4.0, 20.0])]
+        time_scale: Vec<f64>,
+        /// CPU hogs beside the cell (comma-separated counts; 4 is twice this machine's cores).
+        #[arg(long, value_delimiter = ',', default_values_t = [0, 2, 4])]
+        hogs: Vec<usize>,
+        /// Runs per row.
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+    },
     /// The voxel grid's build time, and the ant colony vs A* over every blocked gun move.
     Paths {
         /// A cell.toml (default: the embedded cell).

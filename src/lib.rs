@@ -3,6 +3,7 @@
 //! exit code is written once (`exit`). The binaries `weldcell` and `weldcell-rogue` (the
 //! fault-injection build for the fault tests) are this with one flag apart.
 
+mod bench_load;
 mod bench_runtime;
 mod bench_scaling;
 mod certs;

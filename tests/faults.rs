@@ -24,8 +24,14 @@ mod s1_agent_killed;
 #[path = "faults/s2_agent_frozen.rs"]
 mod s2_agent_frozen;
 
+#[path = "faults/s2b_cpu_load.rs"]
+mod s2b_cpu_load;
+
 #[path = "faults/s3_coordinator_killed.rs"]
 mod s3_coordinator_killed;
+
+#[path = "faults/s3b_coordinator_frozen.rs"]
+mod s3b_coordinator_frozen;
 
 #[path = "faults/s4_planner_crash.rs"]
 mod s4_planner_crash;

@@ -246,14 +246,9 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
         status_seq: 0,
         last_status: None,
     };
-    // Deadlines, leases and the latency term are in cell time; the VM's scheduling delays are in
-    // wall time, so at a time scale s they grow s-fold in cell time: scale the floors with it.
-    let mut cfg = Config::for_cell(cell);
-    // The lease is not scaled: it bounds how far a robot moves without a fresh decision, and
-    // the margin counts it. Under load at a high time scale leases expire and robots stutter,
-    // which costs time, never safety. Silence is judged a little more leniently.
-    cfg.deadline = cfg.deadline.max(0.01 * args.time_scale);
-    cfg.latency = cfg.latency.max(0.002 * args.time_scale);
+    // Leases, deadlines and the latency term are in cell time; the machine's scheduling delays
+    // are in wall time, so at a time scale s they grow s-fold in cell time: floors in wall time.
+    let cfg = Config::for_cell(cell).at_time_scale(args.time_scale);
     let mut core = Core::new(cfg, cell.robots.len());
     for (r, w) in recovered.welds.iter().enumerate() {
         core.recover_welds(r, *w);
@@ -628,6 +623,9 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
         stopped_by_operator: core.operator_stopped(),
         operator_refused: refused_ops,
         acl_denied: weldcell_transport::zen::acl_denials(),
+        agents_lost: core.losses,
+        longest_pose_gap: core.longest_gap,
+        timing: (core.config().lease, core.config().deadline, core.config().loss_timeout),
         step_ns: p50_p99(step_ns),
         step_moved_ns: p50_p99(step_moved_ns),
         lease_moved_ns: p50_p99(lease_moved_ns),

@@ -46,6 +46,13 @@ pub struct RunSummary {
     /// Messages Zenoh's access control denied in this process (puts of a role on a key that
     /// is not its own, with TLS): each one a sample that never reached the cell.
     pub acl_denied: u64,
+    /// Robots declared lost (silent past the loss timeout).
+    pub agents_lost: u64,
+    /// The longest time between two poses of one robot at the coordinator (s, cell time).
+    pub longest_pose_gap: f64,
+    /// The timing the run was judged with (s, cell time; [`weldcell_safety::Config`] at the
+    /// run's time scale): lease, deadline, loss timeout.
+    pub timing: (f64, f64, f64),
     /// The core's time per pose decision (ns): median and 99th percentile.
     pub step_ns: (u64, u64),
     /// The same over the poses whose joint angles changed since the robot's previous pose
@@ -83,6 +90,11 @@ impl RunSummary {
             "stopped_by_operator": self.stopped_by_operator,
             "operator_refused": self.operator_refused,
             "acl_denied": self.acl_denied,
+            "agents_lost": self.agents_lost,
+            "longest_pose_gap_s": self.longest_pose_gap,
+            "lease_s": self.timing.0,
+            "deadline_s": self.timing.1,
+            "loss_timeout_s": self.timing.2,
             "step_ns_p50": self.step_ns.0,
             "step_ns_p99": self.step_ns.1,
             "step_moved_ns_p50": self.step_moved_ns.0,

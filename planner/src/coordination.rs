@@ -443,6 +443,7 @@ mod tests {
             d_ws: 0.01,
             lease: 0.03,
             deadline: 0.03,
+            loss_timeout: 0.1,
             latency: 0.005,
             stop_time: 0.05,
             uncertainty: 0.002,

@@ -74,6 +74,11 @@ pub struct Core {
     pub violations: u64,
     /// Waits started.
     pub waits: u64,
+    /// Robots declared lost (`agent_lost` events).
+    pub losses: u64,
+    /// The longest time between two accepted poses of one robot, on our clock (s): the
+    /// silence the run came closest to the loss timeout with.
+    pub longest_gap: f64,
     /// Waits still open (robot, start) and the time of the ended ones (s): [`Core::wait_time`].
     open_waits: Vec<(usize, f64)>,
     waited: f64,
@@ -89,6 +94,10 @@ pub struct Core {
     /// `a < b`, or robot and workpiece `(a, None)`.
     open: Vec<((usize, Option<usize>), f64)>,
     deadlocked: bool,
+    /// The latest step's time, and the end of the core's last gap between steps (see
+    /// `judge_silence`).
+    last_step: Option<f64>,
+    resumed_at: f64,
     now: Now,
     /// Per robot, the agent sessions it had before its current one.
     left: Vec<Vec<u64>>,
@@ -132,6 +141,8 @@ impl Core {
             rejected: Rejected::default(),
             violations: 0,
             waits: 0,
+            losses: 0,
+            longest_gap: 0.0,
             open_waits: Vec::new(),
             waited: 0.0,
             min_robot_clearance: f64::INFINITY,
@@ -140,6 +151,8 @@ impl Core {
             swaps: 0,
             open: Vec::new(),
             deadlocked: false,
+            last_step: None,
+            resumed_at: f64::NEG_INFINITY,
             now: Now {
                 robot_clearance: f64::INFINITY,
                 gun_clearance: f64::INFINITY,
@@ -341,6 +354,15 @@ impl Core {
             _ => s.stalled_since = Some((now, mp)),
         }
         false
+    }
+
+    /// Silent past the deadline but not lost, and trusted: see [`Config::deadline`].
+    fn late(&self, r: usize, now: f64) -> bool {
+        let s = &self.robots[r];
+        !s.lost
+            && !s.untrusted
+            && s.session.is_some()
+            && s.last.is_some_and(|(t, _)| now - t > self.cfg.deadline)
     }
 
     fn fresh(&self, r: usize, now: f64) -> bool {

@@ -30,31 +30,14 @@ fn far_apart_both_go() {
 }
 
 #[test]
-fn no_pose_no_go_and_silence_stops() {
+fn no_pose_no_go() {
     let c = cell();
     let mut core = Core::new(Config::for_cell(c), 2);
     joined(&mut core);
     // Joined but no pose yet: default deny.
     let out = core.step(c, Event::Tick, 0.001);
     assert_eq!(lease_of(&core, &out, 0), Some(Lease::Hold));
-    core.step(c, Event::Pose { robot: 0, pose: pose(10, 1, c.robots[0].home, 10.0, 0.0) }, 0.002);
-    core.step(c, Event::Pose { robot: 1, pose: pose(20, 1, c.robots[1].home, 10.0, 0.0) }, 0.003);
-    // Robot 1 falls silent: after the deadline it is lost and stopped, robot 0 is held.
-    let d = core.config().deadline;
-    let before = core.step(
-        c,
-        Event::Pose { robot: 0, pose: pose(10, 2, c.robots[0].home, 10.0, 0.0) },
-        0.003 + 0.5 * d,
-    );
-    assert!(before.events.is_empty(), "not lost within the deadline: {:?}", before.events);
-    let out = core.step(c, Event::Tick, 0.004 + d);
-    assert!(
-        out.events.iter().any(|e| matches!(e, CellEvent::AgentLost { robot: 1, .. })),
-        "{:?}",
-        out.events
-    );
-    assert_eq!(lease_of(&core, &out, 1), Some(Lease::Stop));
-    assert_eq!(lease_of(&core, &out, 0), Some(Lease::Hold));
+    assert_eq!(lease_of(&core, &out, 1), Some(Lease::Hold));
 }
 
 #[test]
@@ -102,14 +85,28 @@ fn fresh_poses_after_a_silence_bring_a_robot_back() {
     joined(&mut core);
     core.step(c, Event::Pose { robot: 0, pose: pose(10, 1, c.robots[0].home, 10.0, 0.0) }, 0.001);
     core.step(c, Event::Pose { robot: 1, pose: pose(20, 1, c.robots[1].home, 10.0, 0.0) }, 0.001);
-    let out =
-        core.step(c, Event::Pose { robot: 0, pose: pose(10, 2, c.robots[0].home, 10.0, 0.0) }, 0.1);
-    assert!(out.events.iter().any(|e| matches!(e, CellEvent::AgentLost { robot: 1, .. })));
-    assert_eq!(lease_of(&core, &out, 1), Some(Lease::Stop));
+    // Robot 0 reports every 2 ms, robot 1 is silent past the loss timeout.
+    let mut seq = 1;
+    let mut lost = false;
+    let mut out = None;
+    while !lost {
+        seq += 1;
+        let now = seq as f64 * 0.002 + 0.001;
+        assert!(now < 0.01 + cfg.loss_timeout, "robot 1 never lost");
+        let o = core.step(
+            c,
+            Event::Pose { robot: 0, pose: pose(10, seq, c.robots[0].home, 10.0, 0.0) },
+            now,
+        );
+        lost = o.events.iter().any(|e| matches!(e, CellEvent::AgentLost { robot: 1, .. }));
+        out = Some(o);
+    }
+    assert_eq!(lease_of(&core, &out.unwrap(), 1), Some(Lease::Stop));
+    let now = seq as f64 * 0.002 + 0.0015;
     let out = core.step(
         c,
-        Event::Pose { robot: 1, pose: pose(20, 2, c.robots[1].home, 10.0, 0.0) },
-        0.101,
+        Event::Pose { robot: 1, pose: pose(20, seq, c.robots[1].home, 10.0, 0.0) },
+        now,
     );
     assert!(out.events.iter().any(|e| matches!(e, CellEvent::AgentJoined { robot: 1, .. })));
     assert_eq!(
@@ -139,7 +136,10 @@ fn an_impossible_motion_is_rejected_and_the_robot_counts_as_silent() {
     q[0] += 1.0;
     let mut events = Vec::new();
     let mut now = 0.001;
-    for seq in 2..40 {
+    // Until past the deadline: an untrusted robot is lost one deadline after its last
+    // accepted pose, not one loss timeout.
+    let last = 2 + (cfg.deadline / 0.002) as u64 + 5;
+    for seq in 2..last {
         now += 0.002;
         let out = core.step(c, Event::Pose { robot: 0, pose: pose(10, seq, q, 10.0, 0.0) }, now);
         // From the first untrusted pose on, no Go for it, and the other robot may not go
@@ -156,7 +156,7 @@ fn an_impossible_motion_is_rejected_and_the_robot_counts_as_silent() {
             .events,
         );
     }
-    assert_eq!(core.rejected.impossible, 38);
+    assert_eq!(core.rejected.impossible, last - 2);
     let untrusted = events
         .iter()
         .filter(|e| matches!(e, CellEvent::Untrusted { robot: 0, reason: "impossible_motion", .. }))

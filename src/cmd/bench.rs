@@ -29,6 +29,16 @@ pub fn bench(what: Bench) -> Outcome {
                 crate::bench_scaling::plan_scaling(&exe, &sizes, &cost_model, seed, timeout, &dir)?
             );
         }
+        Bench::Load { time_scale, hogs, runs } => {
+            if let Some(s) = time_scale.iter().find(|s| !(s.is_finite() && **s >= 1.0)) {
+                return Err(bad(format!("--time-scale: {s} is not a number ≥ 1")));
+            }
+            if runs == 0 {
+                return Err(bad("--runs: at least one run per row"));
+            }
+            let exe = std::env::current_exe()?;
+            print!("{}", crate::bench_load::load(&exe, &time_scale, &hogs, runs)?);
+        }
         Bench::Runtime { seconds, rate } => {
             let exe = std::env::current_exe()?;
             print!("{}", crate::bench_runtime::runtime(&exe, seconds, rate)?);

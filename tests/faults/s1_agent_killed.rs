@@ -4,9 +4,10 @@
 //! (a new session) is started on the same state file.
 //!
 //! Proves: the coordinator declares r2 lost and holds r1 (I2: r1 stands within 250 ms wall of
-//! the kill, on r1's own trace; detection ≤ 200 ms; measured: `agent_lost` 10.0 ms, r1
-//! standing 28.8–28.9 ms after the SIGKILL — the 10 ms deadline plus r1's 16.7 ms Hold braking and
-//! ticks); the restarted agent starts exactly where
+//! the kill, on r1's own trace; detection ≤ 200 ms; measured: `agent_lost` 99.6 ms, r1
+//! standing 118.4 ms after the SIGKILL — the loss timeout, 100 ms wall at time scale 3, plus
+//! r1's 16.7 ms Hold braking and ticks; until the loss r1, clear of r2's last pose, goes on);
+//! the restarted agent starts exactly where
 //! the killed one left the arm (its first tick is the persisted pose, within one tick of the
 //! last one before the kill) and on the planned path — the path the planner checked — so it
 //! rejoins by a checked path (its new session takes over only after the old one's silence)

@@ -7,9 +7,9 @@
 //! (every weld once), I4 (every process exits 0, no shared memory left).
 //!
 //! Bounds asserted: detection ≤ 200 ms wall, r1 standing ≤ 250 ms wall after the freeze
-//! (at time scale 3: deadline 30 ms cell = 10 ms wall, r1's Hold braking 16.7 ms wall, ticks,
-//! plus scheduling). Measured (five runs, 2-core machine): `agent_lost` 10.0–13.0 ms after
-//! SIGSTOP, r1 standing 28.9–32.9 ms after it, r2 rejoined 1.4–3.1 ms after SIGCONT.
+//! (at time scale 3: the loss timeout 100 ms wall, r1's Hold braking 16.7 ms wall, ticks, plus
+//! scheduling). Measured (2-core machine): `agent_lost` 99.8 ms after SIGSTOP, r1 standing
+//! 118.6 ms after it, r2 rejoined 2.2 ms after SIGCONT.
 //!
 //! The audit is not blind: mid-run it finds the live cell's iceoryx2 files (three nodes'
 //! `nodes/<id>/<prefix>node.details`, the services, the node counter) without touching them.

@@ -8,8 +8,8 @@
 //! as in S3 from its last tick recorded before `ip link set … down` had returned: bound one
 //! lease, 10 ms wall at time scale 3, plus the recorded interval of the tick that saw the stop
 //! and the 0.5 ms trace allowance, 12.5 ms; measured 8.0–12.0 ms over three runs, `Stopped`)
-//! and the coordinator declares it lost (12.8 ms after the cut) and holds r1 (r1 standing
-//! ≤ 250 ms wall after the cut; measured 32.8 ms);
+//! and the coordinator declares it lost (one loss timeout, 100 ms wall, after its last pose)
+//! and holds r1 (r1 standing ≤ 250 ms wall after the cut);
 //! once the link is
 //! back the agent's Zenoh session reconnects by itself, its fresh poses are trusted again
 //! (`agent_joined` after the restore) and the cell finishes with every weld once (I3), no

@@ -23,10 +23,10 @@
 //! stood 100 ms, inside Zenoh's 1 s link lease. r2 stops by its lease, on its own trace from its
 //! last tick recorded before the freeze was certain (bound, as S3: one lease, 10 ms wall, plus
 //! the tick that saw the stop and the 0.5 ms trace allowance, 12.5 ms; measured 7.8–8.0 ms,
-//! `Stopped`); the coordinator declares r2 lost (10.9–12.8 ms after the freeze) and holds r1
-//! until r2 is trusted again after the thaw (r1 standing ≤ 250 ms wall after the freeze, as in
-//! S1, S2, S5; measured 30.8–32.8 ms: the 10 ms deadline, the 16.7 ms Hold braking, ticks); r2
-//! trusted again 2.3–3.9 ms after the thaw.
+//! `Stopped`); the coordinator declares r2 lost (100.7 ms after the freeze: the loss timeout)
+//! and holds r1 until r2 is trusted again after the thaw (r1 standing ≤ 250 ms wall after the
+//! freeze, as in S1, S2, S5; measured 120.7 ms: the loss timeout, the 16.7 ms Hold braking,
+//! ticks); r2 trusted again 3.3 ms after the thaw.
 
 use crate::harness::*;
 use crate::oracle::*;

@@ -18,7 +18,8 @@
 //! episodes, the coordinator's count equal to the oracle's. A range (≥ 50) would hide which.
 //!
 //! I2: while untrusted the jumper counts as silent; it is lost one deadline (10 ms wall) after
-//! its last accepted pose (measured 8.0–9.0 ms after the `untrusted` event) and the other robot
+//! its last accepted pose — a detected fault, not the loss timeout of a silence — (measured
+//! 8.9–9.2 ms after the `untrusted` event) and the other robot
 //! is held until the jumper is trusted again (bound 250 ms wall after the `untrusted` event, on
 //! its own trace, as in S1, S2, S7; measured 26.9–29.0 ms, both variants). The jumper itself stands
 //! within one deadline plus one lease of its last accepted pose, plus the tick that sees it and

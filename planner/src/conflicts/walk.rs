@@ -113,6 +113,7 @@ mod tests {
             d_ws: 0.0,
             lease: 0.0,
             deadline: 0.0,
+            loss_timeout: 0.0,
             latency: 0.0,
             stop_time: 0.0,
             uncertainty: 0.0,

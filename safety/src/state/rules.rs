@@ -169,6 +169,9 @@ impl Core {
                     s.prev = None;
                     out.events.push(CellEvent::AgentJoined { robot, t: now });
                 }
+                if let Some((t, _)) = s.last {
+                    self.longest_gap = self.longest_gap.max(now - t);
+                }
                 s.prev = s.last;
                 s.last = Some((now, pose));
                 Self::account_welds(
@@ -229,6 +232,7 @@ impl Core {
             Event::Lost { robot } => {
                 if !self.robots[robot].lost {
                     self.robots[robot].lost = true;
+                    self.losses += 1;
                     out.events.push(CellEvent::AgentLost { robot, t: now });
                 }
             }
@@ -316,15 +320,26 @@ impl Core {
         held.iter().map(Option::is_some).collect()
     }
 
-    /// Silence judged on our clock.
+    /// Silence judged on our clock: a robot silent past the loss timeout is lost. Silence is
+    /// counted from the later of its last pose and the end of the core's own last gap (a
+    /// step more than a deadline after the one before: the coordinator was descheduled or
+    /// frozen, and the poses sent meanwhile are still queued, not missing).
     pub(crate) fn judge_silence(&mut self, now: f64, out: &mut Output) {
+        if self.last_step.is_some_and(|t| now - t > self.cfg.deadline) {
+            self.resumed_at = now;
+        }
+        self.last_step = Some(self.last_step.map_or(now, |t| t.max(now)));
         for r in 0..self.robots.len() {
             let s = &self.robots[r];
+            // An untrusted robot (its poses refused as impossible or off our clock) is no
+            // scheduling delay: lost one deadline after its last accepted pose.
+            let limit = if s.untrusted { self.cfg.deadline } else { self.cfg.loss_timeout };
             if s.session.is_some()
                 && !s.lost
-                && s.last.is_some_and(|(t, _)| now - t > self.cfg.deadline)
+                && s.last.is_some_and(|(t, _)| now - t.max(self.resumed_at) > limit)
             {
                 self.robots[r].lost = true;
+                self.losses += 1;
                 out.events.push(CellEvent::AgentLost { robot: r, t: now });
             }
         }
@@ -369,12 +384,6 @@ impl Core {
                 if self.posed[a].caps.is_empty() || self.posed[b].caps.is_empty() {
                     continue;
                 }
-                // A stale or lost robot's position is unknown: whoever could meet it holds.
-                if !self.fresh(a, now) || !self.fresh(b, now) {
-                    let other = if self.fresh(a, now) { a } else { b };
-                    allowed[other] = false;
-                    continue;
-                }
                 // Keyed by the angles the capsules were computed from.
                 let (qa, qb) = (self.posed_q[a], self.posed_q[b]);
                 let c = match self.pair_memo[a * n + b] {
@@ -392,9 +401,26 @@ impl Core {
                         c
                     }
                 };
+                let d = c.robot.distance;
+                if !self.fresh(a, now) || !self.fresh(b, now) {
+                    // A lost or untrusted robot's position is unknown: whoever could meet it
+                    // holds. A robot only late (silent past the deadline, not yet lost) obeys
+                    // its last lease: it stands within one lease and the stopping time of its
+                    // last pose, the reach the margin counts, so the other goes on while it is
+                    // clear of that pose by the margin and the hysteresis (its decisions were
+                    // judged when the poses came).
+                    let (other, stale) = if self.fresh(a, now) { (a, b) } else { (b, a) };
+                    let clear = self.late(stale, now)
+                        && self.fresh(other, now)
+                        && d >= self.cfg.margin(self.robots[a].speed, self.robots[b].speed)
+                            + self.cfg.hysteresis;
+                    if !clear {
+                        allowed[other] = false;
+                    }
+                    continue;
+                }
                 self.min_robot_clearance = self.min_robot_clearance.min(c.robot.distance);
                 self.min_gun_clearance = self.min_gun_clearance.min(c.gun.distance);
-                let d = c.robot.distance;
                 self.judge((a, Some(b)), d, self.cfg.d_safe, now, out);
                 if d < now_c.robot_clearance {
                     now_c = Now {
