@@ -194,7 +194,12 @@ fn urdf_that_is_not_an_ortho_parallel_wrist_arm() {
         &t[at + origin.len()..]
     );
     c.write("irb2400.urdf", &edited);
-    c.rejects(&["irb2400.urdf", "not an ortho-parallel-wrist arm", "differ by"]);
+    c.rejects(&[
+        "irb2400.urdf",
+        "joint_6",
+        "does not pass through the wrist centre",
+        "ortho-parallel-wrist",
+    ]);
 }
 
 #[test]

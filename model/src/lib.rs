@@ -6,6 +6,7 @@
 //! the file and the field or line ([`CellError`]).
 
 pub mod bench;
+pub mod capsule_fit;
 pub mod cell;
 pub mod clearance;
 pub mod config;
@@ -20,6 +21,7 @@ pub mod parry;
 pub mod robot;
 pub mod stats;
 pub mod summary;
+pub mod urdf;
 pub mod workpiece;
 
 pub use cell::{Cell, Reach};

@@ -8,7 +8,6 @@
 //! ties go to the smaller roll. The reference is the robot's previous configuration (its home
 //! pose for the first joint).
 
-use std::collections::HashMap;
 use std::f64::consts::PI;
 use std::path::Path;
 
@@ -18,7 +17,7 @@ use crate::config::{RawRobot, RawTool, check_pose, finite3, positive};
 use crate::error::{CellError, ErrorKind};
 use crate::files::Files;
 use crate::geometry::{Capsule, P3, V3};
-use crate::kinematics::{Chain, ChainJoint, DOF, JointLimit, Joints, Opw, joint_time};
+use crate::kinematics::{Chain, DOF, Joints, Opw, joint_time};
 
 /// Number of torch rolls tried when placing the gun on a joint.
 pub const ROLL_STEPS: usize = 24;
@@ -43,6 +42,9 @@ pub struct LinkCapsule {
     pub gun: bool,
     /// The torch tip, exempt from `d_ws` inside the standoff.
     pub tip: bool,
+    /// Fitted to the link's collision mesh ([`crate::capsule_fit`]): the fit's worst
+    /// overshoot of the mesh (m).
+    pub fitted: Option<f64>,
 }
 
 /// The welding gun.
@@ -170,162 +172,7 @@ fn v3(a: [f64; 3]) -> V3 {
     V3::new(a[0], a[1], a[2])
 }
 
-/// A URDF `<origin>` with finite `xyz` and `rpy`, or what is wrong with it.
-fn finite_origin(o: &urdf_rs::Pose) -> Result<(), String> {
-    if o.xyz.iter().chain(o.rpy.iter()).all(|v| v.is_finite()) {
-        Ok(())
-    } else {
-        Err(format!("non-finite origin: xyz {:?}, rpy {:?}", *o.xyz, *o.rpy))
-    }
-}
-
-fn urdf_iso(p: &urdf_rs::Pose) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::new(p.xyz[0], p.xyz[1], p.xyz[2]),
-        UnitQuaternion::from_euler_angles(p.rpy[0], p.rpy[1], p.rpy[2]),
-    )
-}
-
-/// Reads a URDF and builds the chain from its root link to `flange`, with the links'
-/// capsule collision geometry.
-pub fn load_urdf(
-    path: &Path,
-    text: &str,
-    flange: &str,
-) -> Result<(Chain, Vec<LinkCapsule>), CellError> {
-    let urdf = urdf_rs::read_from_string(text).map_err(|e| {
-        CellError::new(ErrorKind::Syntax, path, None, format!("not a valid URDF: {e}"))
-    })?;
-    let rerr = |loc: Option<String>, m: String| CellError::new(ErrorKind::Robot, path, loc, m);
-    let by_child: HashMap<&str, &urdf_rs::Joint> =
-        urdf.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
-    if !urdf.links.iter().any(|l| l.name == flange) {
-        return Err(rerr(None, format!("no link named '{flange}' (the tool flange)")));
-    }
-    // Walk from the flange up to the root.
-    let mut path_joints = Vec::new();
-    let mut cur = flange;
-    while let Some(j) = by_child.get(cur) {
-        if path_joints.len() > urdf.joints.len() {
-            return Err(rerr(None, "the joint graph has a cycle".into()));
-        }
-        path_joints.push(*j);
-        cur = j.parent.link.as_str();
-    }
-    path_joints.reverse();
-    let base_link = cur.to_string();
-    let roots: Vec<&str> =
-        urdf.links.iter().map(|l| l.name.as_str()).filter(|n| !by_child.contains_key(n)).collect();
-    if path_joints.is_empty() || roots.len() != 1 {
-        return Err(rerr(
-            None,
-            format!(
-                "no chain of joints from a single base link to the flange '{flange}' (root links: {roots:?})"
-            ),
-        ));
-    }
-    let mut joints = Vec::new();
-    let mut limits = Vec::new();
-    for j in &path_joints {
-        let loc = Some(format!("joint '{}'", j.name));
-        finite_origin(&j.origin).map_err(|e| rerr(loc.clone(), e))?;
-        let origin = urdf_iso(&j.origin);
-        let (axis, index) = match j.joint_type {
-            urdf_rs::JointType::Fixed => (None, None),
-            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
-                let a = v3(*j.axis.xyz);
-                if !a.iter().all(|x| x.is_finite()) || a.norm() <= 1e-9 {
-                    return Err(rerr(loc, "zero or non-finite axis".into()));
-                }
-                let (lo, hi) = if matches!(j.joint_type, urdf_rs::JointType::Continuous) {
-                    (-2.0 * PI, 2.0 * PI)
-                } else {
-                    (j.limit.lower, j.limit.upper)
-                };
-                if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                    return Err(rerr(loc, format!("invalid position limits [{lo}, {hi}]")));
-                }
-                if !(j.limit.velocity.is_finite() && j.limit.velocity > 0.0) {
-                    return Err(rerr(
-                        loc,
-                        format!("velocity limit must be > 0, got {}", j.limit.velocity),
-                    ));
-                }
-                limits.push(JointLimit { lower: lo, upper: hi, velocity: j.limit.velocity });
-                (Some(Unit::new_normalize(a)), Some(limits.len() - 1))
-            }
-            ref other => {
-                return Err(rerr(
-                    loc,
-                    format!(
-                        "joint type {other:?} is not supported (revolute, continuous or fixed)"
-                    ),
-                ));
-            }
-        };
-        joints.push(ChainJoint {
-            name: j.name.clone(),
-            child: j.child.link.clone(),
-            origin,
-            axis,
-            index,
-        });
-    }
-    if limits.len() != DOF {
-        return Err(rerr(
-            None,
-            format!(
-                "the chain to '{flange}' has {} actuated joints; weldcell needs 6",
-                limits.len()
-            ),
-        ));
-    }
-    let limits: [JointLimit; DOF] = std::array::from_fn(|i| limits[i]);
-    let chain = Chain { base_link: base_link.clone(), joints, limits };
-    // Collision capsules: link index 0 is the base link, i + 1 the child of joint i.
-    let mut link_index: HashMap<&str, usize> = HashMap::new();
-    link_index.insert(base_link.as_str(), 0);
-    for (i, j) in chain.joints.iter().enumerate() {
-        link_index.insert(j.child.as_str(), i + 1);
-    }
-    let mut caps = Vec::new();
-    for link in &urdf.links {
-        let Some(&li) = link_index.get(link.name.as_str()) else { continue };
-        for (ci, c) in link.collision.iter().enumerate() {
-            let loc = Some(format!("link '{}' collision {ci}", link.name));
-            finite_origin(&c.origin).map_err(|e| rerr(loc.clone(), e))?;
-            let o = urdf_iso(&c.origin);
-            let (r, half) = match c.geometry {
-                urdf_rs::Geometry::Capsule { radius, length }
-                | urdf_rs::Geometry::Cylinder { radius, length } => (radius, 0.5 * length),
-                urdf_rs::Geometry::Sphere { radius } => (radius, 0.0),
-                _ => {
-                    return Err(rerr(
-                        loc,
-                        "unsupported collision geometry: use capsule, cylinder or sphere".into(),
-                    ));
-                }
-            };
-            if !(r.is_finite() && r > 0.0 && half.is_finite() && half >= 0.0) {
-                return Err(rerr(
-                    loc,
-                    format!("radius must be > 0 and length ≥ 0, got {r} / {}", 2.0 * half),
-                ));
-            }
-            caps.push(LinkCapsule {
-                link: li,
-                name: link.name.clone(),
-                a: o * P3::new(0.0, 0.0, -half),
-                b: o * P3::new(0.0, 0.0, half),
-                radius: r,
-                reach: half + r,
-                gun: false,
-                tip: false,
-            });
-        }
-    }
-    Ok((chain, caps))
-}
+pub use crate::urdf::{load_urdf, resolve_mesh};
 
 impl Robot {
     /// Builds a robot from its `[[robots]]` entry.
@@ -379,6 +226,7 @@ impl Robot {
                 reach: 0.5 * (v3(c.b) - v3(c.a)).norm() + c.radius,
                 gun: true,
                 tip: c.tip,
+                fitted: None,
             });
         }
         if !tool.capsules.iter().any(|c| c.tip) {
@@ -511,10 +359,7 @@ impl Robot {
         } else {
             let target = Self::gun_target(point, approach, 0.0);
             let flange = self.base.inverse() * target * self.tool.tcp.inverse();
-            let wc = self.ik.wrist_centre(&flange);
-            let p = &self.ik.p;
-            let radial = (wc.x * wc.x + wc.y * wc.y).sqrt() - p.a1;
-            Err(Unreachable::OutOfReach { wrist_distance: radial.hypot(wc.z - p.c1) })
+            Err(Unreachable::OutOfReach { wrist_distance: self.ik.shoulder_distance(&flange) })
         }
     }
 
