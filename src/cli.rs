@@ -372,10 +372,46 @@ pub struct ExportArgs {
     pub out: PathBuf,
 }
 
+/// The weld-on and weld-off routines a program calls at each weld.
+#[derive(clap::Args)]
+pub struct RoutineArgs {
+    /// Name of the routine that switches the arc on (called with the torch on the joint).
+    #[arg(long, default_value = "WELD_ON")]
+    pub weld_on: String,
+    /// Name of the routine that switches the arc off (called after the weld dwell).
+    #[arg(long, default_value = "WELD_OFF")]
+    pub weld_off: String,
+}
+
 #[derive(Subcommand)]
 pub enum Export {
     /// One ABB RAPID module per robot (`<robot>.mod`).
     Rapid(ExportArgs),
+    /// One KUKA KRL program per robot (`<robot>_weld.src` and `.dat`), joint space.
+    Krl {
+        #[command(flatten)]
+        args: ExportArgs,
+        #[command(flatten)]
+        routines: RoutineArgs,
+    },
+    /// One FANUC TP program per robot (`<ROBOT>_WELD.ls`, ASCII), joint space.
+    Tp {
+        #[command(flatten)]
+        args: ExportArgs,
+        #[command(flatten)]
+        routines: RoutineArgs,
+        /// Write J3 as q2 + q3: for controllers that measure J3 from the horizontal (FANUC's
+        /// J2/J3 interaction); without it J3 is the URDF's serial q3.
+        #[arg(long)]
+        j23_coupled: bool,
+    },
+    /// One Universal Robots URScript program per robot (`<robot>.script`), joint space.
+    Urscript {
+        #[command(flatten)]
+        args: ExportArgs,
+        #[command(flatten)]
+        routines: RoutineArgs,
+    },
     /// The planned joint trajectory per robot (`<robot>.csv`), without runtime waits.
     Csv {
         #[command(flatten)]

@@ -56,11 +56,28 @@ pub fn plan(a: PlanArgs) -> Outcome {
     Ok(ExitCode::SUCCESS)
 }
 
-/// `weldcell export rapid | csv`.
+/// `weldcell export rapid | krl | tp | urscript | csv`.
 pub fn export(what: Export) -> Outcome {
-    use weldcell_planner::export::{Format, export};
+    use weldcell_planner::export::{Format, Routines, export};
+    let routines = |r: crate::cli::RoutineArgs| -> Result<Routines, Failure> {
+        for (flag, v) in [("--weld-on", &r.weld_on), ("--weld-off", &r.weld_off)] {
+            let ok = v.starts_with(|c: char| c.is_ascii_alphabetic())
+                && v.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+            if !ok {
+                return Err(crate::exit::bad(format!(
+                    "{flag} '{v}': a routine name is a letter followed by letters, digits and _"
+                )));
+            }
+        }
+        Ok(Routines { weld_on: r.weld_on, weld_off: r.weld_off })
+    };
     let (a, format) = match what {
         Export::Rapid(a) => (a, Format::Rapid),
+        Export::Krl { args, routines: r } => (args, Format::Krl(routines(r)?)),
+        Export::Tp { args, routines: r, j23_coupled } => {
+            (args, Format::Tp(routines(r)?, j23_coupled))
+        }
+        Export::Urscript { args, routines: r } => (args, Format::UrScript(routines(r)?)),
         Export::Csv { args, rate } => (args, Format::Csv { rate_hz: rate }),
     };
     let (c, p) = load_with_plan(a.cell, &a.plan, false)?;

@@ -1,4 +1,5 @@
-//! Offline programming output: `weldcell export rapid | csv`, one file per robot of the plan.
+//! Offline programming output: `weldcell export rapid | krl | tp | urscript | csv`, one file
+//! per robot of the plan (two for KRL). KRL, TP and URScript are in `joint_programs`.
 //!
 //! Both formats are made whole in memory first; nothing is written unless the whole plan
 //! checks out (the cell hash is checked by [`Plan::decode`] before this module sees the plan,
@@ -73,8 +74,12 @@
 //! the end itself, reads as the timeline's last piece). It is the *planned* timeline: the
 //! coordinator's runtime waits (holds, slow-downs) are not in it, so a run takes longer.
 
+mod joint_programs;
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
+
+pub use joint_programs::{Routines, Step, krl, steps, tp, urscript};
 
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use weldcell_model::Cell;
@@ -85,10 +90,16 @@ use weldcell_proto::wire::MotionState;
 use weldcell_safety::Timeline;
 
 /// Which output.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Format {
     /// One ABB RAPID module per robot.
     Rapid,
+    /// KUKA KRL `.src` + `.dat` per robot, joint space.
+    Krl(Routines),
+    /// FANUC TP (ASCII `.ls`) per robot, joint space; J3 as q2 + q3 when coupled.
+    Tp(Routines, bool),
+    /// Universal Robots URScript per robot, joint space.
+    UrScript(Routines),
     /// One joint trajectory per robot, sampled at `rate_hz`.
     Csv {
         /// Samples per second of planned time.
@@ -144,6 +155,9 @@ pub fn export(
 ) -> Result<Vec<PathBuf>, ExportError> {
     let files = match format {
         Format::Rapid => rapid(cell, plan)?,
+        Format::Krl(r) => krl(cell, plan, &r)?,
+        Format::Tp(r, coupled) => tp(cell, plan, &r, coupled)?,
+        Format::UrScript(r) => urscript(cell, plan, &r)?,
         Format::Csv { rate_hz } => csv(cell, plan, rate_hz)?,
     };
     write_all(out, &files)
@@ -231,7 +245,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 }
 
 /// The cell index of every robot of the plan; every configuration within its joint limits.
-fn check(cell: &Cell, plan: &Plan) -> Result<Vec<usize>, ExportError> {
+pub(crate) fn check(cell: &Cell, plan: &Plan) -> Result<Vec<usize>, ExportError> {
     let bad = |s: String| Err(ExportError::BadInput(format!("plan: {s}")));
     let mut out = Vec::with_capacity(plan.robots.len());
     for rp in &plan.robots {
@@ -271,7 +285,7 @@ fn check(cell: &Cell, plan: &Plan) -> Result<Vec<usize>, ExportError> {
 
 /// File stems per robot of the plan: the robot id with characters other than letters, digits,
 /// `_` and `-` replaced by `_`, made unique by the robot's place when two collide.
-fn file_stems(plan: &Plan) -> Vec<String> {
+pub(crate) fn file_stems(plan: &Plan) -> Vec<String> {
     let base: Vec<String> = plan
         .robots
         .iter()
@@ -313,7 +327,7 @@ fn ident(prefix: &str, s: &str) -> String {
 }
 
 /// Text safe inside a RAPID comment or string: printable ASCII kept, anything else escaped.
-fn comment_safe(s: &str) -> String {
+pub(crate) fn comment_safe(s: &str) -> String {
     s.chars()
         .flat_map(|c| {
             if (' '..='~').contains(&c) && c != '"' && c != '\\' {
@@ -326,14 +340,14 @@ fn comment_safe(s: &str) -> String {
 }
 
 /// `x` with `dp` decimals, trailing zeros (and a trailing point) dropped, never `-0`.
-fn num(x: f64, dp: usize) -> String {
+pub(crate) fn num(x: f64, dp: usize) -> String {
     let s = format!("{x:.dp$}");
     let s = if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.') } else { &s };
     if s == "-0" { "0".to_string() } else { s.to_string() }
 }
 
 /// `x` with exactly `dp` decimals, never `-0.000…`.
-fn fixed(x: f64, dp: usize) -> String {
+pub(crate) fn fixed(x: f64, dp: usize) -> String {
     let s = format!("{x:.dp$}");
     match s.strip_prefix('-') {
         Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
@@ -400,7 +414,7 @@ fn robtarget(robot: &Robot, q: &Joints) -> String {
     )
 }
 
-fn same(a: &Joints, b: &Joints) -> bool {
+pub(crate) fn same(a: &Joints, b: &Joints) -> bool {
     (0..DOF).all(|i| (a[i] - b[i]).abs() <= 1e-9)
 }
 
