@@ -63,3 +63,101 @@ fn gates_never_hold_both(plan: &Plan) {
         }
     }
 }
+
+/// A plan records where its cell lives: `export` and `bench core` without `--cell` use that
+/// cell; once the cell is edited they refuse, naming the cell and both hashes' starts; a plan
+/// of a cell that is not the embedded one and records no path names the cell it needs; and
+/// `report` without `--cell` takes the run's cell from the `plan.json` beside the log, or says
+/// it needs `--cell`.
+#[test]
+fn a_plan_finds_its_own_cell_and_says_which_one_it_needs() {
+    let dir = tempfile::tempdir().unwrap();
+    let cell_dir = dir.path().join("mycell");
+    std::fs::create_dir_all(&cell_dir).unwrap();
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cells/default");
+    for f in ["cell.toml", "irb2400.urdf", "workpiece.stl", "joints.csv"] {
+        std::fs::copy(src.join(f), cell_dir.join(f)).unwrap();
+    }
+    // Another cell: a faster weld.
+    let toml = std::fs::read_to_string(cell_dir.join("cell.toml")).unwrap();
+    std::fs::write(cell_dir.join("cell.toml"), toml.replace("weld_time = 0.5", "weld_time = 0.4"))
+        .unwrap();
+    let plan = dir.path().join("plan.json");
+    let cache = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("export-cost-cache");
+    ok(&Command::new(BIN)
+        .arg("plan")
+        .arg(&cell_dir)
+        .arg("--out")
+        .arg(&plan)
+        .arg("--cache")
+        .arg(&cache)
+        .output()
+        .unwrap());
+    let p: serde_json::Value = serde_json::from_slice(&std::fs::read(&plan).unwrap()).unwrap();
+    let recorded = p["cell_path"].as_str().unwrap().to_string();
+    assert_eq!(PathBuf::from(&recorded), cell_dir.join("cell.toml").canonicalize().unwrap());
+    let export = |out: &str| {
+        Command::new(BIN)
+            .args(["export", "csv"])
+            .arg(&plan)
+            .arg("--out")
+            .arg(dir.path().join(out))
+            .output()
+            .unwrap()
+    };
+    ok(&export("csv"));
+    assert!(dir.path().join("csv/r1.csv").is_file());
+    // Edited since: refused, nothing written.
+    let toml = std::fs::read_to_string(cell_dir.join("cell.toml")).unwrap();
+    std::fs::write(cell_dir.join("cell.toml"), toml.replace("weld_time = 0.4", "weld_time = 0.3"))
+        .unwrap();
+    let o = export("csv2");
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains(&recorded) && err.contains("edited since") && err.contains("--cell"),
+        "{err}"
+    );
+    assert!(!dir.path().join("csv2").exists());
+    // No path recorded and not the embedded cell: the plan names the cell it needs.
+    let mut p2 = p.clone();
+    p2.as_object_mut().unwrap().remove("cell_path");
+    let plan2 = dir.path().join("plan2.json");
+    std::fs::write(&plan2, serde_json::to_vec(&p2).unwrap()).unwrap();
+    let o = Command::new(BIN)
+        .args(["export", "csv"])
+        .arg(&plan2)
+        .arg("--out")
+        .arg(dir.path().join("csv3"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("not the embedded default cell") && err.contains("--cell"), "{err}");
+    // The embedded cell's plan records no path (the file is unchanged) and still exports.
+    let plan3 = dir.path().join("plan3.json");
+    ok(&Command::new(BIN)
+        .arg("plan")
+        .arg("--out")
+        .arg(&plan3)
+        .arg("--cache")
+        .arg(&cache)
+        .output()
+        .unwrap());
+    let p3: serde_json::Value = serde_json::from_slice(&std::fs::read(&plan3).unwrap()).unwrap();
+    assert!(p3.get("cell_path").is_none());
+    ok(&Command::new(BIN)
+        .args(["export", "csv"])
+        .arg(&plan3)
+        .arg("--out")
+        .arg(dir.path().join("csv4"))
+        .output()
+        .unwrap());
+    // report: an event log with no plan.json beside it needs --cell.
+    let log = dir.path().join("lonely").join("events.jsonl");
+    std::fs::create_dir_all(log.parent().unwrap()).unwrap();
+    std::fs::write(&log, "").unwrap();
+    let o = Command::new(BIN).arg("report").arg(&log).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--cell"));
+}

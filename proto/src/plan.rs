@@ -117,6 +117,33 @@ pub struct Plan {
     pub predicted_cell_time: f64,
     /// How the moves are timed; the agents follow it.
     pub time_model: TimeModel,
+    /// Where the cell's `cell.toml` was when the plan was made (absolute), so that a tool
+    /// given only the plan finds its cell; absent for the embedded default cell.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cell_path: Option<String>,
+}
+
+/// What a plan file says about its cell, read without checking the plan against one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanCell {
+    /// The cell's name.
+    pub name: String,
+    /// Its hash.
+    pub hash: String,
+    /// Its `cell.toml`, if the plan records it.
+    pub path: Option<String>,
+}
+
+impl PlanCell {
+    /// The cell named by a plan file's bytes; `None` if they are not a plan's JSON object.
+    pub fn peek(bytes: &[u8]) -> Option<PlanCell> {
+        let v: serde_json::Value = serde_json::from_slice(bytes).ok()?;
+        Some(PlanCell {
+            name: v.get("cell_name")?.as_str()?.to_string(),
+            hash: v.get("cell_hash")?.as_str()?.to_string(),
+            path: v.get("cell_path").and_then(|p| p.as_str()).map(str::to_string),
+        })
+    }
 }
 
 /// Why a plan was refused.
@@ -297,6 +324,7 @@ mod tests {
             }],
             predicted_cell_time: 3.5,
             time_model: TimeModel::Limits,
+            cell_path: None,
         }
     }
 

@@ -117,6 +117,7 @@ fn plan_cell(
         cached.as_deref().and_then(|f| crate::plan_cache::read(f, cell).map(|x| (f, x)))
     {
         tracing::info!("plan from the plan cache {}", f.display());
+        let plan = weldcell_proto::Plan { cell_path: cell_path(cell), ..plan };
         plan.write_atomic(out)?;
         let secs = t0.elapsed().as_secs_f64();
         if json {
@@ -157,7 +158,7 @@ fn plan_cell(
         tracing::warn!("could not write the move store in {}: {e}", cache.display());
     }
     let timing = engine.timing();
-    let file = plan_file(cell, &costs, &cp);
+    let file = weldcell_proto::Plan { cell_path: cell_path(cell), ..plan_file(cell, &costs, &cp) };
     // Every role checks a plan before a robot moves on it; the planner writes none they refuse.
     if let Err(e) = weldcell_safety::check_plan(cell, &file) {
         return Err(Failure::Failed(anyhow::anyhow!(
@@ -226,6 +227,11 @@ fn plan_cell(
         println!("plan written to {} in {secs:.2} s", out.display());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The absolute path of `cell`'s `cell.toml`, when it was read from disk (the plan records it).
+fn cell_path(cell: &Cell) -> Option<String> {
+    std::fs::canonicalize(&cell.file).ok().map(|p| p.display().to_string())
 }
 
 /// This process's peak resident memory (MB, `VmHWM` of /proc/self/status); None where that

@@ -66,9 +66,53 @@ fn load_with_plan(
     plan: &Path,
     execute: bool,
 ) -> Result<(weldcell_model::Cell, weldcell_proto::Plan), Failure> {
-    let c = load(cell)?;
+    let c = match cell {
+        Some(c) => load(Some(c))?,
+        None => plan_cell(plan)?,
+    };
     let p = read_plan(&c, plan, execute)?;
     Ok((c, p))
+}
+
+/// The cell a plan was made for, when no `--cell` is given: the `cell.toml` the plan records
+/// (it must still have the plan's hash), else the embedded default cell if the plan is for it;
+/// otherwise an error naming the cell the plan needs.
+fn plan_cell(plan: &Path) -> Result<weldcell_model::Cell, Failure> {
+    let Some(pc) = std::fs::read(plan).ok().and_then(|b| weldcell_proto::plan::PlanCell::peek(&b))
+    else {
+        // Unreadable or not a plan: the plan's own reading says why.
+        return load(None);
+    };
+    let short = |h: &str| h.chars().take(12).collect::<String>();
+    if let Some(path) = &pc.path {
+        let c = weldcell_model::Cell::load(Path::new(path)).map_err(|e| {
+            bad(format!(
+                "{}: made for cell '{}' at {path}, which does not load ({e}); give the cell with --cell",
+                plan.display(),
+                pc.name
+            ))
+        })?;
+        if c.hash != pc.hash {
+            return Err(bad(format!(
+                "{}: made for cell '{}' at {path} with hash {}…, but that cell now has hash {}… (edited since); plan it again, or give the cell it was made for with --cell",
+                plan.display(),
+                pc.name,
+                short(&pc.hash),
+                short(&c.hash)
+            )));
+        }
+        return Ok(c);
+    }
+    let c = load(None)?;
+    if c.hash != pc.hash {
+        return Err(bad(format!(
+            "{}: made for cell '{}' (hash {}…), not the embedded default cell, and it records no cell path: give its cell with --cell",
+            plan.display(),
+            pc.name,
+            short(&pc.hash)
+        )));
+    }
+    Ok(c)
 }
 
 /// [`load_with_plan`]'s plan, for a cell already loaded.

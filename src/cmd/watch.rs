@@ -44,7 +44,22 @@ pub fn monitor(a: MonitorArgs) -> Outcome {
 
 /// `weldcell report`.
 pub fn report(a: ReportArgs) -> Outcome {
-    let c = load(a.cell)?;
+    // Without --cell: the run's own plan (`plan.json` beside the event log or recording,
+    // where `weldcell run` puts it) names its cell.
+    let c = match a.cell {
+        Some(c) => load(Some(c))?,
+        None => {
+            let plan = a.input.parent().unwrap_or(std::path::Path::new(".")).join("plan.json");
+            if plan.is_file() {
+                super::plan_cell(&plan)?
+            } else {
+                return Err(bad(format!(
+                    "{}: no plan.json beside it to name the run's cell (d_safe, weld time): give the cell with --cell",
+                    a.input.display()
+                )));
+            }
+        }
+    };
     let s = weldcell_monitor::report::report(
         &a.input,
         a.out.as_deref(),

@@ -55,6 +55,7 @@ pub fn plan_file(cell: &Cell, costs: &CostModel, plan: &CellPlan) -> Plan {
         robots,
         predicted_cell_time: plan.cell_time,
         time_model: costs.time_model,
+        cell_path: None,
     }
 }
 
