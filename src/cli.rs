@@ -387,6 +387,17 @@ pub struct RoutineArgs {
 pub enum Export {
     /// One ABB RAPID module per robot (`<robot>.mod`).
     Rapid(ExportArgs),
+    /// Each robot's program in its vendor's format (`[[robots]] vendor`, else the URDF's robot
+    /// name): ABB RAPID, KUKA KRL, FANUC TP or Universal Robots URScript.
+    Program {
+        #[command(flatten)]
+        args: ExportArgs,
+        #[command(flatten)]
+        routines: RoutineArgs,
+        /// For FANUC robots: write J3 as q2 + q3 (see `export tp`).
+        #[arg(long)]
+        j23_coupled: bool,
+    },
     /// One KUKA KRL program per robot (`<robot>_weld.src` and `.dat`), joint space.
     Krl {
         #[command(flatten)]

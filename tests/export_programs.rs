@@ -235,3 +235,63 @@ fn a_bad_routine_name_is_refused_and_nothing_is_written() {
         assert!(!out.exists(), "{fmt}: nothing written");
     }
 }
+
+/// `export program` writes each robot in its vendor's format: ABB (the default cell's URDF is
+/// `abb_irb2400`) gets RAPID; a `vendor` field overrides the URDF's name (r2 as `ur` gets
+/// URScript); a robot of unknown vendor is refused naming the field, with nothing written.
+#[test]
+fn export_program_picks_each_robots_vendor_format() {
+    let (dir, f, _, _) = plan();
+    let out = dir.path().join("prog");
+    ok(&export(&["program"], &f, &out));
+    assert!(out.join("r1.mod").is_file() && out.join("r2.mod").is_file());
+    // A copy of the default cell: r2 declared a UR, and a URDF that names no vendor.
+    let cell_dir = dir.path().join("cell");
+    std::fs::create_dir_all(&cell_dir).unwrap();
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("cells/default");
+    for x in ["cell.toml", "irb2400.urdf", "workpiece.stl", "joints.csv"] {
+        std::fs::copy(src.join(x), cell_dir.join(x)).unwrap();
+    }
+    let toml = std::fs::read_to_string(cell_dir.join("cell.toml")).unwrap();
+    let i = toml.rfind("[[robots]]").unwrap();
+    let (a, b) = toml.split_at(i);
+    let b = b.replacen("tool = \"gtaw\"", "tool = \"gtaw\"\nvendor = \"ur\"", 1);
+    std::fs::write(cell_dir.join("cell.toml"), format!("{a}{b}")).unwrap();
+    let plan2 = dir.path().join("plan2.json");
+    let cache = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("export-cost-cache");
+    ok(&Command::new(BIN)
+        .arg("plan")
+        .arg(&cell_dir)
+        .arg("--out")
+        .arg(&plan2)
+        .arg("--cache")
+        .arg(&cache)
+        .output()
+        .unwrap());
+    let out2 = dir.path().join("prog2");
+    ok(&export(&["program"], &plan2, &out2));
+    assert!(out2.join("r1.mod").is_file() && out2.join("r2.script").is_file());
+    // The URDF renamed: r1's vendor is unknown (the plan for the renamed cell made again).
+    let urdf = std::fs::read_to_string(cell_dir.join("irb2400.urdf")).unwrap();
+    std::fs::write(
+        cell_dir.join("irb2400.urdf"),
+        urdf.replace("<robot name=\"abb_irb2400\">", "<robot name=\"arm\">"),
+    )
+    .unwrap();
+    let plan3 = dir.path().join("plan3.json");
+    ok(&Command::new(BIN)
+        .arg("plan")
+        .arg(&cell_dir)
+        .arg("--out")
+        .arg(&plan3)
+        .arg("--cache")
+        .arg(&cache)
+        .output()
+        .unwrap());
+    let out3 = dir.path().join("prog3");
+    let o = export(&["program"], &plan3, &out3);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("robot 'r1'") && err.contains("vendor"), "{err}");
+    assert!(!out3.exists(), "nothing written");
+}

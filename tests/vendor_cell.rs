@@ -137,6 +137,18 @@ fn a_cell_of_stock_kuka_kr16_urdfs_checks_plans_and_runs() {
         .arg(dir.path().join("cache"))
         .output()
         .unwrap());
+    // The vendor from the URDF's robot name picks KRL; the plan names its own cell.
+    let progs = dir.path().join("programs");
+    let o = ok(&Command::new(BIN)
+        .args(["export", "program"])
+        .arg(&plan)
+        .arg("--out")
+        .arg(&progs)
+        .output()
+        .unwrap());
+    for f in ["r1_weld.src", "r1_weld.dat", "r2_weld.src", "r2_weld.dat"] {
+        assert!(progs.join(f).is_file() && o.contains(f), "{f}: {o}");
+    }
     let run_dir = dir.path().join("run");
     ok(&Command::new(BIN)
         .arg("run")

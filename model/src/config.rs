@@ -194,6 +194,10 @@ pub struct RawRobot {
     /// Flange link name in the URDF (default `tool0`).
     #[serde(default = "default_flange")]
     pub flange: String,
+    /// The robot's maker, which picks its program format in `weldcell export program`:
+    /// `abb`, `kuka`, `fanuc` or `ur` (default: from the URDF's robot name).
+    #[serde(default)]
+    pub vendor: Option<String>,
 }
 
 fn default_flange() -> String {

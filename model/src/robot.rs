@@ -73,6 +73,51 @@ pub struct Robot {
     pub home: Joints,
     /// Arm and gun capsules (gun capsules are on the last link, the flange).
     pub capsules: Vec<LinkCapsule>,
+    /// The robot's maker (`[[robots]] vendor`, else from the URDF's robot name), if known.
+    pub vendor: Option<Vendor>,
+}
+
+/// A robot maker, for the program format its controller loads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Vendor {
+    /// ABB: RAPID.
+    Abb,
+    /// KUKA: KRL.
+    Kuka,
+    /// FANUC: TP.
+    Fanuc,
+    /// Universal Robots: URScript.
+    Ur,
+}
+
+impl Vendor {
+    /// The vendor a `vendor` field names (`abb`, `kuka`, `fanuc`, `ur`; any case).
+    pub fn parse(s: &str) -> Option<Vendor> {
+        match s.to_ascii_lowercase().as_str() {
+            "abb" => Some(Vendor::Abb),
+            "kuka" => Some(Vendor::Kuka),
+            "fanuc" => Some(Vendor::Fanuc),
+            "ur" | "universal_robots" | "universal-robots" => Some(Vendor::Ur),
+            _ => None,
+        }
+    }
+
+    /// The vendor a URDF's robot name suggests, as ROS-Industrial and Universal Robots name
+    /// theirs (`abb_irb2400`, `kuka_kr16_2`, `fanuc_m10ia`, `ur10`).
+    pub fn from_robot_name(name: &str) -> Option<Vendor> {
+        let n = name.to_ascii_lowercase();
+        if n.starts_with("abb") || n.starts_with("irb") {
+            Some(Vendor::Abb)
+        } else if n.starts_with("kuka") || n.starts_with("kr") {
+            Some(Vendor::Kuka)
+        } else if n.starts_with("fanuc") {
+            Some(Vendor::Fanuc)
+        } else if n.starts_with("ur") && n[2..].starts_with(|c: char| c.is_ascii_digit()) {
+            Some(Vendor::Ur)
+        } else {
+            None
+        }
+    }
 }
 
 /// World-frame capsules of a posed robot, in the order of [`Robot::capsules`].
@@ -237,6 +282,18 @@ impl Robot {
             ));
         }
         check_pose(cell_file, &format!("tools[{}].tcp", tool.name), &tool.tcp)?;
+        let vendor = match &raw.vendor {
+            Some(v) => Some(Vendor::parse(v).ok_or_else(|| {
+                CellError::invalid(
+                    cell_file,
+                    f("vendor"),
+                    format!(
+                        "'{v}' is not a vendor weldcell writes programs for: abb, kuka, fanuc or ur"
+                    ),
+                )
+            })?),
+            None => crate::urdf::robot_name(&text).as_deref().and_then(Vendor::from_robot_name),
+        };
         Ok(Robot {
             id: raw.id.clone(),
             base: raw.base.iso(),
@@ -245,6 +302,7 @@ impl Robot {
             tool: Tool { name: tool.name.clone(), tcp: tool.tcp.iso() },
             home,
             capsules,
+            vendor,
         })
     }
 

@@ -32,6 +32,11 @@ fn urdf_iso(p: &urdf_rs::Pose) -> Isometry3<f64> {
     )
 }
 
+/// The `name` of a URDF's `<robot>`, if it parses.
+pub fn robot_name(text: &str) -> Option<String> {
+    urdf_rs::read_from_string(text).ok().map(|r| r.name)
+}
+
 /// Where a URDF's mesh `filename` is on disk: `package://PKG/REST` is looked up as
 /// `DIR/PKG/REST` (or `DIR/REST` where DIR is named PKG) for the URDF's directory and each
 /// of its ancestors, as a ROS workspace lays packages out; `file://` is an absolute path; any
@@ -55,7 +60,9 @@ pub fn resolve_mesh(urdf: &Path, filename: &str) -> Result<PathBuf, String> {
             if c.is_file() {
                 return Ok(c);
             }
-            tried.push(c);
+            if !tried.contains(&c) {
+                tried.push(c);
+            }
         }
     }
     Err(format!(
@@ -71,14 +78,13 @@ fn fit_link_mesh(
     scale: [f64; 3],
     origin: &Isometry3<f64>,
 ) -> Result<crate::capsule_fit::CapsuleFit, String> {
-    let file = resolve_mesh(urdf, filename)?;
-    let ext = file.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let ext = Path::new(filename).extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     if !matches!(ext.as_deref(), Some("stl" | "obj")) {
         return Err(format!(
-            "collision mesh {}: only STL and OBJ meshes are read (export this link's collision mesh as STL, or give the link capsules, cylinders or spheres)",
-            file.display()
+            "collision mesh '{filename}': only STL and OBJ meshes are read (export this link's collision mesh as STL, or give the link capsules, cylinders or spheres)"
         ));
     }
+    let file = resolve_mesh(urdf, filename)?;
     if !scale.iter().all(|s| s.is_finite() && *s > 0.0) {
         return Err(format!("mesh scale {scale:?} must be positive"));
     }

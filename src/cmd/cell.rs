@@ -56,7 +56,7 @@ pub fn plan(a: PlanArgs) -> Outcome {
     Ok(ExitCode::SUCCESS)
 }
 
-/// `weldcell export rapid | krl | tp | urscript | csv`.
+/// `weldcell export program | rapid | krl | tp | urscript | csv`.
 pub fn export(what: Export) -> Outcome {
     use weldcell_planner::export::{Format, Routines, export};
     let routines = |r: crate::cli::RoutineArgs| -> Result<Routines, Failure> {
@@ -78,6 +78,9 @@ pub fn export(what: Export) -> Outcome {
             (args, Format::Tp(routines(r)?, j23_coupled))
         }
         Export::Urscript { args, routines: r } => (args, Format::UrScript(routines(r)?)),
+        Export::Program { args, routines: r, j23_coupled } => {
+            (args, Format::Program(routines(r)?, j23_coupled))
+        }
         Export::Csv { args, rate } => (args, Format::Csv { rate_hz: rate }),
     };
     let (c, p) = load_with_plan(a.cell, &a.plan, false)?;

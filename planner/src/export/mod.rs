@@ -66,7 +66,7 @@
 //! header says so.
 //!
 //! # CSV (`<robot>.csv`)
-//! The planned timeline the agents follow ([`Timeline`]), sampled at `rate` Hz from t = 0 plus
+//! The planned timeline the agents follow ([`weldcell_safety::Timeline`]), sampled at `rate` Hz from t = 0 plus
 //! a final sample at the timeline's end: header `t_s,q1_rad,q2_rad,q3_rad,q4_rad,q5_rad,q6_rad,state`,
 //! then one row per sample: time (s, 6 decimals), the six joint angles (rad, 9 decimals, in the
 //! model's serial URDF convention: an IRB 2400 controller's axis 3 would read q2 + q3), and the motion state (`moving` for air moves and reversal dwells,
@@ -74,11 +74,13 @@
 //! the end itself, reads as the timeline's last piece). It is the *planned* timeline: the
 //! coordinator's runtime waits (holds, slow-downs) are not in it, so a run takes longer.
 
+mod csv;
 mod joint_programs;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+pub use csv::csv;
 pub use joint_programs::{Routines, Step, krl, steps, tp, urscript};
 
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
@@ -86,8 +88,6 @@ use weldcell_model::Cell;
 use weldcell_model::kinematics::{DOF, Joints};
 use weldcell_model::robot::Robot;
 use weldcell_proto::plan::{Plan, RobotPlan};
-use weldcell_proto::wire::MotionState;
-use weldcell_safety::Timeline;
 
 /// Which output.
 #[derive(Clone, Debug, PartialEq)]
@@ -100,6 +100,8 @@ pub enum Format {
     Tp(Routines, bool),
     /// Universal Robots URScript per robot, joint space.
     UrScript(Routines),
+    /// Each robot in its vendor's format (see [`program`]).
+    Program(Routines, bool),
     /// One joint trajectory per robot, sampled at `rate_hz`.
     Csv {
         /// Samples per second of planned time.
@@ -158,9 +160,41 @@ pub fn export(
         Format::Krl(r) => krl(cell, plan, &r)?,
         Format::Tp(r, coupled) => tp(cell, plan, &r, coupled)?,
         Format::UrScript(r) => urscript(cell, plan, &r)?,
+        Format::Program(r, coupled) => program(cell, plan, &r, coupled)?,
         Format::Csv { rate_hz } => csv(cell, plan, rate_hz)?,
     };
     write_all(out, &files)
+}
+
+/// Each robot's program in the format its vendor's controller loads (ABB RAPID, KUKA KRL,
+/// FANUC TP, URScript), the vendor from the cell (`[[robots]] vendor`, else the URDF's robot
+/// name); a robot of unknown vendor is refused naming the field to set.
+pub fn program(
+    cell: &Cell,
+    plan: &Plan,
+    routines: &Routines,
+    j23_coupled: bool,
+) -> Result<Vec<ExportFile>, ExportError> {
+    use weldcell_model::robot::Vendor;
+    let robots = check(cell, plan)?;
+    let mut out = Vec::new();
+    for (k, (&r, rp)) in robots.iter().zip(&plan.robots).enumerate() {
+        let Some(v) = cell.robots[r].vendor else {
+            return Err(ExportError::BadInput(format!(
+                "robot '{}': its vendor is unknown (its URDF's robot name does not say): set vendor = \"abb\", \"kuka\", \"fanuc\" or \"ur\" in its [[robots]] entry, or export one format (rapid, krl, tp, urscript)",
+                rp.robot
+            )));
+        };
+        // Each format makes its files in plan order: KRL two per robot, the others one.
+        let (files, per) = match v {
+            Vendor::Abb => (rapid(cell, plan)?, 1),
+            Vendor::Kuka => (krl(cell, plan, routines)?, 2),
+            Vendor::Fanuc => (tp(cell, plan, routines, j23_coupled)?, 1),
+            Vendor::Ur => (urscript(cell, plan, routines)?, 1),
+        };
+        out.extend(files.into_iter().skip(k * per).take(per));
+    }
+    Ok(out)
 }
 
 /// The RAPID modules, one per robot of the plan.
@@ -174,40 +208,6 @@ pub fn rapid(cell: &Cell, plan: &Plan) -> Result<Vec<ExportFile>, ExportError> {
         .map(|((&r, rp), stem)| ExportFile {
             name: format!("{stem}.mod"),
             text: rapid_module(cell, plan, r, rp),
-        })
-        .collect())
-}
-
-/// The joint trajectories, one per robot of the plan, sampled at `rate_hz`.
-pub fn csv(cell: &Cell, plan: &Plan, rate_hz: f64) -> Result<Vec<ExportFile>, ExportError> {
-    if !(rate_hz.is_finite() && rate_hz > 0.0) {
-        return Err(ExportError::BadInput(format!(
-            "--rate must be a positive number of samples per second, got {rate_hz}"
-        )));
-    }
-    let robots = check(cell, plan)?;
-    let lines: Vec<Timeline> = robots
-        .iter()
-        .zip(&plan.robots)
-        .map(|(&r, rp)| Timeline::new(cell, r, rp, plan.time_model))
-        .collect();
-    for (line, rp) in lines.iter().zip(&plan.robots) {
-        let rows = line.total() * rate_hz;
-        if rows > MAX_ROWS {
-            return Err(ExportError::BadInput(format!(
-                "--rate {rate_hz}: robot '{}' would get {rows:.0} rows ({:.3} s of plan), more than {MAX_ROWS:.0}",
-                rp.robot,
-                line.total()
-            )));
-        }
-    }
-    let stems = file_stems(plan);
-    Ok(lines
-        .iter()
-        .zip(&stems)
-        .map(|(line, stem)| ExportFile {
-            name: format!("{stem}.csv"),
-            text: trajectory_csv(line, rate_hz),
         })
         .collect())
 }
@@ -599,41 +599,6 @@ fn rapid_module(cell: &Cell, plan: &Plan, r: usize, rp: &RobotPlan) -> String {
     }
     m.push_str("    ENDPROC\nENDMODULE\n");
     m
-}
-
-fn state_name(s: MotionState) -> &'static str {
-    match s {
-        MotionState::Idle => "idle",
-        MotionState::Moving => "moving",
-        MotionState::AtJoint => "at_joint",
-        MotionState::Held => "held",
-        MotionState::Stopped => "stopped",
-        MotionState::Done => "done",
-    }
-}
-
-/// The CSV of one timeline at `rate_hz`.
-fn trajectory_csv(line: &Timeline, rate_hz: f64) -> String {
-    let total = line.total();
-    let n = (total * rate_hz + 1e-9).floor() as u64;
-    let mut times: Vec<f64> = (0..=n).map(|k| k as f64 / rate_hz).collect();
-    if total - n as f64 / rate_hz > 1e-9 {
-        times.push(total);
-    }
-    let mut s = String::with_capacity(times.len() * 96);
-    s.push_str("t_s,q1_rad,q2_rad,q3_rad,q4_rad,q5_rad,q6_rad,state\n");
-    for t in times {
-        let (q, st) = line.at(t);
-        s.push_str(&fixed(t, 6));
-        for v in q {
-            s.push(',');
-            s.push_str(&fixed(v, 9));
-        }
-        s.push(',');
-        s.push_str(state_name(st));
-        s.push('\n');
-    }
-    s
 }
 
 #[cfg(test)]
