@@ -127,6 +127,19 @@ fn nan_number() {
     c.rejects(&["cell.toml", "process.d_safe", "not a finite number"]);
 }
 
+/// Every bad robot in one pass: r1's base is not a number and r2's tool does not exist; both
+/// are named in one run.
+#[test]
+fn two_bad_robots_are_both_named() {
+    let c = CellCopy::new();
+    c.edit("cell.toml", "base = { xyz = [0.0, 1.2, 0.0]", "base = { xyz = [0.0, inf, 0.0]");
+    let t = c.read("cell.toml");
+    let first = t.find("tool = \"gtaw\"\nhome_deg").unwrap();
+    let edited = format!("{}tool = \"nope\"{}", &t[..first], &t[first + "tool = \"gtaw\"".len()..]);
+    c.write("cell.toml", &edited);
+    c.rejects(&["2 problems with robots", "robots[1].base.xyz[1]", "robots[0].tool", "'nope'"]);
+}
+
 #[test]
 fn infinite_number() {
     let c = CellCopy::new();

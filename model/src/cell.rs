@@ -108,18 +108,39 @@ impl Cell {
         if raw.robots.is_empty() {
             return Err(CellError::invalid(&cell_file, "robots", "no [[robots]] entry"));
         }
+        // Every bad robot in one pass: each entry is loaded, and what fails is reported together.
         let mut robots = Vec::new();
+        let mut robot_errors: Vec<CellError> = Vec::new();
         for (i, r) in raw.robots.iter().enumerate() {
             if raw.robots[..i].iter().any(|o| o.id == r.id) {
-                return Err(CellError::invalid(
+                robot_errors.push(CellError::invalid(
                     &cell_file,
                     format!("robots[{i}].id"),
                     format!("duplicate robot id '{}'", r.id),
                 ));
+                continue;
             }
-            let urdf = files.read(&r.urdf)?;
-            hash_into(&r.urdf, &urdf, true);
-            robots.push(Robot::from_raw(&cell_file, &files, i, r, &raw.tools)?);
+            let loaded = files.read(&r.urdf).and_then(|urdf| {
+                hash_into(&r.urdf, &urdf, true);
+                Robot::from_raw(&cell_file, &files, i, r, &raw.tools)
+            });
+            match loaded {
+                Ok(robot) => robots.push(robot),
+                Err(e) => robot_errors.push(e),
+            }
+        }
+        match robot_errors.len() {
+            0 => {}
+            1 => return Err(robot_errors.remove(0)),
+            n => {
+                let all: Vec<String> = robot_errors.iter().map(ToString::to_string).collect();
+                return Err(CellError::new(
+                    robot_errors[0].kind.clone(),
+                    &cell_file,
+                    Some(format!("{n} problems with robots")),
+                    format!("\n  {}", all.join("\n  ")),
+                ));
+            }
         }
         for (ti, t) in raw.tools.iter().enumerate() {
             if raw.tools[..ti].iter().any(|o| o.name == t.name) {
