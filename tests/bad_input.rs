@@ -127,6 +127,23 @@ fn nan_number() {
     c.rejects(&["cell.toml", "process.d_safe", "not a finite number"]);
 }
 
+/// An approach that points into the material (joint 5's flipped: down into the plate it sits
+/// on) is named with the depth at which its line enters the part.
+#[test]
+fn approach_into_the_material() {
+    let c = CellCopy::new();
+    c.edit(
+        "joints.csv",
+        "5,0.00,-180.00,700.00,0.0000000,0.0000000,1.0000000,floor",
+        "5,0.00,-180.00,700.00,0.0000000,0.0000000,-1.0000000,floor",
+    );
+    c.rejects(&[
+        "joints.csv",
+        "joint '5': its approach (0.000, 0.000, -1.000) runs through the part's material",
+        "toward the gun",
+    ]);
+}
+
 /// Every bad robot in one pass: r1's base is not a number and r2's tool does not exist; both
 /// are named in one run.
 #[test]

@@ -205,10 +205,20 @@ impl Cell {
                     .collect()
             })
             .collect();
-        // Every bad joint in one pass: off the part (or inside it), and reached by no robot.
+        // Every bad joint in one pass: off the part (or inside it), its approach into the
+        // material, and reached by no robot.
         let tol = raw.process.joint_tolerance;
+        let closed = workpiece.mesh.is_closed();
         let mut bad: Vec<String> = Vec::new();
         for (j, rs) in joints.iter().zip(&reach) {
+            if closed && let Some(depth) = approach_into_material(&workpiece, j, standoff) {
+                let (ax, ay, az) = (j.approach.x, j.approach.y, j.approach.z);
+                bad.push(format!(
+                    "joint '{}': its approach ({ax:.3}, {ay:.3}, {az:.3}) runs through the part's material {:.1} mm from the surface: the approach points from the joint out of the material toward the gun",
+                    j.id,
+                    depth * 1e3
+                ));
+            }
             let d = workpiece.point_distance(&j.position).map_or(f64::INFINITY, |h| h.distance);
             if d > tol {
                 let (at, limit) = crate::robot::distinct_mm(d, tol);
@@ -411,6 +421,19 @@ pub fn reach_joint(
     }
     let (part, clearance, need) = closest.unwrap_or(("gun".into(), 0.0, d_ws));
     Err(Unreachable::Collides { part, clearance, need })
+}
+
+/// Where the approach line of joint `j`, drawn from the joint's nearest point on the surface
+/// out to the standoff, lies inside the part's material (the closed mesh's winding number over
+/// ½), sampled from 0.5 mm every millimetre: the first such distance, if any. A correct
+/// approach leaves the surface into the air; one pointing into the material is inside at once,
+/// however thin the sheet.
+fn approach_into_material(wp: &Workpiece, j: &WeldJoint, standoff: f64) -> Option<f64> {
+    let from = wp.point_distance(&j.position).map_or(j.position, |h| h.on_mesh);
+    let n = (standoff * 1000.0).ceil().max(1.0) as usize;
+    (0..n)
+        .map(|k| (0.0005 + 0.001 * k as f64).min(standoff))
+        .find(|&s| wp.mesh.winding_number(&(from + j.approach.into_inner() * s)) > 0.5)
 }
 
 /// The workpiece must be of a size the robots can weld: a mesh whose size fits the robots' reach

@@ -33,6 +33,42 @@ impl Mesh {
         (lo, hi)
     }
 
+    /// Whether the mesh is a closed, consistently oriented surface: every edge (corners matched
+    /// by position, to 1 µm) is run as often one way as the other. Touching solids whose
+    /// faces coincide (a union of plates) still are; an open sheet or a flipped triangle is
+    /// not. Only then does [`Mesh::winding_number`] tell inside from outside.
+    pub fn is_closed(&self) -> bool {
+        use std::collections::HashMap;
+        let key = |p: &P3| [p.x, p.y, p.z].map(|c| (c * 1e6).round() as i64);
+        let mut runs: HashMap<([i64; 3], [i64; 3]), i64> = HashMap::new();
+        for i in 0..self.triangles.len() {
+            let t = self.triangle(i);
+            for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+                let (ka, kb) = (key(&a), key(&b));
+                if ka < kb {
+                    *runs.entry((ka, kb)).or_default() += 1;
+                } else {
+                    *runs.entry((kb, ka)).or_default() -= 1;
+                }
+            }
+        }
+        !self.triangles.is_empty() && runs.values().all(|&n| n == 0)
+    }
+
+    /// The generalized winding number of `p` (the triangles' solid angles at `p` over 4π):
+    /// about 1 inside a closed, outward-oriented solid (2 where two overlap), 0 outside.
+    pub fn winding_number(&self, p: &P3) -> f64 {
+        let mut sum = 0.0;
+        for i in 0..self.triangles.len() {
+            let [a, b, c] = self.triangle(i).map(|v| v - p);
+            let (la, lb, lc) = (a.norm(), b.norm(), c.norm());
+            let num = a.dot(&b.cross(&c));
+            let den = la * lb * lc + a.dot(&b) * lc + a.dot(&c) * lb + b.dot(&c) * la;
+            sum += 2.0 * num.atan2(den);
+        }
+        sum / (4.0 * std::f64::consts::PI)
+    }
+
     /// Brute-force closest points of a segment and the mesh: the reference for tests.
     pub fn segment_distance_brute(&self, a: &P3, b: &P3) -> Option<(SegSeg, usize)> {
         (0..self.triangles.len())
