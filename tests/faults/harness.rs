@@ -146,6 +146,28 @@ impl Cell {
             .unwrap_or_else(|e| panic!("{}: {e}\n{text}", path.display()))
     }
 
+    /// Waits (60 s at most) until each of `robots` has stood still on its own trace for
+    /// `hold_ns` of wall time since `from_ns`; fails saying `what` otherwise.
+    pub fn wait_standing(&self, robots: &[&str], from_ns: u64, hold_ns: u64, what: &str) {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            let now = now_ns();
+            let still = robots.iter().all(|r| {
+                crate::oracle::stopped_at(
+                    &trace(&self.path(&format!("trace-{r}.csv"))),
+                    from_ns,
+                    now,
+                )
+                .is_some_and(|s| now - s > hold_ns)
+            });
+            if still {
+                return;
+            }
+            assert!(Instant::now() < deadline, "{what}");
+            std::thread::yield_now();
+        }
+    }
+
     /// Waits (deadline 120 s) until `f` holds for the event log.
     pub fn wait_for(&self, what: &str, f: impl Fn(&[LogRecord]) -> bool) {
         let deadline = Instant::now() + Duration::from_secs(120);

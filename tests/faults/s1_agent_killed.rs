@@ -65,15 +65,7 @@ fn s1_a_killed_agent_restarts_where_the_arm_stands_and_resumes_after_its_last_we
         })
     });
     // Restart once r1 has stood still for 0.3 s.
-    loop {
-        let r1 = trace(&c.path("trace-r1.csv"));
-        let now = now_ns();
-        if stopped_at(&r1, t_kill, now).is_some_and(|s| now - s > 300_000_000) {
-            break;
-        }
-        assert!(std::time::Instant::now() < deadline, "r1 never stood still after the kill");
-        std::thread::yield_now();
-    }
+    c.wait_standing(&["r1"], t_kill, 300_000_000, "r1 never stood still after the kill");
     let t_restart = now_ns();
     c.start_agent("r2", &["--state", &state_arg]);
     c.wait_for("the end", |e| e.iter().any(|x| matches!(x.event, LogEvent::End { .. })));

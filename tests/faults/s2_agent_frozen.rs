@@ -41,16 +41,7 @@ fn s2_a_frozen_agent_is_lost_the_other_robot_holds_and_stale_poses_wait_for_fres
         })
     });
     // Thaw once r1 has stood still for 0.3 s of wall time (its own trace says so).
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
-    loop {
-        let r1 = trace(&c.path("trace-r1.csv"));
-        let now = now_ns();
-        if stopped_at(&r1, t_freeze, now).is_some_and(|s| now - s > 300_000_000) {
-            break;
-        }
-        assert!(std::time::Instant::now() < deadline, "r1 never stood still while r2 was frozen");
-        std::thread::yield_now();
-    }
+    c.wait_standing(&["r1"], t_freeze, 300_000_000, "r1 never stood still while r2 was frozen");
     let t_thaw = now_ns();
     signal(r2, "CONT");
     c.wait_for("the end", |e| e.iter().any(|x| matches!(x.event, LogEvent::End { .. })));

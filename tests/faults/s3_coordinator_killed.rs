@@ -39,19 +39,12 @@ fn s3_without_a_coordinator_every_robot_stops_within_its_lease_and_a_restart_fin
     // Reaped: from here on no lease can be decided, so none rests on a later pose.
     let t_dead = now_ns();
     // Wait until both robots have stood still for 0.3 s (their own traces).
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
-    loop {
-        let now = now_ns();
-        let still = ["r1", "r2"].iter().all(|r| {
-            stopped_at(&trace(&c.path(&format!("trace-{r}.csv"))), t_dead, now)
-                .is_some_and(|s| now - s > 300_000_000)
-        });
-        if still {
-            break;
-        }
-        assert!(std::time::Instant::now() < deadline, "a robot kept moving without a coordinator");
-        std::thread::yield_now();
-    }
+    c.wait_standing(
+        &["r1", "r2"],
+        t_dead,
+        300_000_000,
+        "a robot kept moving without a coordinator",
+    );
     let t_restart = now_ns();
     let before = c.events();
     let welds_before = |r: &str| {

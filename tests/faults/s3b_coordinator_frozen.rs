@@ -39,18 +39,12 @@ fn s3b_a_frozen_coordinator_stops_every_robot_by_its_lease_and_its_thaw_loses_no
     }
     // Frozen for certain: no lease is decided from here until the thaw.
     let t_frozen = now_ns();
-    loop {
-        let now = now_ns();
-        let still = ["r1", "r2"].iter().all(|r| {
-            stopped_at(&trace(&c.path(&format!("trace-{r}.csv"))), t_freeze, now)
-                .is_some_and(|s| now - s > 300_000_000)
-        });
-        if still {
-            break;
-        }
-        assert!(std::time::Instant::now() < deadline, "a robot kept moving, coordinator frozen");
-        std::thread::yield_now();
-    }
+    c.wait_standing(
+        &["r1", "r2"],
+        t_freeze,
+        300_000_000,
+        "a robot kept moving, coordinator frozen",
+    );
     let t_thaw = now_ns();
     signal(pid, "CONT");
     c.wait_for("the end", |e| e.iter().any(|x| matches!(x.event, LogEvent::End { .. })));

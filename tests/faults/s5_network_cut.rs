@@ -115,19 +115,7 @@ fn s5_a_cut_network_stops_the_remote_robot_and_it_rejoins_when_restored() {
         })
     });
     // Keep the link down until both robots have stood for 2 s (past Zenoh's 1 s link lease).
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
-    loop {
-        let now = now_ns();
-        let still = ["r1", "r2"].iter().all(|r| {
-            stopped_at(&trace(&c.path(&format!("trace-{r}.csv"))), t_cut, now)
-                .is_some_and(|s| now - s > 2_000_000_000)
-        });
-        if still {
-            break;
-        }
-        assert!(std::time::Instant::now() < deadline, "a robot kept moving with the link cut");
-        std::thread::yield_now();
-    }
+    c.wait_standing(&["r1", "r2"], t_cut, 2_000_000_000, "a robot kept moving with the link cut");
     let t_restore = now_ns();
     ip(&["link", "set", &net.host_if, "up"]);
     c.wait_for("the end", |e| e.iter().any(|x| matches!(x.event, LogEvent::End { .. })));

@@ -155,18 +155,12 @@ fn s6_message_faults_are_rejected_or_tolerated_counted_and_never_move_a_robot_un
     // Frozen once `kill` has returned: no pose of r2 sent later gets through before the thaw.
     let t_stalled = now_ns();
     c.wait_for("r2 lost", |e| event_at(e, "agent_lost", "r2", t_stall).is_some());
-    loop {
-        let now = now_ns();
-        let still = ["r1", "r2"].iter().all(|r| {
-            stopped_at(&trace(&c.path(&format!("trace-{r}.csv"))), t_stall, now)
-                .is_some_and(|s| now - s > 100_000_000)
-        });
-        if still {
-            break;
-        }
-        assert!(std::time::Instant::now() < deadline, "a robot kept moving with the relay stalled");
-        std::thread::yield_now();
-    }
+    c.wait_standing(
+        &["r1", "r2"],
+        t_stall,
+        100_000_000,
+        "a robot kept moving with the relay stalled",
+    );
     let t_thaw = now_ns();
     signal(p2.id(), "CONT");
     c.wait_for("the end", |e| e.iter().any(|x| matches!(x.event, LogEvent::End { .. })));

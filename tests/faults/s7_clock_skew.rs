@@ -26,22 +26,12 @@ fn s7_a_skewed_agent_clock_is_caught_and_both_robots_stand() {
     let t_bad =
         c.events().iter().find(|x| matches!(x.event, LogEvent::Untrusted { .. })).unwrap().wall_ns;
     // Both stand for 0.3 s (their own traces), then the operator ends the cell.
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
-    loop {
-        let now = now_ns();
-        let still = ["r1", "r2"].iter().all(|r| {
-            stopped_at(&trace(&c.path(&format!("trace-{r}.csv"))), t_bad, now)
-                .is_some_and(|s| now - s > 300_000_000)
-        });
-        if still {
-            break;
-        }
-        assert!(
-            std::time::Instant::now() < deadline,
-            "a robot kept moving after r2's clock was caught"
-        );
-        std::thread::yield_now();
-    }
+    c.wait_standing(
+        &["r1", "r2"],
+        t_bad,
+        300_000_000,
+        "a robot kept moving after r2's clock was caught",
+    );
     let t_end = now_ns();
     for p in std::iter::once(c.coordinator.as_ref().unwrap().id())
         .chain(c.agents.values().map(|a| a.id()))
