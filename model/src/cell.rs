@@ -425,14 +425,18 @@ pub fn reach_joint(
 
 /// Where the approach line of joint `j`, drawn from the joint's nearest point on the surface
 /// out to the standoff, lies inside the part's material (the closed mesh's winding number over
-/// ½), sampled from 0.5 mm every millimetre: the first such distance, if any. A correct
-/// approach leaves the surface into the air; one pointing into the material is inside at once,
-/// however thin the sheet.
+/// ½), sampled at 0.5 mm and then at doubling distances (1, 2, 4, … mm) up to the standoff:
+/// the first such distance, if any. A correct approach leaves the surface into the air; one
+/// pointing into the material is inside at 0.5 mm, however thin the sheet. Each sample costs
+/// a pass over the mesh, so the samples grow apart away from the surface, where a wrong
+/// approach would already have shown.
 fn approach_into_material(wp: &Workpiece, j: &WeldJoint, standoff: f64) -> Option<f64> {
     let from = wp.point_distance(&j.position).map_or(j.position, |h| h.on_mesh);
-    let n = (standoff * 1000.0).ceil().max(1.0) as usize;
-    (0..n)
-        .map(|k| (0.0005 + 0.001 * k as f64).min(standoff))
+    let samples = std::iter::successors(Some(0.0005), |s| Some(s * 2.0))
+        .take_while(|&s| s < standoff)
+        .chain(std::iter::once(standoff));
+    samples
+        .filter(|&s| s <= standoff)
         .find(|&s| wp.mesh.winding_number(&(from + j.approach.into_inner() * s)) > 0.5)
 }
 

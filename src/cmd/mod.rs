@@ -66,20 +66,21 @@ fn load_with_plan(
     plan: &Path,
     execute: bool,
 ) -> Result<(weldcell_model::Cell, weldcell_proto::Plan), Failure> {
+    let bytes =
+        std::fs::read(plan).map_err(|e| bad(format!("{}: cannot read: {e}", plan.display())))?;
     let c = match cell {
         Some(c) => load(Some(c))?,
-        None => plan_cell(plan)?,
+        None => plan_cell(plan, &bytes)?,
     };
-    let p = read_plan(&c, plan, execute)?;
+    let p = decode_plan(&c, plan, &bytes, execute)?;
     Ok((c, p))
 }
 
 /// The cell a plan was made for, when no `--cell` is given: the `cell.toml` the plan records
 /// (it must still have the plan's hash), else the embedded default cell if the plan is for it;
 /// otherwise an error naming the cell the plan needs.
-fn plan_cell(plan: &Path) -> Result<weldcell_model::Cell, Failure> {
-    let Some(pc) = std::fs::read(plan).ok().and_then(|b| weldcell_proto::plan::PlanCell::peek(&b))
-    else {
+fn plan_cell(plan: &Path, bytes: &[u8]) -> Result<weldcell_model::Cell, Failure> {
+    let Some(pc) = weldcell_proto::plan::PlanCell::peek(bytes) else {
         // Unreadable or not a plan: the plan's own reading says why.
         return load(None);
     };
@@ -123,7 +124,17 @@ fn read_plan(
 ) -> Result<weldcell_proto::Plan, Failure> {
     let bytes =
         std::fs::read(plan).map_err(|e| bad(format!("{}: cannot read: {e}", plan.display())))?;
-    let p = weldcell_proto::Plan::decode(&bytes, &c.hash)
+    decode_plan(c, plan, &bytes, execute)
+}
+
+/// [`read_plan`] on the bytes of `plan`, already read.
+fn decode_plan(
+    c: &weldcell_model::Cell,
+    plan: &Path,
+    bytes: &[u8],
+    execute: bool,
+) -> Result<weldcell_proto::Plan, Failure> {
+    let p = weldcell_proto::Plan::decode(bytes, &c.hash)
         .and_then(|p| if execute { p.check_executable().map(|()| p) } else { Ok(p) })
         .bad_input_at(plan)?;
     weldcell_safety::check_plan(c, &p).bad_input_at(plan)?;

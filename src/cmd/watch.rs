@@ -50,8 +50,8 @@ pub fn report(a: ReportArgs) -> Outcome {
         Some(c) => load(Some(c))?,
         None => {
             let plan = a.input.parent().unwrap_or(std::path::Path::new(".")).join("plan.json");
-            if plan.is_file() {
-                super::plan_cell(&plan)?
+            if let Ok(bytes) = std::fs::read(&plan) {
+                super::plan_cell(&plan, &bytes)?
             } else {
                 return Err(bad(format!(
                     "{}: no plan.json beside it to name the run's cell (d_safe, weld time): give the cell with --cell",

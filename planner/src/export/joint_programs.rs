@@ -25,7 +25,7 @@ use weldcell_model::Cell;
 use weldcell_model::kinematics::{DOF, Joints};
 use weldcell_proto::plan::{Plan, RobotPlan};
 
-use super::{ExportError, ExportFile, check, comment_safe, file_stems, num, same};
+use super::{ExportError, ExportFile, check, comment_safe, file_stems, num, others, same};
 
 /// The names of the weld-on and weld-off routines a program calls at each weld.
 #[derive(Clone, Debug, PartialEq)]
@@ -98,12 +98,7 @@ pub fn steps(rp: &RobotPlan) -> Vec<Step> {
 
 /// The header lines (without comment markers): cell, hash, plan, the other robots.
 fn header(plan: &Plan, rp: &RobotPlan) -> Vec<String> {
-    let others: Vec<String> = plan
-        .robots
-        .iter()
-        .filter(|o| o.robot != rp.robot)
-        .map(|o| format!("'{}'", comment_safe(&o.robot)))
-        .collect();
+    let others = others(plan, rp);
     let mut h = vec![
         format!("weldcell offline program: robot '{}' of cell '{}'", comment_safe(&rp.robot), comment_safe(&plan.cell_name)),
         format!("cell hash {}", comment_safe(&plan.cell_hash)),

@@ -310,6 +310,16 @@ pub(crate) fn file_stems(plan: &Plan) -> Vec<String> {
         .collect()
 }
 
+/// The plan's other robots than `rp`, quoted and comment-safe, for the programs' warning that
+/// none of the coordinator's waits are in them.
+pub(crate) fn others(plan: &Plan, rp: &RobotPlan) -> Vec<String> {
+    plan.robots
+        .iter()
+        .filter(|o| o.robot != rp.robot)
+        .map(|o| format!("'{}'", comment_safe(&o.robot)))
+        .collect()
+}
+
 /// Longest RAPID identifier.
 const IDENT_MAX: usize = 32;
 
@@ -503,12 +513,7 @@ fn rapid_module(cell: &Cell, plan: &Plan, r: usize, rp: &RobotPlan) -> String {
     let tcp = &robot.tool.tcp;
     let tp = tcp.translation.vector * 1000.0;
     let tq = quaternion_wxyz(&tcp.rotation);
-    let others: Vec<String> = plan
-        .robots
-        .iter()
-        .filter(|o| o.robot != rp.robot)
-        .map(|o| format!("'{}'", comment_safe(&o.robot)))
-        .collect();
+    let others = others(plan, rp);
     let mut head = vec![
         format!(
             "! weldcell offline program: robot '{}' of cell '{}' (cell hash {}),",
