@@ -48,6 +48,23 @@ pub struct Prediction {
     pub min_gun_clearance: f64,
     /// The core stopped both robots (deadlock): the plan cannot run as is.
     pub deadlock: bool,
+    /// Where the plan first went wrong, if it did: the first violation between two robots,
+    /// else the last wait begun before a deadlock.
+    pub clash: Option<Clash>,
+}
+
+/// Two robots that met where the plan cannot go on (see [`Prediction::clash`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Clash {
+    /// Cell indices of the two robots.
+    pub robots: (usize, usize),
+    /// When (s, simulated cell time).
+    pub t: f64,
+    /// The task (index into each robot's plan-file tasks) each was at or heading to; `None`
+    /// past its last task.
+    pub tasks: (Option<usize>, Option<usize>),
+    /// A violation (else a deadlock).
+    pub violation: bool,
 }
 
 /// Simulates `plan` under the coordinator's core with its default configuration, but for
@@ -117,6 +134,12 @@ pub fn replay(
     let mut waits = vec![0u64; n];
     let mut lease = vec![Lease::Hold; n];
     let mut deadlock = false;
+    let mut clash: Option<Clash> = None;
+    let mut last_wait: Option<(usize, usize)> = None;
+    let task_of = |k: usize, done: f64| {
+        let i = dwells[k].iter().filter(|(_, e)| *e <= done + 1e-9).count();
+        (i < file.robots[k].tasks.len()).then_some(i)
+    };
     let mut now = 0.0;
     let mut seq = 0u64;
     let limit = 10.0 * total.iter().copied().fold(0.0, f64::max) + 60.0;
@@ -150,13 +173,37 @@ pub fn replay(
                 }
             }
             for e in out.events {
+                let at = |r: usize| {
+                    robots.iter().position(|&x| x == r).and_then(|kk| task_of(kk, done[kk]))
+                };
                 match e {
-                    CellEvent::WaitStart { robot, .. } => {
+                    CellEvent::WaitStart { robot, for_robot, .. } => {
                         if let Some(kk) = robots.iter().position(|&x| x == robot) {
                             waits[kk] += 1;
                         }
+                        last_wait = Some((robot, for_robot));
                     }
-                    CellEvent::Deadlock { .. } => deadlock = true,
+                    CellEvent::Violation { a, b: Some(b), .. } if clash.is_none() => {
+                        clash = Some(Clash {
+                            robots: (a, b),
+                            t: now,
+                            tasks: (at(a), at(b)),
+                            violation: true,
+                        });
+                    }
+                    CellEvent::Deadlock { .. } => {
+                        deadlock = true;
+                        if clash.is_none()
+                            && let Some((a, b)) = last_wait
+                        {
+                            clash = Some(Clash {
+                                robots: (a, b),
+                                t: now,
+                                tasks: (at(a), at(b)),
+                                violation: false,
+                            });
+                        }
+                    }
                     _ => {}
                 }
             }
@@ -200,5 +247,6 @@ pub fn replay(
         min_robot_clearance: core.min_robot_clearance,
         min_gun_clearance: core.min_gun_clearance,
         deadlock,
+        clash,
     }
 }

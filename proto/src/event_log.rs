@@ -52,7 +52,7 @@ pub enum LogEvent {
         for_robot: String,
         /// Their clearance when the wait began (m).
         clearance_m: f64,
-        /// Why this robot yields: `closing`, `less_remaining`, `swap` or `planned`.
+        /// Why this robot yields: `closing`, `less_remaining`, `swap`, `planned` or `cycle`.
         reason: String,
         /// Its remaining planned work (s).
         remaining_s: f64,

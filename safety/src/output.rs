@@ -15,6 +15,9 @@ pub enum WaitReason {
     Swap,
     /// A gate of the plan ([`Gate`](crate::Gate)): the planned order through a conflict.
     Planned,
+    /// The other robot already waits, directly or through others, for this one: waiting
+    /// the other way would close a ring of waits in which no robot moves.
+    Cycle,
 }
 
 impl WaitReason {
@@ -25,6 +28,7 @@ impl WaitReason {
             WaitReason::LessRemaining => "less_remaining",
             WaitReason::Swap => "swap",
             WaitReason::Planned => "planned",
+            WaitReason::Cycle => "cycle",
         }
     }
 }

@@ -2,6 +2,7 @@
 //! reading `now`, and returns the [`Output`]. The rules themselves are in `rules`.
 
 mod rules;
+mod waits;
 
 use weldcell_model::Cell;
 use weldcell_model::clearance::{RobotPair, WorkpieceParts, robot_workpiece};
@@ -88,8 +89,9 @@ pub struct Core {
     pub min_gun_clearance: f64,
     /// Smallest gun–workpiece clearance in air moves seen (m).
     pub min_workpiece_clearance: f64,
-    /// Role swaps in the current conflict (reset when the robots separate).
-    swaps: u32,
+    /// Role swaps in the current conflict, per robot pair `a * n + b` (reset when the pair
+    /// separates).
+    swaps: Vec<u32>,
     /// Open violation episodes: smallest distance so far, per robot pair `(a, Some(b))` with
     /// `a < b`, or robot and workpiece `(a, None)`.
     open: Vec<((usize, Option<usize>), f64)>,
@@ -148,7 +150,7 @@ impl Core {
             min_robot_clearance: f64::INFINITY,
             min_gun_clearance: f64::INFINITY,
             min_workpiece_clearance: f64::INFINITY,
-            swaps: 0,
+            swaps: vec![0; n * n],
             open: Vec::new(),
             deadlocked: false,
             last_step: None,

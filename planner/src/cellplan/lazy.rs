@@ -25,8 +25,9 @@ pub fn plan_lazily(
     model: &mut CostModel,
     p: &PlanParams,
 ) -> Result<CellPlan, PlanError> {
-    if cell.robots.len() < 2 || model.robots.len() < 2 {
-        return Err(PlanError::Robots(cell.robots.len()));
+    let n = cell.robots.len();
+    if n == 0 || n > super::MAX_PLANNED_ROBOTS || model.robots.len() != n {
+        return Err(PlanError::Robots(n));
     }
     let mut extend =
         |model: &mut CostModel, missing: &[(usize, crate::costs::Node, crate::costs::Node)]| {
@@ -35,8 +36,11 @@ pub fn plan_lazily(
     let mut split_round = 0;
     let mut plan_round = 0;
     loop {
-        let conf = Conflicts::new(cell, model, [0, 1]);
-        let variants = split(cell, model, &conf)?;
+        let conf = (n == 2).then(|| Conflicts::new(cell, model, [0, 1]));
+        let variants = match &conf {
+            Some(conf) => split(cell, model, conf)?,
+            None => super::many::allocate(cell, model)?,
+        };
         let missing = model.take_missing();
         split_round += 1;
         if !missing.is_empty() && split_round < SPLIT_ROUNDS {
@@ -44,7 +48,10 @@ pub fn plan_lazily(
             continue;
         }
         plan_round += 1;
-        let result = plan_split(cell, model, &conf, &variants, p);
+        let result = match &conf {
+            Some(conf) => plan_split(cell, model, conf, &variants, p),
+            None => super::many::plan_variants(cell, model, &variants, p),
+        };
         let missing = model.take_missing();
         match result {
             Ok(cp) => return Ok(cp),

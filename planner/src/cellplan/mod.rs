@@ -43,6 +43,7 @@
 //! [`Algorithm::GcPso`]: crate::tsp::Algorithm::GcPso
 
 mod lazy;
+mod many;
 mod output;
 mod sequencing;
 
@@ -55,6 +56,7 @@ use crate::tsp::Params;
 use sequencing::{DEADLOCK, coordinate, quick, score, sequence};
 
 pub use lazy::{LAZY_ROUNDS, SPLIT_ROUNDS, plan_lazily};
+pub use many::MAX_PLANNED_ROBOTS;
 pub use output::{plan_file, summary};
 
 /// Why a cell cannot be planned.
@@ -71,9 +73,17 @@ pub enum PlanError {
         /// What went wrong in the last one.
         why: String,
     },
-    /// The cell has fewer than two robots.
-    #[error("the dual-robot planner needs two robots, the cell has {0}")]
+    /// The cell has no robot, or more than [`MAX_PLANNED_ROBOTS`].
+    #[error("the cell has {0} robots; weldcell plans 1 to {MAX_PLANNED_ROBOTS} robots per cell")]
     Robots(usize),
+    /// No robot reaches a joint with a feasible move from home.
+    #[error("joint '{joint}': no robot can weld it ({reasons})")]
+    NoRobot {
+        /// Joint id.
+        joint: String,
+        /// Each robot's reason, `id: reason`, separated by `; `.
+        reasons: String,
+    },
     /// Moves the sequencing asked for could not be planned.
     #[error("cost model: {0}")]
     Costs(String),
@@ -182,10 +192,16 @@ fn tour_stats(cell: &Cell, rc: &RobotCosts, r: usize, order: &[usize]) -> RobotT
     RobotTour { robot: r, order: order.to_vec(), time, length, detour, reversals }
 }
 
-/// Plans the first two robots of `cell` on `costs`.
+/// Plans `cell` on `costs`: two robots by the dual-robot split (the module doc), one or
+/// three and more robots by the allocation over all of them (`many`).
 pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, PlanError> {
-    if cell.robots.len() < 2 || costs.robots.len() < 2 {
-        return Err(PlanError::Robots(cell.robots.len()));
+    let n = cell.robots.len();
+    if n == 0 || n > MAX_PLANNED_ROBOTS || costs.robots.len() != n {
+        return Err(PlanError::Robots(n));
+    }
+    if n != 2 {
+        let variants = many::allocate(cell, costs)?;
+        return many::plan_variants(cell, costs, &variants, p);
     }
     // The conflict table of the two robots' segments: the waits inside every fitness below.
     let conf = Conflicts::new(cell, costs, [0, 1]);

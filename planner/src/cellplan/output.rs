@@ -76,6 +76,10 @@ pub fn summary(cell: &Cell, plan: &CellPlan) -> String {
             order.join("–")
         );
     }
+    if plan.tours.len() != 2 {
+        many_summary(&mut s, cell, plan);
+        return s;
+    }
     let d = plan.prediction.as_ref().map_or((plan.tours[0].time - plan.tours[1].time).abs(), |p| {
         (p.finish[0] - p.finish[1]).abs()
     });
@@ -133,4 +137,55 @@ pub fn summary(cell: &Cell, plan: &CellPlan) -> String {
         );
     }
     s
+}
+
+/// The summary's cell lines for one robot or three and more.
+fn many_summary(s: &mut String, cell: &Cell, plan: &CellPlan) {
+    let finish: Vec<f64> = match &plan.prediction {
+        Some(p) => p.finish.clone(),
+        None => plan.tours.iter().map(|t| t.time).collect(),
+    };
+    let _ = writeln!(
+        s,
+        "cell time {:.2} s (max of the {} robots, waits included); max − min = {:.2} s {} Tc = {} s{}",
+        plan.cell_time,
+        plan.tours.len(),
+        super::many::spread(&finish),
+        if plan.balanced { "<" } else { "≥" },
+        cell.process.balance_tolerance,
+        if plan.balanced { "" } else { " — not balanced" }
+    );
+    if let Some(n) = &plan.note {
+        let _ = writeln!(s, "note: {n}");
+    }
+    match &plan.prediction {
+        Some(p) => {
+            let per: Vec<String> = plan
+                .tours
+                .iter()
+                .enumerate()
+                .map(|(k, t)| {
+                    format!(
+                        "{} finish {:.2} s, {} waits ({:.2} s lost)",
+                        cell.robots[t.robot].id, p.finish[k], p.waits[k], p.wait_time[k]
+                    )
+                })
+                .collect();
+            let _ = writeln!(
+                s,
+                "predicted under the coordinator's safety core ({} candidates simulated, reactive rules on every pair, no gates): {}; violations {}, min robot–robot clearance {:.3} m, min gun–gun {:.3} m",
+                plan.simulated,
+                per.join("; "),
+                p.violations,
+                p.min_robot_clearance,
+                p.min_gun_clearance
+            );
+        }
+        None => {
+            let _ = writeln!(
+                s,
+                "note: waits not modelled — the paper's time model (L / v) ignores the joints' speed limits, so the plan is not simulated under the coordinator's core, and robots will not run it"
+            );
+        }
+    }
 }

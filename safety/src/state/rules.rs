@@ -254,8 +254,9 @@ impl Core {
     /// monotone schedule from waiting on each other: a later gate of the other robot waits
     /// for a progress of this one that is at most this gate's `at`. A gate its robot passed
     /// without being held (the run left the plan's timing) is dropped: the reactive rules
-    /// decide there. Should two gates still hold two robots for each other (a plan not from
-    /// one schedule), the robot with more work left is released, as the paper's rule would.
+    /// decide there. Should gates still hold robots for each other in a ring (a plan not from
+    /// one schedule), the robot of the ring with most work left is released, as the paper's
+    /// rule would.
     pub(crate) fn judge_gates(&mut self, now: f64, out: &mut Output) -> Vec<bool> {
         let n = self.robots.len();
         let mut held: Vec<Option<usize>> = vec![None; n];
@@ -279,19 +280,10 @@ impl Core {
                 held[robot] = Some(g);
             }
         }
-        for a in 0..n {
-            if let Some(ga) = held[a] {
-                let b = self.gates[ga].other;
-                if let Some(gb) = held[b]
-                    && self.gates[gb].other == a
-                {
-                    let rem = |r: usize| self.robots[r].last.map_or(0.0, |(_, p)| p.remaining);
-                    let release = if rem(a) >= rem(b) { a } else { b };
-                    let g = held[release].take();
-                    if let Some(g) = g {
-                        self.gate_done[g] = true;
-                    }
-                }
+        let rem = |r: usize| self.robots[r].last.map_or(0.0, |(_, p)| p.remaining);
+        for release in super::waits::gate_cycles(&held, |g| self.gates[g].other, rem) {
+            if let Some(g) = held[release].take() {
+                self.gate_done[g] = true;
             }
         }
         for (r, &h) in held.iter().enumerate() {
@@ -362,6 +354,14 @@ impl Core {
         for (r, g) in gated.iter().enumerate() {
             if *g {
                 allowed[r] = false;
+            }
+        }
+        // Who is held for whom: the gates in force, then each conflict's wait (kept free of
+        // cycles, see `waits`).
+        let mut graph = super::waits::WaitGraph::new(n);
+        for r in 0..n {
+            if let Some(g) = self.robots[r].gated {
+                graph.add(r, self.gates[g].other);
             }
         }
         let mut speed = vec![1.0f64; n];
@@ -480,11 +480,15 @@ impl Core {
                         }
                         continue;
                     }
-                    let (waiter, reason) = if self.robots[a].waiting_for == Some(b) {
+                    let (mut waiter, mut reason) = if self.robots[a].waiting_for == Some(b) {
                         (a, WaitReason::LessRemaining)
                     } else if self.robots[b].waiting_for == Some(a) {
                         (b, WaitReason::LessRemaining)
                     } else {
+                        // With three robots and more, the less-remaining rule alone: a
+                        // robot leaving home between two others closes on one of them with
+                        // every step, and would never leave.
+                        let closing = |me: usize, other: usize| n == 2 && closing(me, other);
                         match (closing(a, b), closing(b, a)) {
                             (true, false) => (a, WaitReason::Closing),
                             (false, true) => (b, WaitReason::Closing),
@@ -492,8 +496,19 @@ impl Core {
                             _ => (b, WaitReason::LessRemaining),
                         }
                     };
+                    let mut mover = if waiter == a { b } else { a };
+                    if graph.reaches(mover, waiter) {
+                        // The mover already waits, through others, for the waiter: the other
+                        // way round, or no robot of the ring would move.
+                        if self.robots[waiter].waiting_for == Some(mover) {
+                            self.robots[waiter].waiting_for = None;
+                            out.events.push(CellEvent::WaitEnd { robot: waiter, t: now });
+                        }
+                        std::mem::swap(&mut waiter, &mut mover);
+                        reason = WaitReason::Cycle;
+                    }
+                    graph.add(waiter, mover);
                     let remaining_of = |r: usize| if r == a { pa.remaining } else { pb.remaining };
-                    let mover = if waiter == a { b } else { a };
                     if self.robots[waiter].waiting_for.is_none() {
                         self.robots[waiter].waiting_for = Some(mover);
                         self.waits += 1;
@@ -506,6 +521,7 @@ impl Core {
                             t: now,
                         });
                     }
+                    let waiter_allowed = allowed[waiter];
                     allowed[waiter] = false;
                     // Speed and separation monitoring: the mover goes on only as fast as still
                     // lets it stop short of d_safe, given how far the waiter can still go.
@@ -513,11 +529,22 @@ impl Core {
                         Some(f) => speed[mover] = speed[mover].min(f),
                         None => allowed[mover] = false,
                     }
-                    // Stall detection of the mover: progress must advance.
-                    if self.mover_stalled(mover, now) {
-                        if self.swaps < MAX_SWAPS {
+                    // Stall detection of the mover: progress must advance, unless the mover
+                    // is held for a third robot (then this pair is not what stands still).
+                    let elsewhere = self.robots[mover].waiting_for.is_some_and(|w| w != waiter)
+                        || self.robots[mover].gated.is_some();
+                    if elsewhere {
+                        self.robots[mover].stalled_since = None;
+                    } else if self.mover_stalled(mover, now) {
+                        // A swap must free the waiter (it waits for no third robot) and must
+                        // not close a ring of waits.
+                        graph.remove(waiter, mover);
+                        let swappable =
+                            !graph.waits_for_any(waiter) && !graph.reaches(waiter, mover);
+                        if self.swaps[a * n + b] < MAX_SWAPS && swappable {
                             // Swap: the mover waits, the waiter moves.
-                            self.swaps += 1;
+                            graph.add(mover, waiter);
+                            self.swaps[a * n + b] += 1;
                             self.robots[waiter].waiting_for = None;
                             out.events.push(CellEvent::WaitEnd { robot: waiter, t: now });
                             self.robots[mover].waiting_for = Some(waiter);
@@ -530,9 +557,10 @@ impl Core {
                                 remaining: (remaining_of(mover), remaining_of(waiter)),
                                 t: now,
                             });
-                            allowed[waiter] = self.fresh(waiter, now);
+                            allowed[waiter] = waiter_allowed;
                             allowed[mover] = false;
                         } else {
+                            graph.add(waiter, mover);
                             for r in [a, b] {
                                 self.robots[r].stopped = true;
                                 allowed[r] = false;
@@ -552,9 +580,13 @@ impl Core {
                             out.events.push(CellEvent::WaitEnd { robot: r, t: now });
                         }
                     }
-                    self.robots[a].stalled_since = None;
-                    self.robots[b].stalled_since = None;
-                    self.swaps = 0;
+                    // The stall watches restart (with three robots and more only on
+                    // progress: either robot may still stand in a conflict with a third).
+                    if n == 2 {
+                        self.robots[a].stalled_since = None;
+                        self.robots[b].stalled_since = None;
+                    }
+                    self.swaps[a * n + b] = 0;
                 }
             }
         }

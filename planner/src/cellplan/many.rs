@@ -1,0 +1,358 @@
+//! Cells of one robot, or of three and more: allocation over every robot, each robot
+//! sequenced on its own, the candidates checked under the coordinator's safety core.
+//!
+//! # Model
+//! As for two robots ([`super`]): each robot's work is a closed tour from its home through
+//! its joints; the cell time is the longest robot's time, waits included; the balance rule is
+//! max − min < Tc.
+//!
+//! # Allocation
+//! A joint goes only to the robots that reach it with a feasible move from home. Its pose
+//! group goes, as the paper's split does, to the robot nearest in time from home for most of
+//! the group's joints (each joint that robot cannot do goes to its own nearest). Then a
+//! min-max descent: move one joint off the robot that finishes last to any other robot that
+//! can do it, the move that lowers the longest tour most (tours re-sequenced by 2-opt +
+//! Or-opt; ties by the sum of all tours), until no move helps. A second variant keeps every
+//! pair of joints whose approach points lie within d_safe + 0.1 m on one robot (the guns
+//! cannot be at both at once), taken from the descent's allocation in joint order.
+//!
+//! # Sequencing and the check
+//! Each robot of each variant is sequenced by GC-PSO on its travel time (seeded; the job
+//! list runs on the cores and is reduced in a fixed order), and by the local search alone;
+//! both candidates are simulated under the coordinator's core (the reactive rules on every
+//! pair of robots; a plan of three or more robots carries no gates: the coordination diagram
+//! is a two-robot construction) and the fastest safe one wins. A variant whose candidates all
+//! deadlock or violate is sequenced again with another seed, up to
+//! [`super::SEQUENCE_TRIES`]. When no variant is safe, the error names the two robots and the
+//! joints where the last candidate failed.
+
+use weldcell_model::Cell;
+use weldcell_proto::plan::TimeModel;
+
+use super::sequencing::{quick, sequence};
+use super::tour_stats;
+use super::{CellPlan, PlanError, PlanParams, RobotTour, SEEDS_PER_SPLIT, SEQUENCE_TRIES};
+use crate::costs::{CostModel, Node};
+use crate::simulate::Prediction;
+use crate::tsp::Params;
+
+/// The most robots a cell may plan: FANUC's eight motion groups per controller; the status
+/// sample carries as many.
+pub const MAX_PLANNED_ROBOTS: usize = weldcell_proto::status::MAX_ROBOTS;
+
+/// Which robots can do each joint (`can[j][r]`), or the first joint no robot can do, with
+/// every robot's reason.
+pub(super) fn reachable(cell: &Cell, costs: &CostModel) -> Result<Vec<Vec<bool>>, PlanError> {
+    let n = cell.robots.len().min(costs.robots.len());
+    let mut can = Vec::with_capacity(cell.joints.len());
+    for j in 0..cell.joints.len() {
+        let row: Vec<bool> =
+            (0..n).map(|r| costs.robots[r].edge(Node::Home, Node::Joint(j)).is_some()).collect();
+        if !row.iter().any(|&c| c) {
+            let reasons: Vec<String> = (0..n)
+                .map(|r| {
+                    let why = match &cell.reach[j][r] {
+                        Err(e) => e.to_string(),
+                        Ok(_) => costs.robots[r]
+                            .infeasible
+                            .iter()
+                            .find(|e| e.to == Node::Joint(j))
+                            .map_or("no collision-free move from home".to_string(), |e| {
+                                e.reason.clone()
+                            }),
+                    };
+                    format!("{}: {why}", cell.robots[r].id)
+                })
+                .collect();
+            return Err(PlanError::NoRobot {
+                joint: cell.joints[j].id.clone(),
+                reasons: reasons.join("; "),
+            });
+        }
+        can.push(row);
+    }
+    Ok(can)
+}
+
+/// Each robot's joints in `side` (`side[j]` is joint `j`'s robot), in joint order.
+fn assigned(side: &[usize], n: usize) -> Vec<Vec<usize>> {
+    let mut out = vec![Vec::new(); n];
+    for (j, &r) in side.iter().enumerate() {
+        out[r].push(j);
+    }
+    out
+}
+
+/// The allocation variants of `cell`'s joints over all its robots (see the module doc).
+pub(super) fn allocate(cell: &Cell, costs: &CostModel) -> Result<Vec<Vec<usize>>, PlanError> {
+    let can = reachable(cell, costs)?;
+    let n = cell.robots.len().min(costs.robots.len());
+    let home_time = |r: usize, j: usize| {
+        costs.robots[r].edge(Node::Home, Node::Joint(j)).map_or(f64::INFINITY, |e| e.time)
+    };
+    let nearest = |j: usize| -> usize {
+        (0..n)
+            .filter(|&r| can[j][r])
+            .min_by(|&a, &b| home_time(a, j).total_cmp(&home_time(b, j)))
+            .expect("every joint has a robot: checked above")
+    };
+    // By pose group: the robot nearest for most of the group's joints.
+    let mut side: Vec<usize> = (0..cell.joints.len()).map(nearest).collect();
+    let mut groups: Vec<Option<String>> = cell.joints.iter().map(|j| j.group.clone()).collect();
+    groups.sort();
+    groups.dedup();
+    for g in &groups {
+        let members: Vec<usize> =
+            (0..cell.joints.len()).filter(|&j| &cell.joints[j].group == g).collect();
+        let mut votes = vec![0usize; n];
+        for &j in &members {
+            votes[nearest(j)] += 1;
+        }
+        let owner = (0..n).max_by_key(|&r| (votes[r], std::cmp::Reverse(r))).unwrap_or(0);
+        for &j in &members {
+            side[j] = if can[j][owner] { owner } else { nearest(j) };
+        }
+    }
+    // The min-max descent.
+    let time = |r: usize, joints: &[usize]| quick(&costs.robots[r], joints).1;
+    let mut tours = assigned(&side, n);
+    let mut t: Vec<f64> = (0..n).map(|r| time(r, &tours[r])).collect();
+    let key = |t: &[f64]| (t.iter().copied().fold(0.0, f64::max), t.iter().sum::<f64>());
+    loop {
+        let slow = (0..n).max_by(|&a, &b| t[a].total_cmp(&t[b]).then(b.cmp(&a))).unwrap_or(0);
+        let now = key(&t);
+        let mut best: Option<((f64, f64), usize, usize, f64, f64)> = None;
+        for (i, &j) in tours[slow].iter().enumerate() {
+            let mut rest = tours[slow].clone();
+            rest.remove(i);
+            let t_rest = time(slow, &rest);
+            for r in (0..n).filter(|&r| r != slow && can[j][r]) {
+                let mut more = tours[r].clone();
+                more.push(j);
+                more.sort_unstable();
+                let t_more = time(r, &more);
+                let mut t2 = t.clone();
+                t2[slow] = t_rest;
+                t2[r] = t_more;
+                let k = key(&t2);
+                let better = k.0 < now.0 - 1e-9 || (k.0 <= now.0 + 1e-9 && k.1 < now.1 - 1e-9);
+                if better && best.as_ref().is_none_or(|b| k < b.0) {
+                    best = Some((k, j, r, t_rest, t_more));
+                }
+            }
+        }
+        let Some((_, j, r, t_rest, t_more)) = best else { break };
+        side[j] = r;
+        tours = assigned(&side, n);
+        t[slow] = t_rest;
+        t[r] = t_more;
+    }
+    // The variant with close joints on one robot.
+    let mut close = side.clone();
+    for i in 0..close.len() {
+        for j in i + 1..close.len() {
+            let d = (cell.approach_point(i) - cell.approach_point(j)).norm();
+            if close[j] != close[i] && can[j][close[i]] && d < cell.process.d_safe + 0.1 {
+                close[j] = close[i];
+            }
+        }
+    }
+    let mut variants = vec![side];
+    if !variants.contains(&close) {
+        variants.push(close);
+    }
+    // Note the moves the variants' tours use and the model does not know (a lazy model plans
+    // them before the sequencing).
+    for v in &variants {
+        for (r, joints) in assigned(v, n).iter().enumerate() {
+            costs.complete(r, &quick(&costs.robots[r], joints).0);
+        }
+    }
+    Ok(variants)
+}
+
+/// One candidate's plan before simulation.
+fn unsimulated(cell: &Cell, costs: &CostModel, orders: &[Vec<usize>]) -> CellPlan {
+    let tours: Vec<RobotTour> =
+        orders.iter().enumerate().map(|(r, o)| tour_stats(cell, &costs.robots[r], r, o)).collect();
+    let times: Vec<f64> = tours.iter().map(|t| t.time).collect();
+    CellPlan {
+        cell_time: times.iter().copied().fold(0.0, f64::max),
+        balanced: spread(&times) < cell.process.balance_tolerance,
+        tours,
+        waits_modelled: false,
+        prediction: None,
+        note: None,
+        gates: Vec::new(),
+        coordination: None,
+        estimate: None,
+        conflicts: (0, 0, 0),
+        simulated: 0,
+    }
+}
+
+/// max − min.
+pub(super) fn spread(t: &[f64]) -> f64 {
+    let max = t.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let min = t.iter().copied().fold(f64::INFINITY, f64::min);
+    if t.is_empty() { 0.0 } else { max - min }
+}
+
+/// An unsafe candidate: its prediction and its orders.
+type Failed = (Prediction, Vec<Vec<usize>>);
+
+/// A variant's best safe plan, its last unsafe candidate, and the simulations it ran.
+type Outcome = (Option<CellPlan>, Option<Failed>, usize);
+
+fn run_variant(
+    cell: &Cell,
+    costs: &CostModel,
+    side: &[usize],
+    p: &PlanParams,
+    seed: u64,
+) -> Outcome {
+    let n = cell.robots.len().min(costs.robots.len());
+    let joints = assigned(side, n);
+    let (mut best, mut last, mut simulated): Outcome = (None, None, 0);
+    for attempt in 0..SEQUENCE_TRIES {
+        let pso = Params { seed: seed.wrapping_add(attempt as u64 * 7919), ..p.pso };
+        let gcpso: Vec<Vec<usize>> =
+            (0..n).map(|r| sequence(&costs.robots[r], &joints[r], &pso).0).collect();
+        let local: Vec<Vec<usize>> =
+            (0..n).map(|r| quick(&costs.robots[r], &joints[r]).0).collect();
+        let mut cands = vec![gcpso];
+        if !cands.contains(&local) {
+            cands.push(local);
+        }
+        cands.retain(|orders| (0..n).all(|r| costs.complete(r, &orders[r])));
+        for orders in &cands {
+            let mut cp = unsimulated(cell, costs, orders);
+            if costs.time_model == TimeModel::Paper {
+                // Not executable (see the two-robot planner): travel only.
+                if best.as_ref().is_none_or(|b| cp.cell_time < b.cell_time) {
+                    best = Some(cp);
+                }
+                continue;
+            }
+            let pred = crate::simulate::simulate(cell, costs, &cp);
+            simulated += 1;
+            let ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
+            if !ok {
+                last = Some((pred, orders.clone()));
+                continue;
+            }
+            cp.cell_time = pred.cell_time;
+            cp.balanced = spread(&pred.finish) < cell.process.balance_tolerance;
+            cp.waits_modelled = true;
+            cp.prediction = Some(pred);
+            if best.as_ref().is_none_or(|b| cp.cell_time < b.cell_time) {
+                best = Some(cp);
+            }
+        }
+        if best.is_some() {
+            break;
+        }
+    }
+    (best, last, simulated)
+}
+
+/// Sequences and checks every allocation variant (see the module doc) and keeps the fastest
+/// safe plan.
+pub(super) fn plan_variants(
+    cell: &Cell,
+    costs: &CostModel,
+    variants: &[Vec<usize>],
+    p: &PlanParams,
+) -> Result<CellPlan, PlanError> {
+    let jobs: Vec<(usize, u64)> = (0..variants.len())
+        .flat_map(|vi| {
+            (0..SEEDS_PER_SPLIT as u64).map(move |k| (vi, p.pso.seed.wrapping_add(k * 1_000_003)))
+        })
+        .collect();
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, jobs.len());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut results: Vec<(usize, Outcome)> = std::thread::scope(|sc| {
+        let (jobs, next) = (&jobs, &next);
+        let handles: Vec<_> = (0..workers)
+            .map(|_| {
+                sc.spawn(move || {
+                    let mut done = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        let Some(&(vi, seed)) = jobs.get(i) else { break };
+                        done.push((i, run_variant(cell, costs, &variants[vi], p, seed)));
+                    }
+                    done
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("an allocation variant's planning panicked"))
+            .collect()
+    });
+    results.sort_by_key(|(i, _)| *i);
+    let mut best: Option<CellPlan> = None;
+    let mut last: Option<Failed> = None;
+    let mut simulated = 0;
+    for ((vi, _), (_, (plan, unsafe_pred, sims))) in jobs.iter().zip(results) {
+        simulated += sims;
+        if unsafe_pred.is_some() {
+            last = unsafe_pred;
+        }
+        if let Some(mut cp) = plan
+            && best.as_ref().is_none_or(|b| cp.cell_time < b.cell_time)
+        {
+            if *vi > 0 {
+                cp.note = Some(
+                    "joints within d_safe + 0.1 m of each other are kept on one robot: faster under the coordinator's safety rules".into(),
+                );
+            }
+            best = Some(cp);
+        }
+    }
+    if let Some(b) = best.as_mut() {
+        b.simulated = simulated;
+    }
+    best.ok_or_else(|| unsafe_error(cell, jobs.len() * SEQUENCE_TRIES, last))
+}
+
+/// The error of a cell with no safe candidate: the two robots and the joints where the last
+/// candidate failed.
+fn unsafe_error(cell: &Cell, tries: usize, last: Option<Failed>) -> PlanError {
+    let Some((pred, orders)) = last else {
+        return PlanError::Unsafe { tries, why: "deadlock".into() };
+    };
+    let Some(c) = pred.clash else {
+        let stuck: Vec<&str> = (0..orders.len())
+            .filter(|&k| !pred.finish[k].is_finite())
+            .map(|k| cell.robots[k].id.as_str())
+            .collect();
+        let why = if pred.deadlock {
+            "deadlock".into()
+        } else if pred.violations > 0 {
+            format!("{} violations", pred.violations)
+        } else {
+            format!("stand: {} held until the simulation's limit", stuck.join(", "))
+        };
+        return PlanError::Unsafe { tries, why };
+    };
+    let name = |r: usize, task: Option<usize>| -> String {
+        match task.and_then(|i| orders[r].get(i)) {
+            Some(&j) => {
+                format!("{} at or heading to joint '{}'", cell.robots[r].id, cell.joints[j].id)
+            }
+            None => format!("{} on its way home", cell.robots[r].id),
+        }
+    };
+    PlanError::Unsafe {
+        tries,
+        why: format!(
+            "{} between {} and {} at {:.2} s",
+            if c.violation { "violation" } else { "deadlock" },
+            name(c.robots.0, c.tasks.0),
+            name(c.robots.1, c.tasks.1),
+            c.t
+        ),
+    }
+}
