@@ -147,19 +147,23 @@ pub(super) fn allocate(cell: &Cell, costs: &CostModel) -> Result<Vec<Vec<usize>>
         t[slow] = t_rest;
         t[r] = t_more;
     }
-    // The variant with close joints on one robot.
-    let mut close = side.clone();
-    for i in 0..close.len() {
-        for j in i + 1..close.len() {
-            let d = (cell.approach_point(i) - cell.approach_point(j)).norm();
-            if close[j] != close[i] && can[j][close[i]] && d < cell.process.d_safe + 0.1 {
-                close[j] = close[i];
+    // The variants with close joints on one robot: within d_safe + 0.1 m, then twice and
+    // three times that.
+    let mut variants = vec![side.clone()];
+    for k in 1..=3 {
+        let reach = k as f64 * (cell.process.d_safe + 0.1);
+        let mut close = side.clone();
+        for i in 0..close.len() {
+            for j in i + 1..close.len() {
+                let d = (cell.approach_point(i) - cell.approach_point(j)).norm();
+                if close[j] != close[i] && can[j][close[i]] && d < reach {
+                    close[j] = close[i];
+                }
             }
         }
-    }
-    let mut variants = vec![side];
-    if !variants.contains(&close) {
-        variants.push(close);
+        if !variants.contains(&close) {
+            variants.push(close);
+        }
     }
     // Note the moves the variants' tours use and the model does not know (a lazy model plans
     // them before the sequencing).
@@ -223,6 +227,15 @@ fn run_variant(
         let mut cands = vec![gcpso];
         if !cands.contains(&local) {
             cands.push(local);
+        }
+        // Every robot sweeping the part the same way along its longer side (robots that
+        // work side by side keep apart), each sweep in slices of d_safe + 0.1 m along the
+        // way, in both directions.
+        for dir in [1.0, -1.0] {
+            let sweep: Vec<Vec<usize>> = (0..n).map(|r| sweep(cell, &joints[r], dir)).collect();
+            if !cands.contains(&sweep) {
+                cands.push(sweep);
+            }
         }
         cands.retain(|orders| (0..n).all(|r| costs.complete(r, &orders[r])));
         for orders in &cands {
@@ -355,4 +368,25 @@ fn unsafe_error(cell: &Cell, tries: usize, last: Option<Failed>) -> PlanError {
             c.t
         ),
     }
+}
+
+/// `joints` ordered along the cell's longer horizontal side (`dir` 1: ascending), in slices of
+/// d_safe + 0.1 m, each slice by pose group then across.
+fn sweep(cell: &Cell, joints: &[usize], dir: f64) -> Vec<usize> {
+    let pts: Vec<_> = (0..cell.joints.len()).map(|j| cell.approach_point(j)).collect();
+    let spread = |k: usize| {
+        let (lo, hi) = pts
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p[k]), hi.max(p[k])));
+        hi - lo
+    };
+    let (along, across) = if spread(0) >= spread(1) { (0, 1) } else { (1, 0) };
+    let slice = cell.process.d_safe + 0.1;
+    let key = |j: usize| {
+        let s = (dir * pts[j][along] / slice).floor() as i64;
+        (s, cell.joints[j].group.clone(), (pts[j][across] * 1e6).round() as i64, j)
+    };
+    let mut order = joints.to_vec();
+    order.sort_by_key(|&j| key(j));
+    order
 }

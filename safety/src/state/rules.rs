@@ -558,6 +558,15 @@ impl Core {
                                 t: now,
                             });
                             allowed[waiter] = waiter_allowed;
+                            if n > 2 {
+                                // The robot let go moves only as fast as still lets it stop
+                                // short of d_safe (with three robots and more: a swap
+                                // repeated lease by lease must not walk it into the other).
+                                match self.ssm_fraction(d, mover, waiter) {
+                                    Some(f) => speed[waiter] = speed[waiter].min(f),
+                                    None => allowed[waiter] = false,
+                                }
+                            }
                             allowed[mover] = false;
                         } else {
                             graph.add(waiter, mover);

@@ -1,0 +1,76 @@
+//! Cells of another robot count than two, through the binary: one robot plans alone and runs
+//! its plan.
+
+use std::path::Path;
+use std::process::Command;
+
+use weldcell_model::files::DEFAULT_CELL;
+use weldcell_proto::Plan;
+
+const BIN: &str = env!("CARGO_BIN_EXE_weldcell");
+
+/// The default cell's files in `dir`, with `cell.toml` and `joints.csv` edited.
+fn write_cell(dir: &Path, toml: impl Fn(&str) -> String, joints: impl Fn(&str) -> String) {
+    for (name, bytes) in DEFAULT_CELL {
+        let text = std::str::from_utf8(bytes).ok();
+        let data = match (*name, text) {
+            ("cell.toml", Some(t)) => toml(t).into_bytes(),
+            ("joints.csv", Some(t)) => joints(t).into_bytes(),
+            _ => bytes.to_vec(),
+        };
+        std::fs::write(dir.join(name), data).unwrap();
+    }
+}
+
+/// One robot: the plan carries it alone, every joint in its order, and `run` welds them all
+/// with no other robot to keep apart from.
+#[test]
+fn a_one_robot_cell_plans_and_runs_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    write_cell(
+        dir.path(),
+        // Drop the second robot.
+        |t| t[..t.rfind("[[robots]]").unwrap()].to_string(),
+        // The joints on the first robot's side (ids 1–18).
+        |t| {
+            t.lines()
+                .filter(|l| {
+                    l.starts_with('#')
+                        || l.starts_with("id")
+                        || l.split(',')
+                            .next()
+                            .and_then(|id| id.parse::<u32>().ok())
+                            .is_some_and(|id| id <= 18)
+                })
+                .map(|l| format!("{l}\n"))
+                .collect()
+        },
+    );
+    let cell = dir.path().join("cell.toml");
+    let plan = dir.path().join("plan.json");
+    let o = Command::new(BIN)
+        .args(["plan", "--out"])
+        .arg(&plan)
+        .arg("--cache")
+        .arg(dir.path().join("cache"))
+        .arg(&cell)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let hash = weldcell_model::Cell::load(&cell).unwrap().hash;
+    let p = Plan::decode(&std::fs::read(&plan).unwrap(), &hash).unwrap();
+    assert_eq!(p.robots.len(), 1);
+    let mut ids: Vec<u32> = p.robots[0].tasks.iter().map(|t| t.joint.parse().unwrap()).collect();
+    ids.sort_unstable();
+    assert_eq!(ids, (1..=18).collect::<Vec<_>>());
+    let o = Command::new(BIN)
+        .current_dir(dir.path())
+        .args(["run", "--plan"])
+        .arg(&plan)
+        .arg(&cell)
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{out}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.contains("\"welds\":[18]") && out.contains("\"violations\":0"), "{out}");
+}
