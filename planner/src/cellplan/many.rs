@@ -83,6 +83,10 @@ fn assigned(side: &[usize], n: usize) -> Vec<Vec<usize>> {
     out
 }
 
+/// A relocation in the descent: its (makespan, sum) key, the joint, the robot it goes to, and
+/// the two robots' new times.
+type Relocation = ((f64, f64), usize, usize, f64, f64);
+
 /// The allocation variants of `cell`'s joints over all its robots (see the module doc).
 pub(super) fn allocate(cell: &Cell, costs: &CostModel) -> Result<Vec<Vec<usize>>, PlanError> {
     let can = reachable(cell, costs)?;
@@ -121,7 +125,8 @@ pub(super) fn allocate(cell: &Cell, costs: &CostModel) -> Result<Vec<Vec<usize>>
     loop {
         let slow = (0..n).max_by(|&a, &b| t[a].total_cmp(&t[b]).then(b.cmp(&a))).unwrap_or(0);
         let now = key(&t);
-        let mut best: Option<((f64, f64), usize, usize, f64, f64)> = None;
+        // (key, joint, receiving robot, the two new times)
+        let mut best: Option<Relocation> = None;
         for (i, &j) in tours[slow].iter().enumerate() {
             let mut rest = tours[slow].clone();
             rest.remove(i);
