@@ -6,13 +6,14 @@
 //!   model of every move a robot can make ([`costs`]); [`report`] prints them.
 //! - After the paper's §5 (Planner II): [`tsp`], the tour optimisers — discrete GC-PSO, its
 //!   baselines (swap-sequence PSO, GA, GA–PSO hybrid, restarted local search), 2-opt + Or-opt
-//!   local search, a TSPLIB reader, the two-salesmen min-max problem and the
-//!   `weldcell bench planner` benchmark. The solvers are generic over a cost matrix
-//!   ([`tsp::Cost`]), so the cell planner can run them on the cost model. [`cellplan`] splits,
-//!   sequences and balances the two robots on the cost model with the waits of a conflict
-//!   table ([`conflicts`]) in the fitness, gates the plan by its coordination diagram
-//!   ([`coordination`]), checks candidates under the coordinator's own core ([`simulate`]) and
-//!   writes the plan file; [`export`] turns it into RAPID modules and joint trajectories.
+//!   local search, a TSPLIB reader, the two-salesmen min-max problem, an `m`-salesmen min-max
+//!   solver (hybrid genetic search) and the `weldcell bench planner` benchmark. The solvers are
+//!   generic over a cost matrix ([`tsp::Cost`]), so the cell planner can run them on the cost
+//!   model. [`cellplan`] splits, sequences and balances the two robots on the cost model with
+//!   the waits of a conflict table ([`conflicts`]) in the fitness, gates the plan by its
+//!   coordination diagram ([`coordination`]), checks candidates under the coordinator's own
+//!   core ([`simulate`]) and writes the plan file; [`export`] turns it into RAPID modules and
+//!   joint trajectories.
 //! - [`bench_core`]: the safety core's time per decision on a plan's poses; [`synthetic`]:
 //!   cells of the default workpiece family with any number of joints, for scaling benchmarks.
 

@@ -1,5 +1,5 @@
-//! Tour optimisation: the paper's GC-PSO (§5), its baselines, local search, TSPLIB input and the
-//! two-salesmen min-max problem.
+//! Tour optimisation: the paper's GC-PSO (§5), its baselines, local search, TSPLIB input, the
+//! two-salesmen min-max problem and a solver for `m` salesmen.
 //!
 //! # Representation
 //!
@@ -27,7 +27,9 @@
 //! - [`edges`]: edge sets, our variant reading of §5.2's operators.
 //! - [`gcpso`], [`baselines`]: the solvers.
 //! - [`minmax`]: two salesmen, min-max, giant tour with an optimal split.
-//! - [`mod@bench`]: `weldcell bench planner`.
+//! - [`mtsp`]: `m` salesmen (1–16), min-max: a hybrid genetic search of its own (giant tours,
+//!   a min-max split, inter-tour local search), not a [`Problem`] for the swarm solvers.
+//! - [`mod@bench`]: `weldcell bench planner` (and `--salesmen`, the multiple TSP).
 
 pub mod baselines;
 pub mod bench;
@@ -36,6 +38,7 @@ pub mod gcpso;
 pub mod instance;
 pub mod local_search;
 pub mod minmax;
+pub mod mtsp;
 pub mod rng;
 pub mod swap;
 
