@@ -483,11 +483,12 @@ pub enum Bench {
         #[arg(long, default_value_t = 11)]
         rounds: usize,
     },
-    /// The paper's algorithm comparison (Fig. 6) on TSPLIB instances, and two salesmen.
+    /// The paper's algorithm comparison (Fig. 6) on TSPLIB instances, and two salesmen; with
+    /// --salesmen, the min-max multiple TSP on mTSPLib.
     Planner {
-        /// Independent runs per algorithm and instance.
-        #[arg(long, default_value_t = 30)]
-        runs: usize,
+        /// Independent runs per algorithm and instance (default: 30; with --salesmen, 10).
+        #[arg(long)]
+        runs: Option<usize>,
         /// Population size.
         #[arg(long, default_value_t = 100)]
         pop: usize,
@@ -506,6 +507,11 @@ pub enum Bench {
         /// Worker threads (each run's time is its own thread's CPU time).
         #[arg(long, default_value_t = 2)]
         threads: usize,
+        /// The min-max multiple TSP instead (comma-separated numbers of salesmen, 1..=16): the
+        /// hybrid genetic search against mTSPLib's best known values (--pop, --iters and
+        /// --local-search are not used).
+        #[arg(long, value_delimiter = ',')]
+        salesmen: Vec<usize>,
         /// TSPLIB files (default: eil51, berlin52, eil76 in ../shared/benchmarks/tsplib/).
         files: Vec<PathBuf>,
     },

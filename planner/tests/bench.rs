@@ -1,5 +1,5 @@
 //! `weldcell bench planner` as a library call: tables, plots and its input errors, on a
-//! generated instance (no `../shared` needed).
+//! generated instance (no `../shared` needed); the min-max multiple TSP mode (`--salesmen`).
 
 use std::path::PathBuf;
 
@@ -37,6 +37,7 @@ fn small(dir: &std::path::Path, files: Vec<PathBuf>) -> Options {
         files,
         threads: 2,
         progress: false,
+        salesmen: Vec::new(),
     }
 }
 
@@ -85,6 +86,41 @@ fn bench_input_errors_are_bad_input() {
         let e = run(&small(&dir, Vec::new())).unwrap_err();
         assert!(matches!(e, BenchError::NoInstances { .. }) && e.is_bad_input(), "{e}");
         assert!(e.to_string().contains("shared/benchmarks/tsplib"), "{e}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn salesmen_mode_prints_one_row_per_instance_and_m() {
+    let dir = temp_dir("mtsp");
+    let f = write_circle(&dir, "circle12", 12);
+    let opts = Options { salesmen: vec![1, 2, 3], ..small(&dir, vec![f]) };
+    let text = run(&opts).unwrap();
+    for needle in [
+        "### Min-max multiple TSP",
+        "| instance | m | best known¹ |",
+        "| circle12 | 1 | — |",
+        "| circle12 | 2 | — |",
+        "| circle12 | 3 | — |",
+        "CPU time",
+    ] {
+        assert!(text.contains(needle), "missing {needle:?} in\n{text}");
+    }
+    assert!(!text.contains("Local search") && !text.contains("invalid"), "{text}");
+    assert!(!dir.join("plots").exists());
+    assert_eq!(weldcell_planner::tsp::bench::mtsp::known_mtsp("eil76", 5), Some(143.38));
+    assert_eq!(weldcell_planner::tsp::bench::mtsp::known_mtsp("eil76", 4), None);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn salesmen_out_of_range_are_refused_naming_the_flag() {
+    let dir = temp_dir("mtsp-bad");
+    let f = write_circle(&dir, "c5", 5);
+    for m in [vec![0], vec![2, 17], vec![5], vec![7]] {
+        let e = run(&Options { salesmen: m.clone(), ..small(&dir, vec![f.clone()]) }).unwrap_err();
+        assert!(matches!(e, BenchError::BadOption(_)) && e.is_bad_input(), "{m:?}: {e}");
+        assert!(e.to_string().contains("--salesmen"), "{e}");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

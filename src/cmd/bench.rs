@@ -57,9 +57,10 @@ pub fn bench(what: Bench) -> Outcome {
             let c = load_cell(cell).context("loading the cell")?;
             print!("{}", weldcell_model::bench::clearance(&c, samples, rounds));
         }
-        Bench::Planner { runs, pop, iters, seed, local_search, out, threads, files } => {
+        Bench::Planner { runs, pop, iters, seed, local_search, out, threads, salesmen, files } => {
+            let default_runs = if salesmen.is_empty() { 30 } else { 10 };
             let opts = weldcell_planner::tsp::bench::Options {
-                runs,
+                runs: runs.unwrap_or(default_runs),
                 pop,
                 iters,
                 seed,
@@ -68,6 +69,7 @@ pub fn bench(what: Bench) -> Outcome {
                 files,
                 threads,
                 progress: true,
+                salesmen,
             };
             let text = weldcell_planner::tsp::bench::run(&opts).map_err(|e| {
                 if e.is_bad_input() { bad(&e) } else { anyhow::anyhow!("{e}").into() }

@@ -12,6 +12,10 @@
 //! Runs are spread over threads (`std::thread::scope`); a run's time is its thread's CPU time
 //! (Linux `/proc/thread-self/schedstat`), what it costs on one core whatever runs beside it. Where
 //! that file is missing, wall-clock time is used and the tables say so.
+//!
+//! With [`Options::salesmen`] set, the benchmark is the min-max multiple TSP instead
+//! ([`mod@mtsp`]): the hybrid genetic search of [`super::mtsp`] for each instance and number of
+//! salesmen, against mTSPLib's best known values.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -23,6 +27,9 @@ use std::time::Instant;
 use super::instance::{Instance, InstanceError};
 use super::minmax::MinMax2;
 use super::{Algorithm, Matrix, Params, Problem, TourProblem, is_permutation};
+
+pub mod mtsp;
+mod plot;
 
 /// GC-PSO's rows in the comparison and min-max tables: swap reading and edge-set variant.
 const READINGS: [(&str, Algorithm); 2] =
@@ -122,6 +129,9 @@ pub struct Options {
     pub threads: usize,
     /// Show a progress bar on stderr (hidden anyway when stderr is not a terminal).
     pub progress: bool,
+    /// Numbers of salesmen for the min-max multiple TSP ([`mod@mtsp`]); empty: the TSP
+    /// benchmark. When set, `pop`, `iters` and `local_search` are not used.
+    pub salesmen: Vec<usize>,
 }
 
 impl Default for Options {
@@ -137,6 +147,7 @@ impl Default for Options {
             files: Vec::new(),
             threads: 2,
             progress: true,
+            salesmen: Vec::new(),
         }
     }
 }
@@ -261,6 +272,10 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
             "--runs, --iters and --threads must be at least 1 and --pop at least 2 (got runs {}, pop {}, iters {}, threads {})",
             opts.runs, opts.pop, opts.iters, opts.threads
         )));
+    }
+    if !opts.salesmen.is_empty() {
+        mtsp::check_salesmen(&opts.salesmen)?;
+        return mtsp::run(opts, &resolve_files(opts)?);
     }
     let files = resolve_files(opts)?;
     let mut loaded = Vec::with_capacity(files.len());
@@ -510,7 +525,7 @@ pub fn run(opts: &Options) -> Result<String, BenchError> {
                 opts.runs,
                 if ls { "on" } else { "off" }
             );
-            plot(&path, &title, &series, known(&l.inst.name).0)?;
+            plot::plot(&path, &title, &series, known(&l.inst.name).0)?;
             plots.push(path);
         }
     }
@@ -581,65 +596,4 @@ fn time_local_search(p: &TourProblem<Matrix>, seed: u64) -> (f64, f64) {
 fn mean_curve(rs: &[&JobResult]) -> Vec<f64> {
     let len = rs.iter().map(|r| r.curve.len()).min().unwrap_or(0);
     (0..len).map(|k| rs.iter().map(|r| r.curve[k]).sum::<f64>() / rs.len() as f64).collect()
-}
-
-/// Draws the mean convergence curves as an SVG line chart.
-fn plot(
-    path: &Path,
-    title: &str,
-    series: &[(&str, Vec<f64>)],
-    optimum: Option<f64>,
-) -> Result<(), BenchError> {
-    use plotters::prelude::*;
-    let err = |e: &dyn std::fmt::Display| BenchError::Plot {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    };
-    let iters = series.iter().map(|s| s.1.len()).max().unwrap_or(1).max(2) - 1;
-    let values = series.iter().flat_map(|s| s.1.iter().copied()).chain(optimum);
-    let (lo, hi) = values
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
-    let (lo, hi) = if lo.is_finite() && hi > lo { (lo, hi) } else { (0.0, 1.0) };
-    let pad = (hi - lo) * 0.05;
-    let root = SVGBackend::new(path, (900, 560)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(70)
-        .build_cartesian_2d(0..iters, (lo - pad)..(hi + pad))
-        .map_err(|e| err(&e))?;
-    chart.configure_mesh().x_desc("iteration").y_desc("tour length").draw().map_err(|e| err(&e))?;
-    let colours = [
-        RGBColor(200, 30, 30),
-        RGBColor(230, 140, 0),
-        RGBColor(30, 60, 200),
-        RGBColor(0, 140, 0),
-        RGBColor(170, 0, 170),
-    ];
-    for (k, (name, ys)) in series.iter().enumerate() {
-        let colour = colours[k % colours.len()];
-        chart
-            .draw_series(LineSeries::new(ys.iter().enumerate().map(|(x, &y)| (x, y)), &colour))
-            .map_err(|e| err(&e))?
-            .label(*name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
-    }
-    if let Some(o) = optimum {
-        chart
-            .draw_series(LineSeries::new([(0, o), (iters, o)], BLACK.mix(0.4)))
-            .map_err(|e| err(&e))?
-            .label("optimum")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.4)));
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
 }
