@@ -100,6 +100,20 @@ fn one_salesman_is_the_tsp_tour() {
     assert_eq!(s.makespan, s.total);
 }
 
+/// The smallest instances: one customer for one salesman; two customers for two, each alone
+/// (10 and 20 long) rather than together (24.85).
+#[test]
+fn smallest_instances() {
+    let p = MinMaxM::new(euclid(&[(0.0, 0.0), (3.0, 4.0)]), 1).unwrap();
+    let s = p.solve(&quick(1));
+    check(&p, &s.tours);
+    assert!((s.makespan - 10.0).abs() < 1e-12);
+    let p = MinMaxM::new(euclid(&[(0.0, 0.0), (3.0, 4.0), (-6.0, 8.0)]), 2).unwrap();
+    let s = p.solve(&quick(1));
+    check(&p, &s.tours);
+    assert!((s.makespan - 20.0).abs() < 1e-12 && (s.total - 30.0).abs() < 1e-12);
+}
+
 fn random_points(n: usize, seed: u64) -> Vec<(f64, f64)> {
     let mut rng = seeded(seed);
     (0..n).map(|_| (1000.0 * uniform(&mut rng), 1000.0 * uniform(&mut rng))).collect()
