@@ -508,8 +508,8 @@ pub enum Bench {
         #[arg(long, default_value_t = 2)]
         threads: usize,
         /// The min-max multiple TSP instead (comma-separated numbers of salesmen, 1..=16): the
-        /// hybrid genetic search against mTSPLib's best known values (--pop, --iters and
-        /// --local-search are not used).
+        /// hybrid genetic search against mTSPLib's best known values (--pop, --iters,
+        /// --local-search and --out are not used).
         #[arg(long, value_delimiter = ',')]
         salesmen: Vec<usize>,
         /// TSPLIB files (default: eil51, berlin52, eil76 in ../shared/benchmarks/tsplib/).

@@ -130,7 +130,7 @@ pub struct Options {
     /// Show a progress bar on stderr (hidden anyway when stderr is not a terminal).
     pub progress: bool,
     /// Numbers of salesmen for the min-max multiple TSP ([`mod@mtsp`]); empty: the TSP
-    /// benchmark. When set, `pop`, `iters` and `local_search` are not used.
+    /// benchmark. When set, `pop`, `iters`, `local_search` and `out` are not used.
     pub salesmen: Vec<usize>,
 }
 
