@@ -255,7 +255,9 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
     }
     core.set_gates(weldcell_safety::gates::gates_of_plan(cell, plan, &robots));
     for (rp, &r) in plan.robots.iter().zip(&robots) {
-        core.set_weld_dwells(r, Timeline::new(cell, r, rp, plan.time_model).weld_dwells());
+        let line = Timeline::new(cell, r, rp, plan.time_model);
+        core.set_weld_dwells(r, line.weld_dwells());
+        core.set_path(r, line);
     }
     // Each robot's planned speed ahead, looked up by the progress it reports.
     let bounds: Vec<SpeedBound> = plan

@@ -125,6 +125,9 @@ pub fn replay(
         .collect();
     let mut core = Core::new(cfg, cell.robots.len());
     core.set_gates(gates.to_vec());
+    for (line, &r) in lines.iter().zip(robots) {
+        core.set_path(r, line.clone());
+    }
     for (k, &r) in robots.iter().enumerate() {
         core.step(cell, Event::Joined { robot: r, session: 1 + k as u64 }, 0.0);
     }

@@ -5,7 +5,7 @@ mod rules;
 mod waits;
 
 use weldcell_model::Cell;
-use weldcell_model::clearance::{RobotPair, WorkpieceParts, robot_workpiece};
+use weldcell_model::clearance::{RobotPair, WorkpieceParts, robot_robot, robot_workpiece};
 use weldcell_model::kinematics::Joints;
 use weldcell_model::robot::PosedRobot;
 
@@ -117,7 +117,13 @@ pub struct Core {
     last_progress: Vec<Option<(f64, u32, u64)>>,
     /// Welds reported interrupted.
     pub interrupted: u64,
+    /// Per robot, its plan's timeline, if set: with three robots and more, a robot the speed
+    /// and separation rule would hold still goes where its next lease's path stays clear.
+    paths: Vec<Option<crate::timeline::Timeline>>,
 }
+
+/// Poses sampled along a path's next lease and stopping time ([`Core::set_path`]).
+const PATH_SAMPLES: usize = 4;
 
 impl Core {
     /// A core for `n` robots.
@@ -133,6 +139,7 @@ impl Core {
             dwells: vec![Vec::new(); n],
             last_progress: vec![None; n],
             interrupted: 0,
+            paths: vec![None; n],
             posed: vec![PosedRobot::default(); n],
             prev_posed: vec![PosedRobot::default(); n],
             links: Vec::new(),
@@ -176,6 +183,40 @@ impl Core {
         if let Some(d) = self.dwells.get_mut(r) {
             *d = dwells;
         }
+    }
+
+    /// Sets robot `r`'s plan timeline (the one its agent follows). With three robots and
+    /// more, a robot that speed and separation monitoring would hold still gets its `Go` when
+    /// every pose of its path over the next lease and stopping time keeps d_safe, the
+    /// uncertainties and the other robot's residual reach from that robot's last pose: a
+    /// robot standing close to another may still move away from it.
+    pub fn set_path(&mut self, r: usize, line: crate::timeline::Timeline) {
+        if let Some(p) = self.paths.get_mut(r) {
+            *p = Some(line);
+        }
+    }
+
+    /// Whether `mover`'s path over the next lease and stopping time stays clear of `other`
+    /// as it stands (see [`Core::set_path`]).
+    fn path_clear(&self, cell: &Cell, mover: usize, other: usize) -> bool {
+        let (Some(line), Some((_, p))) = (self.paths[mover].as_ref(), self.robots[mover].last)
+        else {
+            return false;
+        };
+        if self.posed[other].caps.is_empty() {
+            return false;
+        }
+        let need = self.cfg.d_safe + 2.0 * self.cfg.uncertainty + self.residual(other);
+        let horizon = self.cfg.latency.max(self.cfg.lease) + self.cfg.stop_time;
+        let (mut links, mut posed) = (Vec::new(), PosedRobot::default());
+        (0..=PATH_SAMPLES).all(|k| {
+            let t = (p.progress + horizon * k as f64 / PATH_SAMPLES as f64).min(line.total());
+            let (q, _) = line.at(t);
+            cell.robots[mover].pose_capsules(&q, &mut links, &mut posed);
+            let d =
+                robot_robot(&cell.robots[mover], &posed, &cell.robots[other], &self.posed[other]);
+            d.robot.distance >= need
+        })
     }
 
     /// The plan's gates.

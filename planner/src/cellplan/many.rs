@@ -20,18 +20,18 @@
 //! Each robot of each variant is sequenced by GC-PSO on its travel time (seeded; the job
 //! list runs on the cores and is reduced in a fixed order), and by the local search alone;
 //! both candidates are simulated under the coordinator's core (the reactive rules on every
-//! pair of robots; a plan of three or more robots carries no gates: the coordination diagram
-//! is a two-robot construction) and the fastest safe one wins. A variant whose candidates all
-//! deadlock or violate is sequenced again with another seed, up to
-//! [`super::SEQUENCE_TRIES`]. When no variant is safe, the error names the two robots and the
+//! pair of robots) and the fastest safe one wins. When none is safe, the first ones are
+//! simulated again with the gates of every pair's coordination diagram ([`pair_gates`]). A
+//! variant whose candidates all deadlock or violate is sequenced again with another seed, up
+//! to [`MANY_TRIES`] times. When no variant is safe, the error names the two robots and the
 //! joints where the last candidate failed.
 
 use weldcell_model::Cell;
 use weldcell_proto::plan::TimeModel;
 
 use super::sequencing::{quick, sequence};
-use super::tour_stats;
-use super::{CellPlan, PlanError, PlanParams, RobotTour, SEEDS_PER_SPLIT, SEQUENCE_TRIES};
+use super::{CellPlan, PlanError, PlanParams, RobotTour, SEEDS_PER_SPLIT};
+use super::{plan_file, tour_stats};
 use crate::costs::{CostModel, Node};
 use crate::simulate::Prediction;
 use crate::tsp::Params;
@@ -223,7 +223,7 @@ fn run_variant(
     let n = cell.robots.len().min(costs.robots.len());
     let joints = assigned(side, n);
     let (mut best, mut last, mut simulated): Outcome = (None, None, 0);
-    for attempt in 0..SEQUENCE_TRIES {
+    for attempt in 0..MANY_TRIES {
         let pso = Params { seed: seed.wrapping_add(attempt as u64 * 7919), ..p.pso };
         let gcpso: Vec<Vec<usize>> =
             (0..n).map(|r| sequence(&costs.robots[r], &joints[r], &pso).0).collect();
@@ -243,6 +243,7 @@ fn run_variant(
             }
         }
         cands.retain(|orders| (0..n).all(|r| costs.complete(r, &orders[r])));
+        let mut unsafe_cands: Vec<(CellPlan, Vec<Vec<usize>>)> = Vec::new();
         for orders in &cands {
             let mut cp = unsimulated(cell, costs, orders);
             if costs.time_model == TimeModel::Paper {
@@ -257,6 +258,7 @@ fn run_variant(
             let ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
             if !ok {
                 last = Some((pred, orders.clone()));
+                unsafe_cands.push((cp, orders.clone()));
                 continue;
             }
             cp.cell_time = pred.cell_time;
@@ -267,11 +269,69 @@ fn run_variant(
                 best = Some(cp);
             }
         }
+        // No candidate safe under the reactive rules: the first ones again with the gates of
+        // every pair's coordination diagram.
+        if best.is_none() {
+            for (mut cp, orders) in unsafe_cands.into_iter().take(super::GATED_TRIES) {
+                cp.gates = pair_gates(cell, &plan_file(cell, costs, &cp));
+                if cp.gates.is_empty() {
+                    continue;
+                }
+                let pred = crate::simulate::simulate(cell, costs, &cp);
+                simulated += 1;
+                if pred.deadlock || pred.violations > 0 || !pred.cell_time.is_finite() {
+                    last = Some((pred, orders));
+                    continue;
+                }
+                cp.cell_time = pred.cell_time;
+                cp.balanced = spread(&pred.finish) < cell.process.balance_tolerance;
+                cp.waits_modelled = true;
+                cp.prediction = Some(pred);
+                best = Some(cp);
+                break;
+            }
+        }
         if best.is_some() {
             break;
         }
     }
     (best, last, simulated)
+}
+
+/// Sequencings per variant and seed at most, each with another seed, while none is safe.
+pub const MANY_TRIES: usize = 3;
+
+/// The gates of plan file `file` of any number of robots: the gates of every pair's
+/// coordination diagram ([`crate::coordination::coordinate`] on the pair's parts), gates of
+/// one robot at the same point merged (held until the last opens). Gates are progress
+/// points, so a pair's gates keep their meaning whatever a third robot makes either wait; a
+/// ring of gates across pairs is released by the core (its robot with most work left).
+pub fn pair_gates(cell: &Cell, file: &weldcell_proto::Plan) -> Vec<weldcell_safety::Gate> {
+    let mut gates = Vec::new();
+    for a in 0..file.robots.len() {
+        for b in a + 1..file.robots.len() {
+            let pair = weldcell_proto::Plan {
+                robots: vec![file.robots[a].clone(), file.robots[b].clone()],
+                ..file.clone()
+            };
+            if let Some(c) = crate::coordination::coordinate(cell, &pair) {
+                gates.extend(c.gates);
+            }
+        }
+    }
+    gates.sort_by(|x, y| {
+        (x.robot, x.at, x.until)
+            .partial_cmp(&(y.robot, y.at, y.until))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    gates.dedup_by(|later, kept| {
+        let same = later.robot == kept.robot && (later.at - kept.at).abs() < 1e-9;
+        if same {
+            kept.until = kept.until.max(later.until);
+        }
+        same
+    });
+    gates
 }
 
 /// Sequences and checks every allocation variant (see the module doc) and keeps the fastest
@@ -332,7 +392,7 @@ pub(super) fn plan_variants(
     if let Some(b) = best.as_mut() {
         b.simulated = simulated;
     }
-    best.ok_or_else(|| unsafe_error(cell, jobs.len() * SEQUENCE_TRIES, last))
+    best.ok_or_else(|| unsafe_error(cell, jobs.len() * MANY_TRIES, last))
 }
 
 /// The error of a cell with no safe candidate: the two robots and the joints where the last

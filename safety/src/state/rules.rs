@@ -467,6 +467,8 @@ impl Core {
                         let (waiter, mover) = if gated[a] { (a, b) } else { (b, a) };
                         match self.ssm_fraction(d, waiter, mover) {
                             Some(f) => speed[mover] = speed[mover].min(f),
+                            None if n > 2 && self.path_clear(cell, mover, waiter) => {}
+                            None if n > 2 && self.path_clear(cell, mover, waiter) => {}
                             None => allowed[mover] = false,
                         }
                         // A mover that cannot pass the gated robot (the run left the plan's
@@ -527,6 +529,7 @@ impl Core {
                     // lets it stop short of d_safe, given how far the waiter can still go.
                     match self.ssm_fraction(d, waiter, mover) {
                         Some(f) => speed[mover] = speed[mover].min(f),
+                        None if n > 2 && self.path_clear(cell, mover, waiter) => {}
                         None => allowed[mover] = false,
                     }
                     // Stall detection of the mover: progress must advance, unless the mover
@@ -564,6 +567,7 @@ impl Core {
                                 // repeated lease by lease must not walk it into the other).
                                 match self.ssm_fraction(d, mover, waiter) {
                                     Some(f) => speed[waiter] = speed[waiter].min(f),
+                                    None if self.path_clear(cell, waiter, mover) => {}
                                     None => allowed[waiter] = false,
                                 }
                             }
