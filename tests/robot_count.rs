@@ -74,3 +74,31 @@ fn a_one_robot_cell_plans_and_runs_alone() {
     assert_eq!(o.status.code(), Some(0), "{out}\n{}", String::from_utf8_lossy(&o.stderr));
     assert!(out.contains("\"welds\":[18]") && out.contains("\"violations\":0"), "{out}");
 }
+
+/// The shipped three-robot cell: `weldcell run` plans it and runs every robot's agent; every
+/// weld is done, none interrupted, no violation, and the coordinator's summary counts each
+/// robot's welds.
+#[test]
+fn the_three_robot_cell_runs_end_to_end_with_every_weld_and_no_violation() {
+    let dir = tempfile::tempdir().unwrap();
+    let cell = Path::new(env!("CARGO_MANIFEST_DIR")).join("cells/three-robot/cell.toml");
+    let o = Command::new(BIN)
+        .current_dir(dir.path())
+        .args(["run", "--cache"])
+        .arg(dir.path().join("cache"))
+        .arg(&cell)
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{out}\n{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_str(out.lines().find(|l| l.starts_with('{')).expect("the summary line"))
+            .unwrap();
+    let welds: Vec<u64> =
+        summary["welds"].as_array().unwrap().iter().map(|w| w.as_u64().unwrap()).collect();
+    assert_eq!(welds.len(), 3, "{summary}");
+    assert_eq!(welds.iter().sum::<u64>(), 56, "{summary}");
+    assert_eq!(summary["violations"], 0, "{summary}");
+    assert_eq!(summary["welds_interrupted"], 0, "{summary}");
+    assert_eq!(summary["agents_lost"], 0, "{summary}");
+}

@@ -37,8 +37,8 @@ pub enum BenchCoreError {
     /// The plan names a robot the cell does not have.
     #[error(transparent)]
     UnknownRobot(#[from] weldcell_safety::PlanCheckError),
-    /// The benchmark needs two robots.
-    #[error("the plan has {0} robot part(s); the benchmark needs two")]
+    /// The benchmark needs two robots or more.
+    #[error("the plan has {0} robot part(s); the benchmark needs two or more")]
     Robots(usize),
 }
 
@@ -98,9 +98,11 @@ pub fn bench_core(
     between: &Between,
 ) -> Result<String, BenchCoreError> {
     let robots = robot_indices(cell, plan)?;
-    if robots.len() != 2 {
+    if robots.len() < 2 {
         return Err(BenchCoreError::Robots(robots.len()));
     }
+    let n = robots.len();
+    let slot = |r: usize| robots.iter().position(|&x| x == r).unwrap_or(0);
     let gates = gates_of_plan(cell, plan, &robots);
     let dt = 1.0 / rate.max(1.0);
     let mut decisions: Vec<Decision> = Vec::new();
@@ -111,9 +113,9 @@ pub fn bench_core(
     // The poses whose angles changed since the robot's previous one: the decisions that
     // compute geometry (a robot standing still, welding or held, reuses its last).
     let mut moved: Vec<bool> = Vec::with_capacity(decisions.len());
-    let mut last_q: [Option<[f64; 6]>; 2] = [None, None];
+    let mut last_q: Vec<Option<[f64; 6]>> = vec![None; n];
     for d in &decisions {
-        let k = usize::from(d.robot == robots[1]);
+        let k = slot(d.robot);
         moved.push(last_q[k] != Some(d.pose.q));
         last_q[k] = Some(d.pose.q);
     }
@@ -184,12 +186,13 @@ pub fn bench_core(
     // The parts, each over every decision's pose in a batch.
     let posed: Vec<PosedRobot> =
         decisions.iter().map(|d| cell.robots[d.robot].posed(&d.pose.q)).collect();
-    // The other robot's latest pose at each decision (the pair the core checks).
+    // The next robot's latest pose at each decision (one of the pairs the core checks; with
+    // two robots, the pair).
     let mut other: Vec<Option<usize>> = Vec::with_capacity(decisions.len());
-    let mut latest: [Option<usize>; 2] = [None, None];
+    let mut latest: Vec<Option<usize>> = vec![None; n];
     for (i, d) in decisions.iter().enumerate() {
-        let k = usize::from(d.robot == robots[1]);
-        other.push(latest[1 - k]);
+        let k = slot(d.robot);
+        other.push(latest[(k + 1) % n]);
         latest[k] = Some(i);
     }
     let cutoff = cell.process.d_ws + 0.05;
