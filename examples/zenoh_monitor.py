@@ -23,8 +23,8 @@ import zlib
 
 import zenoh
 
-WIRE_VERSION = 2
-STATUS_BYTES, EVENT_BYTES = 336, 72
+WIRE_VERSION = 3
+STATUS_BYTES, EVENT_BYTES = 536, 72
 EVENTS = {1: "violation", 2: "violation_end", 3: "wait_start", 4: "wait_end",
           5: "agent_lost", 6: "agent_joined", 7: "deadlock", 8: "weld_done",
           9: "weld_interrupted", 10: "end", 11: "untrusted", 12: "operator"}
@@ -32,28 +32,30 @@ STATES = ["idle", "moving", "at joint", "waiting", "held", "stopped", "lost", "d
 
 
 def decode_status(b):
-    """StatusSample: header, counters, clearances, 4 robots, CRC."""
+    """StatusSample: header, counters, clearances, ACL refusals, up to 8 robots, CRC."""
     if len(b) != STATUS_BYTES:
         raise ValueError(f"status of {len(b)} bytes")
     version, kind, n, flags = struct.unpack_from("<HHHH", b, 0)
     if version != WIRE_VERSION or kind != 3:
         raise ValueError(f"status version {version} kind {kind}")
-    (crc,) = struct.unpack_from("<I", b, 328)
-    if zlib.crc32(b[:328]) != crc:
+    (crc,) = struct.unpack_from("<I", b, 528)
+    if zlib.crc32(b[:528]) != crc:
         raise ValueError("status CRC mismatch")
     (session, seq, t_ns, wall_ns, violations, waits, events, rejected, corrupt,
      poses) = struct.unpack_from("<10Q", b, 8)
     rr, gg, min_rr, min_gg, d_safe, margin = struct.unpack_from("<6d", b, 88)
+    (acl_denied,) = struct.unpack_from("<Q", b, 136)
     robots = []
     for k in range(n):
-        off = 136 + 48 * k
+        off = 144 + 48 * k
         state, lease, waiting_for, _, welds, tasks, _ = struct.unpack_from("<BBBBIII", b, off)
         speed, wp, progress, remaining = struct.unpack_from("<4d", b, off + 16)
         robots.append({"state": STATES[state], "welds": welds, "tasks": tasks,
                        "speed": speed, "workpiece_m": None if math.isnan(wp) else wp})
     return {"t": t_ns * 1e-9, "ended": bool(flags & 1), "violations": violations,
             "waits": waits, "events": events, "robot_clearance_m": rr,
-            "gun_clearance_m": gg, "d_safe_m": d_safe, "margin_m": margin, "robots": robots}
+            "gun_clearance_m": gg, "d_safe_m": d_safe, "margin_m": margin,
+            "acl_denied": acl_denied, "robots": robots}
 
 
 def decode_event(b):

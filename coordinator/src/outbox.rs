@@ -164,6 +164,7 @@ impl Outbox<'_> {
             min_gun_clearance: fin(core.min_gun_clearance),
             d_safe: core.config().d_safe,
             margin: n.margin,
+            acl_denied: weldcell_transport::zen::acl_denials(),
             ..Default::default()
         };
         for r in 0..self.cell.robots.len().min(MAX_ROBOTS) {

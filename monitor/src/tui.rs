@@ -262,7 +262,7 @@ mod tests {
     }
 
     fn status(seq: u64, gun: f64, robot: f64, wp: [f64; 2], violations: u64) -> StatusSample {
-        let mut robots = [RobotStatus::default(); 4];
+        let mut robots = [RobotStatus::default(); weldcell_proto::status::MAX_ROBOTS];
         for (r, x) in robots.iter_mut().take(2).enumerate() {
             x.state = [RobotState::Moving, RobotState::Waiting][r] as u8;
             x.welds = [3, 7][r];

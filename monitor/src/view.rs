@@ -227,8 +227,8 @@ impl View {
         );
         let _ = writeln!(
             o,
-            "violations {}, waits {}, events {}, rejected {}, corrupt {}, poses {}",
-            s.violations, s.waits, s.events, s.rejected, s.corrupt, s.poses
+            "violations {}, waits {}, events {}, rejected {}, corrupt {}, poses {}, refused by access control {}",
+            s.violations, s.waits, s.events, s.rejected, s.corrupt, s.poses, s.acl_denied
         );
         if !self.events.is_empty() {
             let _ = writeln!(o, "last events:");
@@ -276,6 +276,7 @@ impl View {
             "rejected": s.rejected,
             "corrupt": s.corrupt,
             "poses": s.poses,
+            "acl_denied": s.acl_denied,
             "violation_events_seen": self.violation_events,
             "missed_events": self.missed_events,
             "max_violation_delay_ms": self.max_violation_delay_ns as f64 * 1e-6,

@@ -8,7 +8,7 @@
 //! numbers, and events carry a sequence number (1, 2, …), so a gap is visible.
 //!
 //! # Byte layout (little-endian, offsets in bytes)
-//! `StatusSample`, 336 bytes:
+//! `StatusSample`, 536 bytes:
 //! | off | field | type |
 //! |---:|---|---|
 //! | 0 | version (= [`WIRE_VERSION`]) | u16 |
@@ -31,9 +31,10 @@
 //! | 112 | smallest gun–gun clearance so far (m) | f64 |
 //! | 120 | d_safe (m) | f64 |
 //! | 128 | hold margin now (m) | f64 |
-//! | 136 | robot\[4\], 48 bytes each: state u8 ([`RobotState`]) @0, lease u8 (0 Go, 1 Hold, 2 Stop, 255 none) @1, waiting for u8 (255 none) @2, padding u8 @3, welds done u32 @4, tasks u32 @8, padding u32 @12, speed fraction f64 @16, workpiece clearance now f64 @24 (m; NaN unknown), progress f64 @32 (s), remaining f64 @40 (s) | |
-//! | 328 | crc32 of bytes 0..328 | u32 |
-//! | 332 | padding | u32 (zero) |
+//! | 136 | Zenoh messages refused by the access control (cumulative) | u64 |
+//! | 144 | robot\[8\], 48 bytes each: state u8 ([`RobotState`]) @0, lease u8 (0 Go, 1 Hold, 2 Stop, 255 none) @1, waiting for u8 (255 none) @2, padding u8 @3, welds done u32 @4, tasks u32 @8, padding u32 @12, speed fraction f64 @16, workpiece clearance now f64 @24 (m; NaN unknown), progress f64 @32 (s), remaining f64 @40 (s) | |
+//! | 528 | crc32 of bytes 0..528 | u32 |
+//! | 532 | padding | u32 (zero) |
 //!
 //! `EventSample`, 72 bytes: version u16 @0, kind (= 4) u16 @2, event u8 @4 ([`EventKind`]),
 //! robot u8 @5, other u8 @6 (255: the workpiece or none), padding u8 @7, session u64 @8, seq u64
@@ -50,9 +51,9 @@ use iceoryx2::prelude::ZeroCopySend;
 use crate::sample::{Reader, Sample, Writer, inherent_sample_methods};
 
 /// Robots a status sample has room for.
-pub const MAX_ROBOTS: usize = 4;
+pub const MAX_ROBOTS: usize = 8;
 /// Encoded size of a [`StatusSample`].
-pub const STATUS_BYTES: usize = 336;
+pub const STATUS_BYTES: usize = 536;
 /// Encoded size of an [`EventSample`].
 pub const EVENT_BYTES: usize = 72;
 /// "None" in a robot index byte.
@@ -252,6 +253,8 @@ pub struct StatusSample {
     pub d_safe: f64,
     /// Hold margin now (m).
     pub margin: f64,
+    /// Zenoh messages the access control refused so far.
+    pub acl_denied: u64,
     /// The robots.
     pub robots: [RobotStatus; MAX_ROBOTS],
     /// CRC-32 of the encoding before this field.
@@ -268,9 +271,25 @@ pub const INTERRUPTED: u16 = 2;
 impl Sample for StatusSample {
     const BYTES: usize = STATUS_BYTES;
     const KIND: u16 = 3;
-    /// Robot `k`'s padding, at 136 + 48k + 3 and + 12..16.
-    const PADDING: &'static [(usize, usize)] =
-        &[(139, 1), (148, 4), (187, 1), (196, 4), (235, 1), (244, 4), (283, 1), (292, 4)];
+    /// Robot `k`'s padding, at 144 + 48k + 3 and + 12..16.
+    const PADDING: &'static [(usize, usize)] = &[
+        (147, 1),
+        (156, 4),
+        (195, 1),
+        (204, 4),
+        (243, 1),
+        (252, 4),
+        (291, 1),
+        (300, 4),
+        (339, 1),
+        (348, 4),
+        (387, 1),
+        (396, 4),
+        (435, 1),
+        (444, 4),
+        (483, 1),
+        (492, 4),
+    ];
 
     fn write(&self, w: &mut Writer) {
         w.u16(self.version);
@@ -301,6 +320,7 @@ impl Sample for StatusSample {
         ] {
             w.f64(v);
         }
+        w.u64(self.acl_denied);
         for r in &self.robots {
             w.u8(r.state);
             w.u8(r.lease);
@@ -339,6 +359,7 @@ impl Sample for StatusSample {
             min_gun_clearance: r.f64(),
             d_safe: r.f64(),
             margin: r.f64(),
+            acl_denied: r.u64(),
             robots: std::array::from_fn(|_| RobotStatus {
                 state: r.u8(),
                 lease: r.u8(),

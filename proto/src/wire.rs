@@ -53,7 +53,7 @@ pub use crate::sample::Sample;
 use crate::sample::{Reader, Writer, inherent_sample_methods};
 
 /// Version of the wire samples.
-pub const WIRE_VERSION: u16 = 2;
+pub const WIRE_VERSION: u16 = 3;
 /// Encoded size of a [`PoseSample`].
 pub const POSE_BYTES: usize = 152;
 /// Encoded size of a [`LeaseSample`].
