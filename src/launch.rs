@@ -443,10 +443,21 @@ pub fn human_summary(summary: &str) -> String {
         .map(|w| w.iter().filter_map(|x| x.as_u64()).collect())
         .unwrap_or_default();
     let mm = |k: &str| f(k) * 1000.0;
+    // One robot has no pair: its summary's robot–robot clearances are null.
+    let pairs = if v["min_robot_clearance_m"].is_null() && v["min_gun_clearance_m"].is_null() {
+        format!("no robot pair (d_safe {:.0} mm)", mm("d_safe_m"))
+    } else {
+        format!(
+            "robot–robot {:.0} mm, gun–gun {:.0} mm (d_safe {:.0} mm)",
+            mm("min_robot_clearance_m"),
+            mm("min_gun_clearance_m"),
+            mm("d_safe_m")
+        )
+    };
     format!(
         "[run] cell time {measured:.2} s (plan {predicted:.2} s, {:+.1} %); welds {} = {}, {} interrupted\n\
          [run] waits {}, {waited:.2} s in total; violations {}\n\
-         [run] smallest clearance: robot–robot {:.0} mm, gun–gun {:.0} mm (d_safe {:.0} mm); \
+         [run] smallest clearance: {pairs}; \
          arm and gun to the workpiece in air moves {:.1} mm (d_ws {:.0} mm)\n",
         100.0 * (measured - predicted) / predicted,
         welds.iter().map(u64::to_string).collect::<Vec<_>>().join(" + "),
@@ -454,9 +465,6 @@ pub fn human_summary(summary: &str) -> String {
         v["welds_interrupted"].as_u64().unwrap_or(0),
         v["waits"].as_u64().unwrap_or(0),
         v["violations"].as_u64().unwrap_or(0),
-        mm("min_robot_clearance_m"),
-        mm("min_gun_clearance_m"),
-        mm("d_safe_m"),
         mm("min_workpiece_clearance_m"),
         mm("d_ws_m"),
     )

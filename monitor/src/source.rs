@@ -8,6 +8,8 @@ use weldcell_transport::{IceResult, ZenohResult, ice, zen};
 use crate::MonitorError;
 
 /// One received sample, with the monitor's receipt time (Unix ns).
+// A status is 536 bytes, a pose 152: kept inline (a batch is one Vec), not boxed per sample.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug)]
 pub enum Msg {
     /// The coordinator's status.

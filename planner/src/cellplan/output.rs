@@ -173,13 +173,19 @@ fn many_summary(s: &mut String, cell: &Cell, plan: &CellPlan) {
                 .collect();
             let _ = writeln!(
                 s,
-                "predicted under the coordinator's safety core ({} candidates simulated, {} planned waits (gates) from the pairs' coordination diagrams): {}; violations {}, min robot–robot clearance {:.3} m, min gun–gun {:.3} m",
+                "predicted under the coordinator's safety core ({} candidates simulated, {} planned waits (gates) from the pairs' coordination diagrams): {}; violations {}{}",
                 plan.simulated,
                 plan.gates.len(),
                 per.join("; "),
                 p.violations,
-                p.min_robot_clearance,
-                p.min_gun_clearance
+                if plan.tours.len() > 1 {
+                    format!(
+                        ", min robot–robot clearance {:.3} m, min gun–gun {:.3} m",
+                        p.min_robot_clearance, p.min_gun_clearance
+                    )
+                } else {
+                    String::new()
+                }
             );
         }
         None => {
