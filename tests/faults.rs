@@ -21,6 +21,9 @@ mod oracle;
 #[path = "faults/s1_agent_killed.rs"]
 mod s1_agent_killed;
 
+#[path = "faults/s1c_agent_killed_three_robots.rs"]
+mod s1c_agent_killed_three_robots;
+
 #[path = "faults/s2_agent_frozen.rs"]
 mod s2_agent_frozen;
 

@@ -32,7 +32,7 @@ pub(crate) fn log_record(cell: &Cell, seq: u64, wall: u64, e: &CellEvent) -> Log
                 t,
                 robot: id(robot),
                 for_robot: id(for_robot),
-                clearance_m: clearance,
+                clearance_m: clearance.is_finite().then_some(clearance),
                 reason: reason.name().to_string(),
                 remaining_s: remaining.0,
                 other_remaining_s: remaining.1,

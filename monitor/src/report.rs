@@ -71,7 +71,9 @@ fn ev_of_record(r: &LogRecord) -> Ev {
     let (other, value) = match &r.event {
         LogEvent::Violation { other, distance_m, .. } => (other.clone(), *distance_m),
         LogEvent::ViolationEnd { other, min_distance_m, .. } => (other.clone(), *min_distance_m),
-        LogEvent::WaitStart { for_robot, clearance_m, .. } => (for_robot.clone(), *clearance_m),
+        LogEvent::WaitStart { for_robot, clearance_m, .. } => {
+            (for_robot.clone(), clearance_m.unwrap_or(f64::NAN))
+        }
         _ => (String::new(), f64::NAN),
     };
     Ev {

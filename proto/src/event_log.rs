@@ -50,8 +50,9 @@ pub enum LogEvent {
         /// The robot it waits for.
         #[serde(rename = "for")]
         for_robot: String,
-        /// Their clearance when the wait began (m).
-        clearance_m: f64,
+        /// Their clearance when the wait began (m); `null` where no clearance was known yet
+        /// (a planned wait before both robots reported).
+        clearance_m: Option<f64>,
         /// Why this robot yields: `closing`, `less_remaining`, `swap`, `planned` or `cycle`.
         reason: String,
         /// Its remaining planned work (s).
@@ -260,7 +261,7 @@ mod tests {
                 t: 1.0,
                 robot: r(),
                 for_robot: "r2".into(),
-                clearance_m: 0.3,
+                clearance_m: Some(0.3),
                 reason: "closing".into(),
                 remaining_s: 3.0,
                 other_remaining_s: 4.0,

@@ -67,16 +67,25 @@ pub struct Cell {
     pub coordinator: Option<Child>,
     pub agents: HashMap<String, Child>,
     pub plan: PathBuf,
+    /// The cell's `cell.toml` (`None`: the embedded default cell).
+    pub cell: Option<PathBuf>,
 }
 
 impl Cell {
     /// Plans the default cell (its own process) into a fresh directory.
     pub fn plan(name: &str) -> Cell {
+        Cell::plan_cell(name, None)
+    }
+
+    /// Plans `cell` (a `cell.toml`; `None`: the default cell) into a fresh directory; every
+    /// role of this cell is started on it.
+    pub fn plan_cell(name: &str, cell: Option<PathBuf>) -> Cell {
         let dir = tempfile::tempdir().unwrap();
         let plan = dir.path().join("plan.json");
         let st = Command::new(BIN)
             .args(["plan", "--out"])
             .arg(&plan)
+            .args(cell.iter())
             .env("WELDCELL_CACHE", cache())
             .stdout(Stdio::null())
             .stderr(Stdio::null())
@@ -89,6 +98,7 @@ impl Cell {
             coordinator: None,
             agents: HashMap::new(),
             plan,
+            cell,
         }
     }
 
@@ -107,6 +117,7 @@ impl Cell {
             .arg(self.path("summary.json"))
             .args(["--prefix", &self.prefix, "--time-scale", &SCALE.to_string()])
             .args(extra)
+            .args(self.cell.iter())
             .stdout(Stdio::null())
             .stderr(std::fs::File::create(self.path(&format!("coordinator.{n}.err"))).unwrap())
             .spawn()
@@ -123,6 +134,7 @@ impl Cell {
             .args(["--time-scale", &SCALE.to_string(), "--trace"])
             .arg(self.path(&format!("trace-{robot}.csv")))
             .args(extra)
+            .args(self.cell.iter())
             .stdout(Stdio::null())
             .stderr(std::fs::File::create(self.path(&format!("agent-{robot}.{n}.err"))).unwrap())
             .spawn()

@@ -86,12 +86,17 @@ impl Fk {
 /// The oracle: robot capsules from the true trajectories, distance by parry3d-f64.
 pub struct Oracle {
     fk: Vec<Fk>,
+    cell: &'static weldcell_model::Cell,
 }
 
 impl Oracle {
     pub fn new() -> Oracle {
+        Oracle::of(cell())
+    }
+
+    /// The oracle of a cell whose robots are all IRB 2400 (the default cell's URDF).
+    pub fn of(c: &'static weldcell_model::Cell) -> Oracle {
         let text = include_str!("../../cells/default/irb2400.urdf");
-        let c = cell();
         let fk = c
             .robots
             .iter()
@@ -100,12 +105,12 @@ impl Oracle {
                 Fk::from_urdf(text, &r.chain.base_link, &flange)
             })
             .collect();
-        Oracle { fk }
+        Oracle { fk, cell: c }
     }
 
     fn capsules(&self, r: usize, q: &[f64; 6]) -> Vec<parry3d_f64::shape::Capsule> {
         use parry3d_f64::math::Vector;
-        let robot = &cell().robots[r];
+        let robot = &self.cell.robots[r];
         let links = self.fk[r].links(&robot.chain.base_link, q);
         // Link index → link name: the chain's static structure (index 0 = base link).
         let name = |i: usize| {
@@ -133,8 +138,14 @@ impl Oracle {
     /// Smallest robot–robot distance (m) with r1 at `qa`, r2 at `qb`; negative (the deepest
     /// penetration) where capsules overlap.
     pub fn distance(&self, qa: &[f64; 6], qb: &[f64; 6]) -> f64 {
+        self.distance_of(0, qa, 1, qb)
+    }
+
+    /// Smallest distance (m) between robot `ra` at `qa` and robot `rb` at `qb` (signed as
+    /// [`Oracle::distance`]).
+    pub fn distance_of(&self, ra: usize, qa: &[f64; 6], rb: usize, qb: &[f64; 6]) -> f64 {
         use parry3d_f64::math::Pose;
-        let (a, b) = (self.capsules(0, qa), self.capsules(1, qb));
+        let (a, b) = (self.capsules(ra, qa), self.capsules(rb, qb));
         let mut d = f64::INFINITY;
         for x in &a {
             for y in &b {
@@ -157,18 +168,23 @@ impl Oracle {
     /// The distance over time: at every tick of either trace, each robot at its latest true
     /// configuration (wall clock, ns). Both traces must have started.
     pub fn timeline(&self, r1: &[Tick], r2: &[Tick]) -> Vec<(u64, f64)> {
-        let mut all: Vec<(u64, usize, [f64; 6])> = r1
-            .iter()
-            .map(|t| (t.wall_ns, 0, t.q))
-            .chain(r2.iter().map(|t| (t.wall_ns, 1, t.q)))
-            .collect();
+        self.pair_timeline((0, r1), (1, r2))
+    }
+
+    /// [`Oracle::timeline`] for robots `a.0` and `b.0` of the cell, on their traces.
+    pub fn pair_timeline(&self, a: (usize, &[Tick]), b: (usize, &[Tick])) -> Vec<(u64, f64)> {
+        let mut all: Vec<(u64, usize, [f64; 6])> =
+            a.1.iter()
+                .map(|t| (t.wall_ns, 0, t.q))
+                .chain(b.1.iter().map(|t| (t.wall_ns, 1, t.q)))
+                .collect();
         all.sort_by_key(|x| x.0);
         let mut latest: [Option<[f64; 6]>; 2] = [None, None];
         let mut out = Vec::new();
         for (w, r, q) in all {
             latest[r] = Some(q);
-            if let [Some(a), Some(b)] = latest {
-                out.push((w, self.distance(&a, &b)));
+            if let [Some(qa), Some(qb)] = latest {
+                out.push((w, self.distance_of(a.0, &qa, b.0, &qb)));
             }
         }
         out
