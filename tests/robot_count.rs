@@ -1,5 +1,5 @@
 //! Cells of another robot count than two, through the binary: one robot plans alone and runs
-//! its plan.
+//! its plan; the three-robot cell runs end to end; more robots than the limit are refused.
 
 use std::path::Path;
 use std::process::Command;
@@ -101,4 +101,40 @@ fn the_three_robot_cell_runs_end_to_end_with_every_weld_and_no_violation() {
     assert_eq!(summary["violations"], 0, "{summary}");
     assert_eq!(summary["welds_interrupted"], 0, "{summary}");
     assert_eq!(summary["agents_lost"], 0, "{summary}");
+}
+
+/// More robots than the status sample has slots: `plan` names the limit, exits 2 and writes no
+/// plan (the seven extra robots stand 5 m away and reach nothing; the cell itself loads).
+#[test]
+fn a_cell_of_nine_robots_is_refused_naming_the_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    write_cell(
+        dir.path(),
+        |t| {
+            let mut t = t.to_string();
+            for k in 0..7 {
+                let a = std::f64::consts::TAU * k as f64 / 7.0;
+                t.push_str(&format!(
+                    "\n[[robots]]\nid = \"x{k}\"\nurdf = \"irb2400.urdf\"\nbase = {{ xyz = [{:.3}, {:.3}, 0.0], rpy = [0.0, 0.0, 0.0] }}\ntool = \"gtaw\"\nhome_deg = [0.0, -20.0, 10.0, 0.0, 80.0, 0.0]\n",
+                    5.0 * a.cos(),
+                    5.0 * a.sin()
+                ));
+            }
+            t
+        },
+        str::to_string,
+    );
+    let plan = dir.path().join("plan.json");
+    let o = Command::new(BIN)
+        .args(["plan", "--out"])
+        .arg(&plan)
+        .arg("--cache")
+        .arg(dir.path().join("cache"))
+        .arg(dir.path().join("cell.toml"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("the cell has 9 robots; weldcell plans 1 to 8 robots per cell"), "{err}");
+    assert!(!plan.exists(), "a plan was written");
 }
