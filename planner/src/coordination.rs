@@ -383,6 +383,23 @@ pub struct Coordination {
     pub cell_time: f64,
 }
 
+/// Sorts `gates` by robot and point and merges the gates of one robot at the same point:
+/// they hold it until the last of them opens.
+pub fn merge_gates(gates: &mut Vec<Gate>) {
+    gates.sort_by(|a, b| {
+        (a.robot, a.at, a.until)
+            .partial_cmp(&(b.robot, b.at, b.until))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    gates.dedup_by(|later, kept| {
+        let same = later.robot == kept.robot && (later.at - kept.at).abs() < 1e-9;
+        if same {
+            kept.until = kept.until.max(later.until);
+        }
+        same
+    });
+}
+
 /// The gates of a two-robot plan file: its diagram's shortest schedule, each gate moved off
 /// weld dwells (a robot stands up to one lease and one stopping time past a gate's `at`, and
 /// a hold must not cut a weld: the robot welds first and waits after the dwell — later, not
@@ -417,19 +434,7 @@ pub fn coordinate(cell: &Cell, plan: &weldcell_proto::Plan) -> Option<Coordinati
             }
         }
     }
-    // Gates of one robot at the same point hold it until the last of them opens.
-    gates.sort_by(|a, b| {
-        (a.robot, a.at, a.until)
-            .partial_cmp(&(b.robot, b.at, b.until))
-            .unwrap_or(std::cmp::Ordering::Equal)
-    });
-    gates.dedup_by(|later, kept| {
-        let same = later.robot == kept.robot && (later.at - kept.at).abs() < 1e-9;
-        if same {
-            kept.until = kept.until.max(later.until);
-        }
-        same
-    });
+    merge_gates(&mut gates);
     Some(Coordination { gates, blocked_share: d.blocked_share(), cell_time: s.time })
 }
 

@@ -319,18 +319,7 @@ pub fn pair_gates(cell: &Cell, file: &weldcell_proto::Plan) -> Vec<weldcell_safe
             }
         }
     }
-    gates.sort_by(|x, y| {
-        (x.robot, x.at, x.until)
-            .partial_cmp(&(y.robot, y.at, y.until))
-            .unwrap_or(std::cmp::Ordering::Equal)
-    });
-    gates.dedup_by(|later, kept| {
-        let same = later.robot == kept.robot && (later.at - kept.at).abs() < 1e-9;
-        if same {
-            kept.until = kept.until.max(later.until);
-        }
-        same
-    });
+    crate::coordination::merge_gates(&mut gates);
     gates
 }
 
@@ -347,33 +336,12 @@ pub(super) fn plan_variants(
             (0..SEEDS_PER_SPLIT as u64).map(move |k| (vi, p.pso.seed.wrapping_add(k * 1_000_003)))
         })
         .collect();
-    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, jobs.len());
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let mut results: Vec<(usize, Outcome)> = std::thread::scope(|sc| {
-        let (jobs, next) = (&jobs, &next);
-        let handles: Vec<_> = (0..workers)
-            .map(|_| {
-                sc.spawn(move || {
-                    let mut done = Vec::new();
-                    loop {
-                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(&(vi, seed)) = jobs.get(i) else { break };
-                        done.push((i, run_variant(cell, costs, &variants[vi], p, seed)));
-                    }
-                    done
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().expect("an allocation variant's planning panicked"))
-            .collect()
-    });
-    results.sort_by_key(|(i, _)| *i);
+    let results =
+        super::in_parallel(&jobs, |&(vi, seed)| run_variant(cell, costs, &variants[vi], p, seed));
     let mut best: Option<CellPlan> = None;
     let mut last: Option<Failed> = None;
     let mut simulated = 0;
-    for ((vi, _), (_, (plan, unsafe_pred, sims))) in jobs.iter().zip(results) {
+    for ((vi, _), (plan, unsafe_pred, sims)) in jobs.iter().zip(results) {
         simulated += sims;
         if unsafe_pred.is_some() {
             last = unsafe_pred;

@@ -332,9 +332,6 @@ fn walk(conf: &Conflicts, orders: [&[usize]; 2]) -> Option<Walk> {
     Some(conf.walk([&a, &b]))
 }
 
-/// A split variant's best safe plan, its last unsafe one, and the simulations it ran.
-type VariantResult = (Option<CellPlan>, Option<CellPlan>, usize);
-
 /// Sequences and checks each split of `variants` (see the module doc) and keeps the fastest
 /// safe plan.
 fn plan_split(
@@ -500,32 +497,7 @@ fn plan_split(
             (0..SEEDS_PER_SPLIT as u64).map(move |k| (vi, p.pso.seed.wrapping_add(k * 1_000_003)))
         })
         .collect();
-    // As many workers as cores, each taking the next job: the jobs' results do not depend on
-    // which worker ran them, and at most one diagram per core is in memory at once.
-    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, jobs.len());
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let mut results: Vec<(usize, VariantResult)> = std::thread::scope(|sc| {
-        let (run_variant, variants, jobs, next) = (&run_variant, &variants, &jobs, &next);
-        let handles: Vec<_> = (0..workers)
-            .map(|_| {
-                sc.spawn(move || {
-                    let mut done = Vec::new();
-                    loop {
-                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(&(vi, seed)) = jobs.get(i) else { break };
-                        done.push((i, run_variant(&variants[vi], seed)));
-                    }
-                    done
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().expect("a split variant's planning panicked"))
-            .collect()
-    });
-    results.sort_by_key(|(i, _)| *i);
-    let results = results.into_iter().map(|(_, r)| r);
+    let results = in_parallel(&jobs, |&(vi, seed)| run_variant(&variants[vi], seed));
     let mut per_variant: Vec<Option<CellPlan>> = vec![None; variants.len()];
     for (&(vi, _), (plan, variant_last, sims)) in jobs.iter().zip(results) {
         simulated += sims;
@@ -576,6 +548,34 @@ fn plan_split(
             })
         }
     }
+}
+
+/// `f` of every job, in the jobs' order, run on as many workers as cores (each taking the next
+/// job): the results do not depend on which worker ran them, so a plan is the same on any
+/// number of cores, and at most one job's diagram per core is in memory at once.
+fn in_parallel<J: Sync, R: Send>(jobs: &[J], f: impl Fn(&J) -> R + Sync) -> Vec<R> {
+    let workers =
+        std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, jobs.len().max(1));
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut results: Vec<(usize, R)> = std::thread::scope(|sc| {
+        let (f, next) = (&f, &next);
+        let handles: Vec<_> = (0..workers)
+            .map(|_| {
+                sc.spawn(move || {
+                    let mut done = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        let Some(job) = jobs.get(i) else { break };
+                        done.push((i, f(job)));
+                    }
+                    done
+                })
+            })
+            .collect();
+        handles.into_iter().flat_map(|h| h.join().expect("a planning job panicked")).collect()
+    });
+    results.sort_by_key(|(i, _)| *i);
+    results.into_iter().map(|(_, r)| r).collect()
 }
 
 /// How many GC-PSO sequencings (seeds) the planner tries before giving up on a split whose
