@@ -23,7 +23,7 @@ import zlib
 
 import zenoh
 
-WIRE_VERSION = 3
+WIRE_VERSION = 4
 STATUS_BYTES, EVENT_BYTES = 536, 72
 EVENTS = {1: "violation", 2: "violation_end", 3: "wait_start", 4: "wait_end",
           5: "agent_lost", 6: "agent_joined", 7: "deadlock", 8: "weld_done",

@@ -38,6 +38,7 @@ pub(crate) fn pose_of(p: &PoseSample, bound: &SpeedBound) -> (MotionState, Pose)
         motion,
         v_plan: bound.at(p.progress),
         welds: p.welds_done,
+        plan_version: p.plan_version,
     };
     (state, pose)
 }

@@ -165,6 +165,7 @@ pub fn replay(
                 motion,
                 v_plan: bounds[k].at(done[k]),
                 welds: 0,
+                plan_version: core.plan_version(),
             };
             let t0 = Instant::now();
             let out =

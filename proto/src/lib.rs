@@ -7,6 +7,7 @@
 
 pub mod event_log;
 pub mod plan;
+pub mod replan;
 pub mod sample;
 pub mod status;
 pub mod wire;

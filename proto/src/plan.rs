@@ -121,6 +121,54 @@ pub struct Plan {
     /// given only the plan finds its cell; absent for the embedded default cell.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cell_path: Option<String>,
+    /// This plan's version within a run: 1 as planned before the run (absent in the file),
+    /// one more for each replan. Leases and poses carry the version they are for; a role
+    /// never moves a robot on a plan older than the one in force.
+    #[serde(default = "first_version", skip_serializing_if = "is_first_version")]
+    pub version: u32,
+    /// Robots out of the cell when this plan was made (lost or retired), frozen where they
+    /// were last seen: obstacles to everyone else. Their part of the plan is empty.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub frozen: Vec<FrozenRobot>,
+    /// Joints of the cell this plan does not weld, and why (a replan's: welded before it,
+    /// interrupted, or reached by no robot still working).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub left_out: Vec<LeftOut>,
+}
+
+fn first_version() -> u32 {
+    1
+}
+
+fn is_first_version(v: &u32) -> bool {
+    *v == 1
+}
+
+/// A robot out of the cell, frozen where it was last seen.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrozenRobot {
+    /// Robot id in the cell.
+    pub robot: String,
+    /// Its last known configuration (rad).
+    pub q: [f64; 6],
+    /// The fastest its capsules were moving at its last pose (m/s): the margin counts how far
+    /// it could have gone from there before it stood.
+    pub speed: f64,
+    /// Why it is out: `lost` (its agent died or fell silent) or `retired` (an operator).
+    pub why: String,
+}
+
+/// A joint a plan does not weld, and why.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LeftOut {
+    /// Weld-joint id.
+    pub joint: String,
+    /// `welded` (done under an earlier plan version), `interrupted` (cut mid-dwell when its
+    /// robot was lost: not redone), or `unreachable: …` (no robot still working reaches it,
+    /// with each one's reason).
+    pub reason: String,
 }
 
 /// What a plan file says about its cell, read without checking the plan against one.
@@ -226,6 +274,21 @@ impl Plan {
                 self.predicted_cell_time
             ));
         }
+        if self.version == 0 {
+            return bad("version 0: plan versions start at 1".to_string());
+        }
+        for (i, f) in self.frozen.iter().enumerate() {
+            if !f.q.iter().all(|x| x.is_finite()) || !f.speed.is_finite() || f.speed < 0.0 {
+                return bad(format!("frozen[{i}] ('{}'): non-finite number", f.robot));
+            }
+            match self.robots.iter().find(|r| r.robot == f.robot) {
+                Some(r) if r.tasks.is_empty() && r.end.is_empty() => {}
+                Some(_) => {
+                    return bad(format!("frozen robot '{}' has tasks in the plan", f.robot));
+                }
+                None => return bad(format!("frozen robot '{}' is not in the plan", f.robot)),
+            }
+        }
         for (i, r) in self.robots.iter().enumerate() {
             if self.robots[..i].iter().any(|o| o.robot == r.robot) {
                 return bad(format!("robot '{}' appears twice", r.robot));
@@ -325,6 +388,9 @@ mod tests {
             predicted_cell_time: 3.5,
             time_model: TimeModel::Limits,
             cell_path: None,
+            version: 1,
+            frozen: Vec::new(),
+            left_out: Vec::new(),
         }
     }
 

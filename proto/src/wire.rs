@@ -24,12 +24,14 @@
 //! | 128 | task index | u32 |
 //! | 132 | welds done | u32 |
 //! | 136 | state ([`MotionState`]) | u8 |
-//! | 137 | padding | u8 × 7 (zero) |
+//! | 137 | padding | u8 × 3 (zero) |
+//! | 140 | plan_version (the plan the agent follows; 1 before any replan) | u32 |
 //! | 144 | crc32 of bytes 0..144 | u32 |
 //! | 148 | padding | u32 (zero) |
 //!
 //! `LeaseSample`, 72 bytes: version u16 @0, kind (= 2) u16 @2, robot u32 @4, session u64 @8
-//! (the coordinator's), seq u64 @16, command u8 @24 (0 Go, 1 Hold, 2 Stop, 3 End), padding u8 × 7 @25,
+//! (the coordinator's), seq u64 @16, command u8 @24 (0 Go, 1 Hold, 2 Stop, 3 End), padding u8 × 3 @25,
+//! plan_version u32 @28 (the plan in force: an agent on an older one fetches it before it moves),
 //! duration_ns u64 @32, basis_t_ns u64 @40 (the `t_ns` of the agent's pose the decision was
 //! based on — a Go, or a Hold or Stop decided on that robot's own pose; 0: none), agent_session u64 @48 (the agent session addressed), speed f64 @56
 //! (fraction of the planned speed a `Go` allows, 0..=1), crc32 of bytes 0..64 u32 @64,
@@ -53,7 +55,7 @@ pub use crate::sample::Sample;
 use crate::sample::{Reader, Writer, inherent_sample_methods};
 
 /// Version of the wire samples.
-pub const WIRE_VERSION: u16 = 3;
+pub const WIRE_VERSION: u16 = 4;
 /// Encoded size of a [`PoseSample`].
 pub const POSE_BYTES: usize = 152;
 /// Encoded size of a [`LeaseSample`].
@@ -222,7 +224,9 @@ pub struct PoseSample {
     /// [`MotionState`] as u8.
     pub state: u8,
     /// Zero.
-    pub pad0: [u8; 7],
+    pub pad0: [u8; 3],
+    /// Version of the plan the agent follows (1 before any replan).
+    pub plan_version: u32,
     /// CRC-32 of the encoding before this field.
     pub crc: u32,
     /// Zero.
@@ -247,7 +251,9 @@ pub struct LeaseSample {
     /// 0 Go, 1 Hold, 2 Stop, 3 End (the cell is over: stop and exit).
     pub command: u8,
     /// Zero.
-    pub pad0: [u8; 7],
+    pub pad0: [u8; 3],
+    /// Version of the plan in force; an agent on an older plan holds until it has this one.
+    pub plan_version: u32,
     /// Go duration (ns, agent's clock).
     pub duration_ns: u64,
     /// `t_ns` of the pose this decision was based on (agent's clock); 0: none.
@@ -285,7 +291,7 @@ pub enum WireError {
 impl Sample for PoseSample {
     const BYTES: usize = POSE_BYTES;
     const KIND: u16 = 1;
-    const PADDING: &'static [(usize, usize)] = &[(137, 7)];
+    const PADDING: &'static [(usize, usize)] = &[(137, 3)];
 
     fn write(&self, w: &mut Writer) {
         w.u16(self.version);
@@ -303,6 +309,7 @@ impl Sample for PoseSample {
         w.u32(self.welds_done);
         w.u8(self.state);
         w.bytes(&self.pad0);
+        w.u32(self.plan_version);
         w.u32(self.crc);
         w.u32(self.pad1);
     }
@@ -324,6 +331,7 @@ impl Sample for PoseSample {
             welds_done: r.u32(),
             state: r.u8(),
             pad0: r.take(),
+            plan_version: r.u32(),
             crc: r.u32(),
             pad1: r.u32(),
         }
@@ -339,7 +347,7 @@ inherent_sample_methods!(PoseSample);
 impl Sample for LeaseSample {
     const BYTES: usize = LEASE_BYTES;
     const KIND: u16 = 2;
-    const PADDING: &'static [(usize, usize)] = &[(25, 7)];
+    const PADDING: &'static [(usize, usize)] = &[(25, 3)];
 
     fn write(&self, w: &mut Writer) {
         w.u16(self.version);
@@ -349,6 +357,7 @@ impl Sample for LeaseSample {
         w.u64(self.seq);
         w.u8(self.command);
         w.bytes(&self.pad0);
+        w.u32(self.plan_version);
         w.u64(self.duration_ns);
         w.u64(self.basis_t_ns);
         w.u64(self.agent_session);
@@ -366,6 +375,7 @@ impl Sample for LeaseSample {
             seq: r.u64(),
             command: r.u8(),
             pad0: r.take(),
+            plan_version: r.u32(),
             duration_ns: r.u64(),
             basis_t_ns: r.u64(),
             agent_session: r.u64(),

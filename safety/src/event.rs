@@ -37,6 +37,9 @@ pub struct Pose {
     pub v_plan: f64,
     /// Welds the agent reports done.
     pub welds: u32,
+    /// Version of the plan the agent follows: a robot on another plan than the core's is
+    /// held ([`crate::Core::new_plan`]), and its progress means nothing to the core.
+    pub plan_version: u32,
 }
 
 /// Input of the core.

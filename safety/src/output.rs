@@ -171,6 +171,8 @@ pub struct RobotView {
     pub joined: bool,
     /// Its poses stopped arriving.
     pub lost: bool,
+    /// Out of the cell, frozen where last seen.
+    pub frozen: bool,
     /// Stopped for good (deadlock).
     pub stopped: bool,
     /// The robot it waits for.

@@ -46,6 +46,9 @@ struct RobotState {
     workpiece: Option<f64>,
     /// The gate holding this robot now (index into the core's gates).
     gated: Option<usize>,
+    /// Out of the cell (lost or retired) and frozen where it was last seen: an obstacle to
+    /// every other robot, never sent a `Go` again ([`Core::freeze`]).
+    frozen: bool,
 }
 
 /// The core's state: per robot, its session, last poses, wait and loss status; counters.
@@ -120,6 +123,8 @@ pub struct Core {
     /// Per robot, its plan's timeline, if set: with three robots and more, a robot the speed
     /// and separation rule would hold still goes where its next lease's path stays clear.
     paths: Vec<Option<crate::timeline::Timeline>>,
+    /// Version of the plan in force ([`Core::new_plan`]).
+    plan_version: u32,
 }
 
 /// Poses sampled along a path's next lease and stopping time ([`Core::set_path`]).
@@ -140,6 +145,7 @@ impl Core {
             last_progress: vec![None; n],
             interrupted: 0,
             paths: vec![None; n],
+            plan_version: 1,
             posed: vec![PosedRobot::default(); n],
             prev_posed: vec![PosedRobot::default(); n],
             links: Vec::new(),
@@ -196,6 +202,73 @@ impl Core {
         }
     }
 
+    /// A plan of version `version` is in force from now on (a replan): its gates replace the
+    /// old ones, and the weld accounting starts afresh on the new timelines (set each robot's
+    /// with [`Core::set_weld_dwells`] and [`Core::set_path`] next). A robot whose agent still
+    /// reports an older version is held until it reports this one: no robot moves on a plan
+    /// that is no longer in force. Welds done, violations and every counter carry on.
+    pub fn new_plan(&mut self, version: u32, gates: Vec<Gate>) {
+        self.plan_version = version;
+        self.set_gates(gates);
+        for (r, s) in self.robots.iter_mut().enumerate() {
+            self.last_progress[r] = None;
+            self.paths[r] = None;
+            self.dwells[r].clear();
+            s.gated = None;
+            s.stalled_since = None;
+        }
+        self.swaps.iter_mut().for_each(|x| *x = 0);
+    }
+
+    /// Version of the plan in force.
+    pub fn plan_version(&self) -> u32 {
+        self.plan_version
+    }
+
+    /// Robot `r` is out of the cell from now on, frozen at `q` (its last known
+    /// configuration), where its capsules were moving at up to `speed` (m/s): every other
+    /// robot keeps the margin for that speed plus the hysteresis from it, as from a robot
+    /// that fell silent, for the rest of the run; it gets `Stop`. A core that never heard
+    /// from the robot (the planner's simulation of a replan) takes `q` as its pose at `now`.
+    pub fn freeze(&mut self, cell: &Cell, r: usize, q: Joints, speed: f64, now: f64) {
+        let s = &mut self.robots[r];
+        s.frozen = true;
+        s.lost = true;
+        s.speed = s.speed.max(speed);
+        if s.last.is_none() {
+            s.last = Some((
+                now,
+                Pose {
+                    session: 0,
+                    seq: 0,
+                    t: now,
+                    q,
+                    remaining: 0.0,
+                    progress: 0.0,
+                    motion: Motion::Idle,
+                    v_plan: 0.0,
+                    welds: 0,
+                    plan_version: self.plan_version,
+                },
+            ));
+        }
+        if self.posed_q[r] != Some(q) {
+            cell.robots[r].pose_capsules(&q, &mut self.links, &mut self.posed[r]);
+            self.prev_posed[r].clone_from(&self.posed[r]);
+            self.posed_q[r] = Some(q);
+        }
+    }
+
+    /// Whether robot `r` is out of the cell ([`Core::freeze`]).
+    pub fn is_frozen(&self, r: usize) -> bool {
+        self.robots[r].frozen
+    }
+
+    /// Whether robot `r`'s last pose is on the plan in force.
+    fn on_plan(&self, r: usize) -> bool {
+        self.robots[r].last.is_some_and(|(_, p)| p.plan_version == self.plan_version)
+    }
+
     /// Whether `mover`'s path over the next lease and stopping time stays clear of `other`
     /// as it stands (see [`Core::set_path`]).
     fn path_clear(&self, cell: &Cell, mover: usize, other: usize) -> bool {
@@ -203,6 +276,9 @@ impl Core {
         else {
             return false;
         };
+        if !self.on_plan(mover) {
+            return false;
+        }
         if self.posed[other].caps.is_empty() {
             return false;
         }
@@ -245,6 +321,7 @@ impl Core {
         RobotView {
             joined: s.session.is_some(),
             lost: s.lost,
+            frozen: s.frozen,
             stopped: s.stopped,
             waiting_for: s.waiting_for,
             lease: s.last_lease,

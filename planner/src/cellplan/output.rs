@@ -56,6 +56,9 @@ pub fn plan_file(cell: &Cell, costs: &CostModel, plan: &CellPlan) -> Plan {
         predicted_cell_time: plan.cell_time,
         time_model: costs.time_model,
         cell_path: None,
+        version: 1,
+        frozen: Vec::new(),
+        left_out: Vec::new(),
     }
 }
 

@@ -29,11 +29,16 @@ impl Core {
         pose: &crate::event::Pose,
         now: f64,
         cut_by_end: bool,
+        plan_version: u32,
         out: &mut Output,
     ) {
         if pose.welds > s.welds {
             s.welds = pose.welds;
             out.events.push(CellEvent::WeldDone { robot, welds: pose.welds, t: now });
+        }
+        if pose.plan_version != plan_version {
+            // Progress on another plan's timeline says nothing about this plan's dwells.
+            return;
         }
         if let Some((p0, w0, s0)) = *last_progress {
             const EPS: f64 = 1e-6;
@@ -73,6 +78,7 @@ impl Core {
             pose,
             now,
             true,
+            self.plan_version,
             &mut out,
         );
         out
@@ -97,7 +103,12 @@ impl Core {
                 }
                 let s = &mut self.robots[robot];
                 // Weld progress survives a new session (a restarted agent, a recovered log).
-                *s = RobotState { session: Some(session), welds: s.welds, ..RobotState::default() };
+                *s = RobotState {
+                    session: Some(session),
+                    welds: s.welds,
+                    frozen: s.frozen,
+                    ..RobotState::default()
+                };
                 out.events.push(CellEvent::AgentJoined { robot, t: now });
             }
             Event::Pose { robot, pose } => {
@@ -183,6 +194,7 @@ impl Core {
                     &pose,
                     now,
                     false,
+                    self.plan_version,
                     &mut out,
                 );
                 let robot_ref = &cell.robots[robot];
@@ -261,7 +273,10 @@ impl Core {
         let n = self.robots.len();
         let mut held: Vec<Option<usize>> = vec![None; n];
         let ahead = self.cfg.latency.max(self.cfg.lease) + self.cfg.stop_time;
-        let progress = |s: &RobotState| s.last.map(|(_, p)| p.progress);
+        let version = self.plan_version;
+        let progress = |s: &RobotState| {
+            s.last.filter(|(_, p)| p.plan_version == version).map(|(_, p)| p.progress)
+        };
         for g in 0..self.gates.len() {
             let Gate { robot, at, other, until } = self.gates[g];
             if self.gate_done[g] || robot >= n || other >= n || held[robot].is_some() {
@@ -348,8 +363,15 @@ impl Core {
         out: &mut Output,
     ) {
         let n = self.robots.len();
-        let mut allowed: Vec<bool> =
-            (0..n).map(|r| self.fresh(r, now) && !self.robots[r].stopped && !self.paused).collect();
+        let mut allowed: Vec<bool> = (0..n)
+            .map(|r| {
+                self.fresh(r, now)
+                    && !self.robots[r].stopped
+                    && !self.robots[r].frozen
+                    && !self.paused
+                    && self.on_plan(r)
+            })
+            .collect();
         let gated = self.judge_gates(now, out);
         for (r, g) in gated.iter().enumerate() {
             if *g {
@@ -402,6 +424,32 @@ impl Core {
                     }
                 };
                 let d = c.robot.distance;
+                let (frozen_a, frozen_b) = (self.robots[a].frozen, self.robots[b].frozen);
+                if frozen_a && frozen_b {
+                    continue;
+                }
+                if frozen_a || frozen_b {
+                    // Out of the cell, frozen where last seen: the other keeps the margin for
+                    // the speed the frozen robot had (how far it could have gone before it
+                    // stood) and its own, plus the hysteresis; measured and judged as any pair.
+                    let other = if frozen_a { b } else { a };
+                    let margin = self.cfg.margin(self.robots[a].speed, self.robots[b].speed);
+                    if self.fresh(other, now) {
+                        self.min_robot_clearance = self.min_robot_clearance.min(d);
+                        self.min_gun_clearance = self.min_gun_clearance.min(c.gun.distance);
+                        self.judge((a, Some(b)), d, self.cfg.d_safe, now, out);
+                        if d < now_c.robot_clearance {
+                            now_c =
+                                Now { robot_clearance: d, gun_clearance: c.gun.distance, margin };
+                        }
+                    }
+                    // Standing within it, a robot may still go where its path keeps clear.
+                    let frozen = if frozen_a { a } else { b };
+                    if d < margin + self.cfg.hysteresis && !self.path_clear(cell, other, frozen) {
+                        allowed[other] = false;
+                    }
+                    continue;
+                }
                 if !self.fresh(a, now) || !self.fresh(b, now) {
                     // A lost or untrusted robot's position is unknown: whoever could meet it
                     // holds. A robot only late (silent past the deadline, not yet lost) obeys
@@ -610,7 +658,7 @@ impl Core {
             if self.robots[r].session.is_none() {
                 continue;
             }
-            let lease = if self.robots[r].stopped || self.robots[r].lost {
+            let lease = if self.robots[r].stopped || self.robots[r].lost || self.robots[r].frozen {
                 Lease::Stop
             } else if *ok && let Some((_, p)) = self.robots[r].last {
                 let f = speed[r].clamp(MIN_SPEED, 1.0);

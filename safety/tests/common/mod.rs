@@ -27,6 +27,7 @@ pub fn pose(session: u64, seq: u64, q: Joints, remaining: f64, progress: f64) ->
         motion: Motion::Idle,
         v_plan: 0.0,
         welds: 0,
+        plan_version: 1,
     }
 }
 
