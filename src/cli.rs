@@ -190,6 +190,11 @@ pub struct RunArgs {
     /// are refused (and counted), and a non-loopback --listen needs --tls.
     #[arg(long)]
     pub allow_unauthenticated_control: bool,
+    /// When a robot is lost: `replan` (default: it is frozen where last seen and its
+    /// remaining welds go to the robots still working) or `hold` (the robots that could meet
+    /// it hold; the cell ends as a failure).
+    #[arg(long, default_value = "replan")]
+    pub on_loss: OnLoss,
 }
 
 /// Arguments of `weldcell bench-echo`.
@@ -308,6 +313,23 @@ pub struct CoordinatorArgs {
     /// Not with --realtime (a real-time loop that never blocks).
     #[arg(long, conflicts_with = "realtime")]
     pub busy_poll: bool,
+    /// When a robot is lost: `hold` (the robots that could meet it hold until its agent is
+    /// back) or `replan` (it is frozen where last seen and the rest of the welds are replanned
+    /// onto the robots still working, by `weldcell replan` as a process of its own).
+    #[arg(long, default_value = "hold")]
+    pub on_loss: OnLoss,
+    /// The planner's move-store directory for a replan (as `plan --cache`).
+    #[arg(long, value_name = "DIR")]
+    pub cache: Option<PathBuf>,
+}
+
+/// What the coordinator does when a robot is lost.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum OnLoss {
+    /// Hold whoever could meet the lost robot until its agent is back.
+    Hold,
+    /// Freeze it where last seen and replan the remaining welds onto the others.
+    Replan,
 }
 
 /// Arguments of `weldcell agent`.

@@ -54,6 +54,9 @@ pub struct LaunchArgs {
     pub busy_poll: bool,
     /// Operator commands over Zenoh without TLS are accepted (`--allow-unauthenticated-control`).
     pub allow_unauthenticated_control: bool,
+    /// A lost robot is frozen and the rest replanned (`--on-loss replan`): an agent that dies
+    /// does not end the cell.
+    pub replan: bool,
 }
 
 /// How long (ms, wall) the launcher lets the cell run on after a child failed, before it ends
@@ -204,6 +207,12 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     if args.busy_poll {
         coord_cmd.arg("--busy-poll");
     }
+    if args.replan {
+        coord_cmd.args(["--on-loss", "replan"]);
+        if let Some(c) = &args.cache {
+            coord_cmd.arg("--cache").arg(c);
+        }
+    }
     let coord = coord_cmd
         .args(["--plan"])
         .arg(&plan)
@@ -322,7 +331,10 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
                 }
             }
         }
-        if !failed.is_empty() && !interrupted && end_at.is_none() {
+        // With replanning, a robot whose agent died is the coordinator's to handle (frozen,
+        // the rest replanned): only another role's failure ends the cell.
+        let agents_only = |f: &[(String, String)]| f.iter().all(|(n, _)| n.starts_with("agent "));
+        if !failed.is_empty() && !interrupted && end_at.is_none() && !(args.replan && agents_only(&failed)) {
             // An agent (or another role) died: the coordinator judges its silence within its
             // deadline, logs `agent_lost` and holds whoever could meet the lost robot; then the
             // cell is ended as Ctrl-C ends it — SIGTERM to what still runs: the coordinator
@@ -372,7 +384,20 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         );
         return Ok(ExitCode::from(130));
     }
-    if !failed.is_empty() {
+    // Agents failed, the coordinator replanned their robots' welds and finished the cell.
+    let recovered = args.replan
+        && !failed.is_empty()
+        && failed.iter().all(|(n, _)| n.starts_with("agent "))
+        && std::fs::read(&summary)
+            .ok()
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+            .and_then(|v| v["replans"].as_array().map(|a| !a.is_empty()))
+            .unwrap_or(false);
+    if recovered {
+        for (n, s) in &failed {
+            tracing::warn!("[run] {n} failed ({s}): its robot was frozen and the rest of the welds replanned");
+        }
+    } else if !failed.is_empty() {
         for (n, s) in &failed {
             tracing::error!("[run] {n} failed: {s}");
         }
@@ -467,7 +492,27 @@ pub fn human_summary(summary: &str) -> String {
         v["violations"].as_u64().unwrap_or(0),
         mm("min_workpiece_clearance_m"),
         mm("d_ws_m"),
-    )
+    ) + &replans(&v)
+}
+
+/// The summary's replans and welds not done, a line each (nothing without replans).
+fn replans(v: &serde_json::Value) -> String {
+    let mut s = String::new();
+    for r in v["replans"].as_array().into_iter().flatten() {
+        s += &format!(
+            "[run] replan to plan version {}: {} — in force {:.2} s later (planner {:.2} s); welds now {}\n",
+            r["version"],
+            r["reason"].as_str().unwrap_or("?"),
+            r["took_s"].as_f64().unwrap_or(f64::NAN),
+            r["planner_s"].as_f64().unwrap_or(f64::NAN),
+            r["welds"]
+        );
+    }
+    let not_done = v["welds_not_done"].as_array().map_or(0, Vec::len);
+    if not_done > 0 {
+        s += &format!("[run] {not_done} weld(s) not done (welds_not_done in the summary)\n");
+    }
+    s
 }
 
 /// The launcher's live view: the coordinator's status over iceoryx2, drawn as one line per

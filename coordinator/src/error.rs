@@ -52,6 +52,9 @@ pub enum CoordinatorError {
         /// The line and what the parser said.
         error: weldcell_proto::event_log::LogError,
     },
+    /// A robot went out and no plan of the next version came: every robot held, the cell ended.
+    #[error("replan failed: {0}; every robot was held and the cell ended")]
+    Replan(String),
     /// No robot made progress for the stall timeout.
     #[error("no robot made progress for {seconds:.1} s ({state})")]
     Stalled {

@@ -5,12 +5,14 @@
 //! - [`operator`]: `weldcell pause | resume | stop`, the operator's client.
 
 pub mod operator;
+pub mod replan;
 pub mod run;
 
 mod adapt;
 mod error;
 mod event_log;
 mod outbox;
+mod zen_side;
 pub mod summary;
 
 pub use error::{CoordinatorError, OperatorError};

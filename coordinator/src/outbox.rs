@@ -45,6 +45,8 @@ pub(crate) struct Outbox<'a> {
     pub(crate) leases_sent: u64,
     pub(crate) status_seq: u64,
     pub(crate) last_status: Option<Instant>,
+    /// Version of the plan in force, named in every lease.
+    pub(crate) plan_version: u32,
 }
 
 pub(crate) struct ZenOut {
@@ -99,6 +101,7 @@ impl Outbox<'_> {
                 basis_t_ns,
                 agent_session: self.sessions[k].unwrap_or(0),
                 speed,
+                plan_version: self.plan_version,
                 ..Default::default()
             }
             .sealed();
@@ -113,6 +116,21 @@ impl Outbox<'_> {
             self.leases_sent += 1;
         }
         Ok(())
+    }
+
+    /// Writes one record to the event log and flushes it (events the core does not raise:
+    /// a robot out, a replan).
+    pub(crate) fn log(&mut self, event: weldcell_proto::event_log::LogEvent) -> Result<(), CoordinatorError> {
+        self.event_seq += 1;
+        let record = weldcell_proto::event_log::LogRecord {
+            event,
+            seq: self.event_seq,
+            wall_ns: weldcell_proto::status::wall_ns(),
+        };
+        tracing::info!("[coordinator] {}", serde_json::to_string(&record).unwrap_or_default());
+        crate::event_log::write_record(&mut self.log, &record)
+            .and_then(|_| std::io::Write::flush(&mut self.log))
+            .map_err(CoordinatorError::log_io(self.log_path))
     }
 
     pub(crate) fn publish_event(&mut self, s: EventSample) -> Result<(), CoordinatorError> {

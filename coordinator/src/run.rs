@@ -17,7 +17,7 @@ use weldcell_model::stats::percentile;
 use weldcell_proto::plan::Plan;
 use weldcell_proto::status::{ENDED, EventKind, EventSample, INTERRUPTED, NONE, wall_ns};
 use weldcell_proto::wire::{MotionState, OperatorSample, PoseSample, WireError};
-use weldcell_transport::{IceError, IceResult, ZenohResult, ice};
+use weldcell_transport::{IceError, IceResult, ice};
 
 use weldcell_safety::timeline::{SPEED_HORIZON, SPEED_STEP};
 use weldcell_safety::{SpeedBound, Timeline};
@@ -29,7 +29,9 @@ use crate::adapt::pose_of;
 pub use crate::adapt::refuse_listen;
 use crate::event_log::*;
 use crate::outbox::*;
+use crate::replan::{Replanner, Step};
 use crate::summary::RunSummary;
+use crate::zen_side::ZenIn;
 use weldcell_proto::event_log::{LogEvent, LogRecord};
 
 /// The deadline tick: the loop's longest wait for a pose before it judges silence.
@@ -72,6 +74,9 @@ pub struct CoordArgs {
     /// refused, and so is `listen` on an address other hosts can reach, unless this is set: it
     /// lets anyone who reaches the endpoint pause, resume and stop the cell.
     pub allow_unauthenticated_control: bool,
+    /// Replan when a robot is lost (`crate::replan`); without, the robots that could meet it
+    /// hold until its agent is back.
+    pub replan: Option<crate::replan::ReplanSetup>,
 }
 
 /// Runs the coordinator until every robot of the plan reports done.
@@ -100,108 +105,12 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
     // user accepted anyone's.
     let zenoh_control = args.tls.is_some() || args.allow_unauthenticated_control;
     let mut refused_ops = 0u64;
+    let plan_offer = std::sync::Arc::new(std::sync::Mutex::new(plan.encode()));
     let (zen_in, zen_out) = if args.listen.is_empty() {
         (None, None)
     } else {
-        use zenoh::Wait;
-        let cfg = match &args.tls {
-            None => weldcell_transport::zen::config(&args.listen, &[]),
-            Some(dir) => weldcell_transport::zen::Tls::new(dir, "coordinator").and_then(|t| {
-                let ids: Vec<(usize, String)> =
-                    robots.iter().map(|&r| (r, cell.robots[r].id.clone())).collect();
-                let acl = weldcell_transport::zen::access_control(&cell.name, &ids);
-                weldcell_transport::zen::secure_config(&args.listen, &[], Some(&t), Some(acl))
-            }),
-        }
-        .map_err(CoordinatorError::Config)?;
-        let session = zenoh::open(cfg).wait().zenoh("zenoh session")?;
-        // A remote pose wakes the pass as a local one does: the subscriber's callback hands the
-        // sample over and pokes the waker, a thread whose own iceoryx2 node notifies the
-        // coordinator's wake-up event (iceoryx2 ports stay in the thread that made them), so
-        // the pass runs on arrival instead of at the next 1 ms tick.
-        // Bounded: a flood of remote samples is dropped here (the robot then goes stale and
-        // holds), never an unbounded queue in the coordinator.
-        let (pose_tx, pose_rx) = std::sync::mpsc::sync_channel::<zenoh::sample::Sample>(1 << 14);
-        let (poke, poked) = std::sync::mpsc::sync_channel::<()>(1);
-        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let stop_w = stop.clone();
-        let waker = {
-            let (prefix, name) = (args.prefix.clone(), cell.name.clone());
-            let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), IceError>>();
-            let spawned = std::thread::Builder::new().name("zenoh-waker".into()).spawn(move || {
-                let made = ice::node("coordinator-waker", &prefix).and_then(|n| {
-                    let f = ice::wake_service(&n, &name)?;
-                    let notifier = f.notifier_builder().create().ice("waker notifier")?;
-                    Ok((n, f, notifier))
-                });
-                let (_node, _factory, notifier) = match made {
-                    Ok(x) => {
-                        let _ = ready_tx.send(Ok(()));
-                        x
-                    }
-                    Err(e) => {
-                        let _ = ready_tx.send(Err(e));
-                        return;
-                    }
-                };
-                // Ends when told (or when the subscriber's callback is gone).
-                while !stop_w.load(std::sync::atomic::Ordering::Relaxed) {
-                    match poked.recv_timeout(Duration::from_millis(50)) {
-                        Ok(()) => {
-                            let _ = notifier.notify();
-                        }
-                        Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
-                        Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
-                    }
-                }
-            });
-            let h = spawned.map_err(CoordinatorError::WakerSpawn)?;
-            ready_rx
-                .recv()
-                .map_err(|_| CoordinatorError::WakerEnded)?
-                .map_err(CoordinatorError::Waker)?;
-            h
-        };
-        let poses = session
-            .declare_subscriber(format!("weldcell/{}/robot/*/pose", cell.name))
-            .callback(move |s| {
-                if pose_tx.try_send(s).is_ok() {
-                    let _ = poke.try_send(());
-                }
-            })
-            .wait()
-            .zenoh("zenoh subscriber")?;
-        let poses = (poses, pose_rx, Waker { stop, thread: Some(waker) });
-        let publisher =
-            |key: String| session.declare_publisher(key).wait().zenoh("zenoh publisher");
-        let mut leases = Vec::new();
-        for &r in &robots {
-            leases.push(publisher(weldcell_transport::zen::command_key(&cell.name, r))?);
-        }
-        let out = ZenOut {
-            leases,
-            events: publisher(weldcell_transport::zen::event_key(&cell.name))?,
-            status: publisher(weldcell_transport::zen::status_key(&cell.name))?,
-        };
-        let token = session
-            .liveliness()
-            .declare_token(weldcell_transport::zen::alive_key(&cell.name, "coordinator", "0"))
-            .wait()
-            .zenoh("zenoh liveliness")?;
-        let ops = session
-            .declare_subscriber(weldcell_transport::zen::operator_key(&cell.name))
-            .wait()
-            .zenoh("zenoh subscriber")?;
-        // The plan, for remote agents started without a plan file.
-        let plan_bytes = plan.encode();
-        let plan_queryable = session
-            .declare_queryable(weldcell_transport::zen::plan_key(&cell.name))
-            .callback(move |q| {
-                let _ = q.reply(q.key_expr().clone(), plan_bytes.clone()).wait();
-            })
-            .wait()
-            .zenoh("zenoh queryable")?;
-        (Some((session, poses, (token, plan_queryable), ops)), Some(out))
+        let (i, o) = crate::zen_side::open(cell, &robots, args, plan_offer.clone())?;
+        (Some(i), Some(o))
     };
     // A restarted coordinator recovers from its log: the event numbering goes on, and welds
     // logged done stay done.
@@ -245,6 +154,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
         leases_sent: 0,
         status_seq: 0,
         last_status: None,
+        plan_version: plan.version,
     };
     // Leases, deadlines and the latency term are in cell time; the machine's scheduling delays
     // are in wall time, so at a time scale s they grow s-fold in cell time: floors in wall time.
@@ -260,7 +170,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
         core.set_path(r, line);
     }
     // Each robot's planned speed ahead, looked up by the progress it reports.
-    let bounds: Vec<SpeedBound> = plan
+    let mut bounds: Vec<SpeedBound> = plan
         .robots
         .iter()
         .zip(&robots)
@@ -269,7 +179,15 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
             SpeedBound::new(cell, r, &line, SPEED_STEP, SPEED_HORIZON)
         })
         .collect();
-    let tasks: Vec<u32> = plan.robots.iter().map(|rp| rp.tasks.len() as u32).collect();
+    let mut tasks: Vec<u32> = plan.robots.iter().map(|rp| rp.tasks.len() as u32).collect();
+    let mut replanner = args.replan.clone().map(|s| Replanner::new(s, plan.version));
+    let plan_pub = match &replanner {
+        Some(_) => Some(ice::plan_publisher(&node, &cell.name, 1 << 20)?),
+        None => None,
+    };
+    let mut left_out: Vec<(String, String)> = Vec::new();
+    // The plan version of each robot's last pose.
+    let mut versions = vec![plan.version; robots.len()];
     let start = Instant::now();
     let clock = || start.elapsed().as_secs_f64() * args.time_scale;
     let mut last_state = vec![MotionState::Idle; robots.len()];
@@ -357,7 +275,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
                 batch.push((k, false, p.verify().map(|_| p)));
             }
         }
-        if let Some((_, (_, zsub, _), _, _)) = &zen_in {
+        if let Some(ZenIn { poses_rx: zsub, .. }) = &zen_in {
             for _ in 0..MAX_SAMPLES_PER_PASS * robots.len() {
                 let Ok(s) = zsub.try_recv() else {
                     break;
@@ -405,6 +323,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
             }
             let (state, pose) = pose_of(&p, &bounds[k]);
             last_state[k] = state;
+            versions[k] = p.plan_version;
             counters.done[k] = state == MotionState::Done;
             welds[k] = p.welds_done;
             // A pose that moved: the core computes its geometry (else it reuses the last).
@@ -444,7 +363,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
                 Err(_) => counters.corrupt += 1,
             }
         }
-        if let Some((_, _, _, zops)) = &zen_in {
+        if let Some(ZenIn { ops: zops, .. }) = &zen_in {
             while let Ok(Some(s)) = zops.try_recv() {
                 match OperatorSample::decode(&s.payload().to_bytes()) {
                     Ok(o) if zenoh_control => ops.push(o),
@@ -485,12 +404,64 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
             events |= !out.events.is_empty();
             outbox.apply(out, core.violations, None)?;
         }
+        if let Some(rp) = replanner.as_mut() {
+            for (r, q, version) in rp.robots_out(cell, &mut core, &robots, now) {
+                outbox.plan_version = version;
+                let why = "lost".to_string();
+                outbox.log(LogEvent::RobotOut { t: now, robot: cell.robots[r].id.clone(), why, q, version })?;
+                events = true;
+            }
+            match rp.poll(cell, &core, &robots, &last_state) {
+                Step::Nothing => {}
+                Step::Plan(new, bytes, record) => {
+                    core.new_plan(new.version, weldcell_safety::gates::gates_of_plan(cell, &new, &robots));
+                    bounds.clear();
+                    for (rp, &r) in new.robots.iter().zip(&robots) {
+                        let line = Timeline::new(cell, r, rp, new.time_model);
+                        bounds.push(SpeedBound::new(cell, r, &line, SPEED_STEP, SPEED_HORIZON));
+                        core.set_weld_dwells(r, line.weld_dwells());
+                        core.set_path(r, line);
+                    }
+                    tasks = new.robots.iter().map(|rp| rp.tasks.len() as u32).collect();
+                    left_out = new.left_out.iter().map(|l| (l.joint.clone(), l.reason.clone())).collect();
+                    if let Some(p) = &plan_pub {
+                        ice::publish_plan(p, &bytes)?;
+                    }
+                    if let Ok(mut offer) = plan_offer.lock() {
+                        *offer = bytes;
+                    }
+                    outbox.log(LogEvent::Replanned {
+                        t: now,
+                        version: new.version,
+                        reason: record.reason,
+                        took_s: record.took_s,
+                        welds: record.welds.into_iter().collect(),
+                        left_out: left_out.clone(),
+                    })?;
+                    events = true;
+                }
+                Step::Failed(why) => {
+                    let version = core.plan_version();
+                    outbox.log(LogEvent::ReplanFailed { t: now, version, why: why.clone() })?;
+                    failure = Some(CoordinatorError::Replan(why));
+                    break;
+                }
+            }
+            if rp.busy() {
+                // Every robot held by design while the plan is made: not a stall.
+                last_progress.0 = Instant::now();
+            }
+        }
         outbox.status(&core, &counters, &tasks, now, 0, events)?;
         if core.operator_stopped() {
             // Every robot got Stop in this pass; the cell ends below (End to every agent).
             break;
         }
-        if last_state.iter().all(|s| *s == MotionState::Done) {
+        // Done: every robot still in the cell reports done on the plan in force.
+        let done = robots.iter().zip(&last_state).zip(&versions).all(|((&r, s), v)| {
+            core.is_frozen(r) || (*s == MotionState::Done && *v == core.plan_version())
+        });
+        if done && !replanner.as_ref().is_some_and(|rp| rp.busy()) {
             finished_at = Some(now);
             break;
         }
@@ -542,7 +513,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
                 }
             }
         }
-        if let Some((_, (_, zsub, _), _, _)) = &zen_in {
+        if let Some(ZenIn { poses_rx: zsub, .. }) = &zen_in {
             while let Ok(s) = zsub.try_recv() {
                 let keyed =
                     weldcell_transport::zen::robot_of_pose_key(&pose_prefix, s.key_expr().as_str());
@@ -632,6 +603,8 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
         step_moved_ns: p50_p99(step_moved_ns),
         lease_moved_ns: p50_p99(lease_moved_ns),
         cpu_s: own_cpu_seconds(),
+        replans: replanner.map(|rp| rp.records).unwrap_or_default(),
+        left_out,
     })
 }
 

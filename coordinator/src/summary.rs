@@ -63,6 +63,11 @@ pub struct RunSummary {
     pub lease_moved_ns: (u64, u64),
     /// CPU time of the coordinator process (s, user + system, every thread).
     pub cpu_s: f64,
+    /// The replans of the run, in order.
+    pub replans: Vec<crate::replan::ReplanRecord>,
+    /// The joints the plan in force at the end leaves out, with the reasons (none before any
+    /// replan): with every robot that ended done, these are the welds not done.
+    pub left_out: Vec<(String, String)>,
 }
 
 impl RunSummary {
@@ -102,6 +107,17 @@ impl RunSummary {
             "lease_moved_ns_p50": self.lease_moved_ns.0,
             "lease_moved_ns_p99": self.lease_moved_ns.1,
             "coordinator_cpu_s": self.cpu_s,
+            "replans": self.replans.iter().map(|r| serde_json::json!({
+                "version": r.version,
+                "reason": r.reason,
+                "at_s": r.at,
+                "took_s": r.took_s,
+                "planner_s": r.planner_s,
+                "welds": r.welds.iter().cloned().collect::<std::collections::BTreeMap<_, _>>(),
+            })).collect::<Vec<_>>(),
+            "welds_not_done": self.left_out.iter().filter(|(_, why)| why != "welded").map(|(j, why)| serde_json::json!({
+                "joint": j, "reason": why,
+            })).collect::<Vec<_>>(),
         });
         v.to_string()
     }

@@ -131,6 +131,44 @@ pub enum LogEvent {
         /// Welds done, by robot id, as the log had them.
         welds: BTreeMap<String, u32>,
     },
+    /// A robot is out of the cell: frozen where it was last seen, every robot held, a plan
+    /// of the next version asked for.
+    RobotOut {
+        /// Cell time (s).
+        t: f64,
+        /// The robot.
+        robot: String,
+        /// `lost` or `retired`.
+        why: String,
+        /// Its last known configuration (rad).
+        q: [f64; 6],
+        /// The plan version asked for.
+        version: u32,
+    },
+    /// A plan of a new version is in force (handed to the agents).
+    Replanned {
+        /// Cell time (s).
+        t: f64,
+        /// The new version.
+        version: u32,
+        /// Why it was asked for.
+        reason: String,
+        /// From the robot going out to the plan in force (s of cell time).
+        took_s: f64,
+        /// Welds per robot id in the new plan.
+        welds: BTreeMap<String, u32>,
+        /// Joints the new plan leaves out, with the reasons.
+        left_out: Vec<(String, String)>,
+    },
+    /// No plan of the asked version came: every robot stays held and the cell ends.
+    ReplanFailed {
+        /// Cell time (s).
+        t: f64,
+        /// The version asked for.
+        version: u32,
+        /// Why.
+        why: String,
+    },
     /// The cell ended.
     End {
         /// Cell time (s).
@@ -170,6 +208,9 @@ impl LogEvent {
             LogEvent::Untrusted { .. } => "untrusted",
             LogEvent::Operator { .. } => "operator",
             LogEvent::Recovered { .. } => "recovered",
+            LogEvent::RobotOut { .. } => "robot_out",
+            LogEvent::Replanned { .. } => "replanned",
+            LogEvent::ReplanFailed { .. } => "replan_failed",
             LogEvent::End { .. } => "end",
         }
     }
@@ -189,6 +230,9 @@ impl LogEvent {
             | LogEvent::Untrusted { t, .. }
             | LogEvent::Operator { t, .. }
             | LogEvent::Recovered { t, .. }
+            | LogEvent::RobotOut { t, .. }
+            | LogEvent::Replanned { t, .. }
+            | LogEvent::ReplanFailed { t, .. }
             | LogEvent::End { t, .. } => *t,
         }
     }
@@ -204,7 +248,8 @@ impl LogEvent {
             | LogEvent::AgentJoined { robot, .. }
             | LogEvent::WeldDone { robot, .. }
             | LogEvent::WeldInterrupted { robot, .. }
-            | LogEvent::Untrusted { robot, .. } => Some(robot),
+            | LogEvent::Untrusted { robot, .. }
+            | LogEvent::RobotOut { robot, .. } => Some(robot),
             _ => None,
         }
     }

@@ -32,6 +32,7 @@
 
 pub mod command_filter;
 mod error;
+mod handover;
 mod link;
 mod plan_fetch;
 mod run;
@@ -91,6 +92,9 @@ pub enum Fault {
     /// After its third weld, in its next air move, the process aborts (a crashed agent: no
     /// goodbye, its resources left behind, as under SIGKILL).
     Crash,
+    /// In the first air move once its planned work done reaches this fraction of its part
+    /// of the plan (0..1), the process aborts, as [`Fault::Crash`].
+    CrashAt(f64),
     /// In the dwell of its fourth weld its clock jumps by this many seconds of cell time
     /// (forward if positive, back if negative), once: poses carry the jumped time and leases
     /// are counted on it from then on (the torch dwells on true time, as before).
@@ -116,4 +120,12 @@ pub struct AgentReport {
     /// Welds cut off mid-dwell (by a restart, or by the end of the cell): not counted in
     /// `welds`, not redone.
     pub interrupted: u32,
+    /// The plan version followed at the end, and how many plans were taken over while running.
+    pub plan_version: u32,
+    /// Plans taken over while running (replans).
+    pub plans_taken: u32,
+    /// Plans offered and refused (another version than the leases name, a failed check).
+    pub plans_refused: u64,
+    /// Leases for an older plan than the one followed, refused.
+    pub stale_leases: u64,
 }

@@ -30,9 +30,11 @@ pub(crate) enum Link {
         notifier: iceoryx2::port::notifier::Notifier<iceoryx2::prelude::ipc::Service>,
         /// The lease event, when the agent waits for its leases event-driven (`--latency`).
         leased: Option<iceoryx2::port::listener::Listener<iceoryx2::prelude::ipc::Service>>,
+        /// The plan in force after a replan ([`ice::plan_service`]).
+        plans: iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, [u8], ()>,
     },
     Zen {
-        _session: zenoh::Session,
+        session: zenoh::Session,
         publisher: zenoh::pubsub::Publisher<'static>,
         commands:
             zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
@@ -58,7 +60,11 @@ impl Link {
                 ),
                 None => None,
             };
-            Ok(Link::Ice { node, publisher, commands, notifier, leased })
+            let plans = ice::plan_service(&node, &cell.name)?
+                .subscriber_builder()
+                .create()
+                .ice("plan subscriber")?;
+            Ok(Link::Ice { node, publisher, commands, notifier, leased, plans })
         } else {
             let cfg = match &args.tls {
                 None => zen::config(&[], &args.connect),
@@ -80,7 +86,34 @@ impl Link {
                 .declare_token(zen::alive_key(&cell.name, "agent", &args.robot))
                 .wait()
                 .zenoh("zenoh liveliness")?;
-            Ok(Link::Zen { _session: session, publisher, commands, _token: token })
+            Ok(Link::Zen { session, publisher, commands, _token: token })
+        }
+    }
+
+    /// The latest plan the coordinator offers (its JSON bytes), if any: iceoryx2's plan
+    /// service, or the coordinator's Zenoh plan queryable (asked with a short timeout).
+    pub(crate) fn fetch_plan(&self, cell: &Cell) -> Result<Option<Vec<u8>>, AgentError> {
+        use zenoh::Wait;
+        match self {
+            Link::Ice { plans, .. } => {
+                let mut latest = None;
+                while let Some(s) = plans.receive().ice("plan receive")? {
+                    latest = Some(s.payload().to_vec());
+                }
+                Ok(latest)
+            }
+            Link::Zen { session, .. } => {
+                let key = zen::plan_key(&cell.name);
+                let replies = session
+                    .get(&key)
+                    .timeout(Duration::from_millis(200))
+                    .wait()
+                    .zenoh(&format!("zenoh get {key}"))?;
+                Ok(replies
+                    .recv()
+                    .ok()
+                    .and_then(|r| r.result().ok().map(|s| s.payload().to_bytes().to_vec())))
+            }
         }
     }
 

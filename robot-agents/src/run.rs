@@ -46,16 +46,20 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> Result<AgentReport, Ag
     let r = cell.robots.iter().position(|x| x.id == args.robot).ok_or_else(|| {
         AgentError::NoRobot { robot: args.robot.clone(), cell: cell.name.clone() }
     })?;
-    let rp = plan
+    let mut part = plan
         .robots
         .iter()
         .find(|x| x.robot == args.robot)
+        .cloned()
         .ok_or_else(|| AgentError::NoPart { robot: args.robot.clone() })?;
     // However the plan arrived (a file, or from the coordinator over Zenoh).
     plan.check_executable()?;
     weldcell_safety::check_plan(cell, plan)?;
-    let line = pieces(cell, r, rp, plan.time_model);
-    let total: f64 = line.iter().map(Piece::duration).sum();
+    let mut line = pieces(cell, r, &part, plan.time_model);
+    let mut total: f64 = line.iter().map(Piece::duration).sum();
+    let mut handover = crate::handover::Handover::new(plan.version);
+    // Welds done before the plan followed now was taken over.
+    let mut welds_before = 0u32;
     // A persisted arm state is checked before any transport resource is made: a refused state
     // file leaves nothing behind (not even the iceoryx2 prefix's node counter).
     let resumed = match args.state.as_deref().filter(|p| p.exists()) {
@@ -178,6 +182,14 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> Result<AgentReport, Ag
             if filter.admit(&l, now).is_err() {
                 continue;
             }
+            let mut l = l;
+            match handover.lease(l.plan_version) {
+                // For an older plan than the one followed: refused.
+                None => continue,
+                // For a newer plan, not here yet: no motion on this one.
+                Some(false) if l.command == 0 => l.command = 1,
+                _ => {}
+            }
             // The speed fraction the robot has as this command comes: braking on a Hold,
             // rising after a stand, or the Go's speed.
             let speed_now = match ramp {
@@ -271,6 +283,26 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> Result<AgentReport, Ag
                 }
             }
         }
+        // A newer plan in force: taken over once the robot stands (not mid-weld), from where
+        // it stands.
+        let welding = matches!(line.get(piece), Some(Piece::Dwell { weld: true, .. }))
+            && in_piece > 0.0;
+        if ramp.is_none() && now >= go_until && !welding && handover.due(Instant::now()) {
+            let here = match line.get(piece) {
+                Some(p) => p.at(in_piece),
+                None => line.last().map_or(part.start, |p| p.at(p.duration())),
+            };
+            if let Some(bytes) = link.fetch_plan(cell)?
+                && let Some((new, mine)) = handover.offer(cell, &args.robot, &here, &bytes)
+            {
+                line = pieces(cell, r, &mine, new.time_model);
+                total = line.iter().map(Piece::duration).sum();
+                part = mine;
+                welds_before = welds;
+                (piece, in_piece, done) = (0, 0.0, 0.0);
+                done_since = None;
+            }
+        }
         let (q, state) = if piece < line.len() {
             let p = &line[piece];
             (
@@ -284,7 +316,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> Result<AgentReport, Ag
                 },
             )
         } else {
-            (line.last().map_or(rp.start, |p| p.at(p.duration())), MotionState::Done)
+            (line.last().map_or(part.start, |p| p.at(p.duration())), MotionState::Done)
         };
         if let Some(tr) = trace.as_mut() {
             tr.write(true_clock(), &q, state, welds)?;
@@ -308,7 +340,12 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> Result<AgentReport, Ag
             tracing::warn!("[agent {}] fault injected: the clock jumps {k:+} s", args.robot);
             jump.set(k);
         }
-        if welds >= 3 && args.fault == Some(Fault::Crash) && state == MotionState::Moving {
+        let crash_now = match args.fault {
+            Some(Fault::Crash) => welds >= 3,
+            Some(Fault::CrashAt(f)) => handover.taken == 0 && done >= f * total,
+            _ => false,
+        };
+        if crash_now && state == MotionState::Moving {
             tracing::warn!("[agent {}] fault injected: crashing mid-move", args.robot);
             std::process::abort();
         }
@@ -339,9 +376,10 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> Result<AgentReport, Ag
             tcp: [tcp.x, tcp.y, tcp.z],
             progress: done,
             remaining: (total - done).max(0.0),
-            task: rp.tasks.len().min(welds as usize) as u32,
+            task: part.tasks.len().min((welds - welds_before) as usize) as u32,
             welds_done: welds,
             state: state as u8,
+            plan_version: handover.version,
             ..Default::default()
         }
         .sealed();
@@ -404,6 +442,10 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> Result<AgentReport, Ag
                 cell_time: now,
                 stopped_time,
                 interrupted,
+                plan_version: handover.version,
+                plans_taken: handover.taken,
+                plans_refused: handover.refused,
+                stale_leases: handover.stale_leases,
             });
         }
         next += period;

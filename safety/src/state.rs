@@ -259,6 +259,16 @@ impl Core {
         }
     }
 
+    /// Robot `r`'s last accepted pose and when it was accepted (our clock), if any.
+    pub fn last_pose(&self, r: usize) -> Option<(f64, Pose)> {
+        self.robots[r].last
+    }
+
+    /// The speed the core counts for robot `r` (m/s): the fastest capsule end seen, decaying.
+    pub fn speed(&self, r: usize) -> f64 {
+        self.robots[r].speed
+    }
+
     /// Whether robot `r` is out of the cell ([`Core::freeze`]).
     pub fn is_frozen(&self, r: usize) -> bool {
         self.robots[r].frozen

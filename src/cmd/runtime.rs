@@ -30,6 +30,7 @@ pub fn run(a: RunArgs) -> Outcome {
         busy_poll,
         tls,
         allow_unauthenticated_control,
+        on_loss,
     } = a;
     let c = load(cell.clone())?;
     let tls = tls.or_else(|| c.zenoh_tls.clone());
@@ -90,6 +91,7 @@ pub fn run(a: RunArgs) -> Outcome {
         realtime,
         busy_poll,
         allow_unauthenticated_control,
+        replan: on_loss == crate::cli::OnLoss::Replan,
     })?)
 }
 
@@ -124,7 +126,17 @@ pub fn coordinator(a: CoordinatorArgs) -> Outcome {
     if a.realtime {
         set_realtime("coordinator", weldcell_transport::ice::PRIORITY_COORDINATOR);
     }
-    let (c, p) = load_with_plan(a.cell, &a.plan, true)?;
+    let (c, p) = load_with_plan(a.cell.clone(), &a.plan, true)?;
+    let replan = match a.on_loss {
+        crate::cli::OnLoss::Hold => None,
+        crate::cli::OnLoss::Replan => Some(weldcell_coordinator::replan::ReplanSetup {
+            program: std::env::current_exe()?,
+            cell: a.cell.clone(),
+            plan: a.plan.clone(),
+            dir: a.log.parent().filter(|p| !p.as_os_str().is_empty()).map_or_else(|| ".".into(), |p| p.to_path_buf()),
+            cache: a.cache.clone(),
+        }),
+    };
     let args = weldcell_coordinator::run::CoordArgs {
         prefix: a.prefix,
         time_scale: a.time_scale,
@@ -135,6 +147,7 @@ pub fn coordinator(a: CoordinatorArgs) -> Outcome {
         tls: a.tls.or_else(|| c.zenoh_tls.clone()),
         busy_poll: a.busy_poll,
         allow_unauthenticated_control: a.allow_unauthenticated_control,
+        replan,
     };
     let s = weldcell_coordinator::run::run(&c, &p, &args)?;
     let code = if s.interrupted { ExitCode::from(130) } else { ExitCode::SUCCESS };
@@ -156,6 +169,9 @@ fn parse_fault(f: &str) -> Option<Fault> {
         ("report-jump", _) => Some(Fault::ReportJump),
         ("claim-other-id", _) => Some(Fault::ClaimOtherId),
         ("crash", _) => Some(Fault::Crash),
+        (_, Some(("crash-at", k))) => {
+            k.parse::<f64>().ok().filter(|k| (0.0..1.0).contains(k)).map(Fault::CrashAt)
+        }
         (_, Some(("clock-skew", k))) => positive(k).map(Fault::ClockSkew),
         (_, Some(("clock-jump", k))) => nonzero(k).map(Fault::ClockJump),
         _ => None,
@@ -238,6 +254,12 @@ pub fn agent(a: AgentArgs) -> Outcome {
         stderr_line(format_args!(
             "[agent {}] {} weld(s) interrupted mid-dwell: not counted, not redone",
             args.robot, rep.interrupted
+        ));
+    }
+    if rep.plans_taken + rep.plans_refused as u32 > 0 || rep.stale_leases > 0 {
+        stderr_line(format_args!(
+            "[agent {}] ended on plan version {}: {} plan(s) taken over, {} refused, {} lease(s) for an older plan refused",
+            args.robot, rep.plan_version, rep.plans_taken, rep.plans_refused, rep.stale_leases
         ));
     }
     Ok(ExitCode::SUCCESS)

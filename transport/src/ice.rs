@@ -294,6 +294,57 @@ pub fn wake_service(
         .ice("wake_service")
 }
 
+/// The plan in force, `weldcell/<cell>/plan`: the plan file's JSON bytes, published by the
+/// coordinator after a replan (history 1: an agent that looks late still finds the latest).
+/// An agent takes a plan from here only for the version its leases name, and checks it as a
+/// plan file is checked.
+pub fn plan_service(
+    node: &Node<ipc::Service>,
+    cell: &str,
+) -> Result<
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
+    IceError,
+> {
+    node.service_builder(&service_name(cell, "plan")?)
+        .publish_subscribe::<[u8]>()
+        .max_publishers(2)
+        .max_subscribers(16)
+        .history_size(1)
+        .subscriber_max_buffer_size(2)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .ice("plan_service")
+}
+
+/// The publisher of [`plan_service`] (the coordinator): slices of any length (the first
+/// plan's size, grown as needed).
+pub fn plan_publisher(
+    node: &Node<ipc::Service>,
+    cell: &str,
+    first_len: usize,
+) -> Result<Publisher<ipc::Service, [u8], ()>, IceError> {
+    plan_service(node, cell)?
+        .publisher_builder()
+        .initial_max_slice_len(first_len.max(1))
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .create()
+        .ice("plan_publisher")
+}
+
+/// Publishes `bytes` on a [`plan_publisher`].
+pub fn publish_plan(
+    publisher: &Publisher<ipc::Service, [u8], ()>,
+    bytes: &[u8],
+) -> Result<(), IceError> {
+    publisher
+        .loan_slice_uninit(bytes.len())
+        .ice("plan loan")?
+        .write_from_slice(bytes)
+        .send()
+        .ice("plan send")?;
+    Ok(())
+}
+
 /// What [`cleanup`] removed.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Cleanup {
