@@ -53,3 +53,9 @@ mod s7b_clock_jump;
 
 #[path = "faults/s8_forged_poses.rs"]
 mod s8_forged_poses;
+
+#[path = "faults/s10_robot_lost_replan.rs"]
+mod s10_robot_lost_replan;
+
+#[path = "faults/s12_stale_plan.rs"]
+mod s12_stale_plan;

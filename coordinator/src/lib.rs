@@ -12,8 +12,8 @@ mod adapt;
 mod error;
 mod event_log;
 mod outbox;
-mod zen_side;
 pub mod summary;
+mod zen_side;
 
 pub use error::{CoordinatorError, OperatorError};
 pub use event_log::{Recovered, recover};

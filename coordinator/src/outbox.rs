@@ -120,7 +120,10 @@ impl Outbox<'_> {
 
     /// Writes one record to the event log and flushes it (events the core does not raise:
     /// a robot out, a replan).
-    pub(crate) fn log(&mut self, event: weldcell_proto::event_log::LogEvent) -> Result<(), CoordinatorError> {
+    pub(crate) fn log(
+        &mut self,
+        event: weldcell_proto::event_log::LogEvent,
+    ) -> Result<(), CoordinatorError> {
         self.event_seq += 1;
         let record = weldcell_proto::event_log::LogRecord {
             event,

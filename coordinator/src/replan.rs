@@ -144,8 +144,13 @@ impl Replanner {
                     p.reason = format!("{}; {reason}", p.reason);
                 }
                 None => {
-                    self.pending =
-                        Some(Pending { version, reason, at: now, since: Instant::now(), child: None })
+                    self.pending = Some(Pending {
+                        version,
+                        reason,
+                        at: now,
+                        since: Instant::now(),
+                        child: None,
+                    })
                 }
             }
             core.new_plan(version, Vec::new());

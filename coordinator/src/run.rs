@@ -408,13 +408,22 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
             for (r, q, version) in rp.robots_out(cell, &mut core, &robots, now) {
                 outbox.plan_version = version;
                 let why = "lost".to_string();
-                outbox.log(LogEvent::RobotOut { t: now, robot: cell.robots[r].id.clone(), why, q, version })?;
+                outbox.log(LogEvent::RobotOut {
+                    t: now,
+                    robot: cell.robots[r].id.clone(),
+                    why,
+                    q,
+                    version,
+                })?;
                 events = true;
             }
             match rp.poll(cell, &core, &robots, &last_state) {
                 Step::Nothing => {}
                 Step::Plan(new, bytes, record) => {
-                    core.new_plan(new.version, weldcell_safety::gates::gates_of_plan(cell, &new, &robots));
+                    core.new_plan(
+                        new.version,
+                        weldcell_safety::gates::gates_of_plan(cell, &new, &robots),
+                    );
                     bounds.clear();
                     for (rp, &r) in new.robots.iter().zip(&robots) {
                         let line = Timeline::new(cell, r, rp, new.time_model);
@@ -423,7 +432,8 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
                         core.set_path(r, line);
                     }
                     tasks = new.robots.iter().map(|rp| rp.tasks.len() as u32).collect();
-                    left_out = new.left_out.iter().map(|l| (l.joint.clone(), l.reason.clone())).collect();
+                    left_out =
+                        new.left_out.iter().map(|l| (l.joint.clone(), l.reason.clone())).collect();
                     if let Some(p) = &plan_pub {
                         ice::publish_plan(p, &bytes)?;
                     }

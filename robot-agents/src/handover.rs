@@ -28,15 +28,19 @@ pub(crate) struct Handover {
     pub(crate) version: u32,
     /// The newest version a lease named, when it is newer than `version`.
     pub(crate) wanted: Option<u32>,
+    /// A newer plan received, decoded for this cell, kept until the leases name it and the
+    /// robot stands.
+    candidate: Option<Plan>,
     last_try: Option<Instant>,
     /// Leases for an older plan than the agent's, refused.
     pub(crate) stale_leases: u64,
-    /// Plans offered and refused (another version, a failed check).
+    /// Plans offered and refused (older than the one followed, not for this cell, a failed
+    /// check).
     pub(crate) refused: u64,
     /// Plans taken over while running.
     pub(crate) taken: u32,
-    /// The last refusal logged (version and reason), so it is logged once.
-    logged: Option<(u32, String)>,
+    /// The last refusal logged, so that each is logged once.
+    logged: Option<String>,
 }
 
 impl Handover {
@@ -44,6 +48,7 @@ impl Handover {
         Handover {
             version,
             wanted: None,
+            candidate: None,
             last_try: None,
             stale_leases: 0,
             refused: 0,
@@ -53,7 +58,7 @@ impl Handover {
     }
 
     /// What a lease for plan `v` means to the agent: `None` refuse it (an older plan),
-    /// `Some(true)` obey it, `Some(false)` hold instead (a newer plan, not here yet).
+    /// `Some(true)` obey it, `Some(false)` hold instead (a newer plan, not taken yet).
     pub(crate) fn lease(&mut self, v: u32) -> Option<bool> {
         if v < self.version {
             self.stale_leases += 1;
@@ -66,26 +71,62 @@ impl Handover {
         Some(true)
     }
 
-    /// Whether to ask for the wanted plan now.
+    /// Whether to ask for the wanted plan now (a transport the agent pulls plans from).
     pub(crate) fn due(&mut self, now: Instant) -> bool {
-        if self.wanted.is_none() || self.last_try.is_some_and(|t| now - t < RETRY) {
+        if self.wanted.is_none()
+            || self.candidate.is_some()
+            || self.last_try.is_some_and(|t| now - t < RETRY)
+        {
             return false;
         }
         self.last_try = Some(now);
         true
     }
 
-    /// Takes `bytes` as the plan of the wanted version for robot `robot` standing at `q`, or
-    /// says why not (counted, logged once per version and reason).
-    pub(crate) fn offer(
+    fn refuse(&mut self, robot: &str, why: String) {
+        self.refused += 1;
+        if self.logged.as_ref() != Some(&why) {
+            tracing::warn!("[agent {robot}] plan refused: {why}");
+            self.logged = Some(why);
+        }
+    }
+
+    /// A plan's bytes as they arrived: one newer than the plan followed is kept for
+    /// [`Handover::take`]; the plan followed itself (published again, or the coordinator
+    /// not done replanning) is no news; an older one, or one not for this cell, is refused.
+    pub(crate) fn received(&mut self, cell: &Cell, robot: &str, bytes: &[u8]) {
+        match Plan::decode(bytes, &cell.hash) {
+            Err(e) => self.refuse(robot, e.to_string()),
+            Ok(p) if p.version < self.version => self.refuse(
+                robot,
+                format!("plan version {}, older than version {} followed", p.version, self.version),
+            ),
+            Ok(p) if p.version == self.version => {}
+            Ok(p) => self.candidate = Some(p),
+        }
+    }
+
+    /// Takes the plan the leases name, if it has arrived, for robot `robot` standing at `q`:
+    /// checked ([`check_offer`]); refused (counted, logged) if a check fails. A plan newer
+    /// than the leases name is kept for later.
+    pub(crate) fn take(
         &mut self,
         cell: &Cell,
         robot: &str,
         q: &Joints,
-        bytes: &[u8],
     ) -> Option<(Plan, RobotPlan)> {
         let want = self.wanted?;
-        match check_offer(cell, robot, q, bytes, want) {
+        let plan = self.candidate.take()?;
+        if plan.version > want {
+            self.candidate = Some(plan);
+            return None;
+        }
+        if plan.version < want {
+            let why = format!("plan version {}, the leases name version {want}", plan.version);
+            self.refuse(robot, why);
+            return None;
+        }
+        match check_offer(cell, robot, q, plan) {
             Ok((plan, part)) => {
                 self.version = want;
                 self.wanted = None;
@@ -97,31 +138,22 @@ impl Handover {
                 Some((plan, part))
             }
             Err(why) => {
-                if self.logged.as_ref() != Some(&(want, why.clone())) {
-                    // A plan of an older version than the one waited for is no news: it is
-                    // what history keeps until the new one is published.
-                    tracing::warn!("[agent {robot}] plan refused (waiting for version {want}): {why}");
-                    self.logged = Some((want, why));
-                }
-                self.refused += 1;
+                self.refuse(robot, why);
                 None
             }
         }
     }
 }
 
-/// The checks of an offered plan (see the module doc).
+/// The checks of a plan of the version the leases name, decoded for this cell (see the
+/// module doc).
 pub(crate) fn check_offer(
     cell: &Cell,
     robot: &str,
     q: &Joints,
-    bytes: &[u8],
-    want: u32,
+    plan: Plan,
 ) -> Result<(Plan, RobotPlan), String> {
-    let plan = Plan::decode(bytes, &cell.hash).map_err(|e| e.to_string())?;
-    if plan.version != want {
-        return Err(format!("plan version {}, the leases name version {want}", plan.version));
-    }
+    let want = plan.version;
     plan.check_executable().map_err(|e| e.to_string())?;
     weldcell_safety::check_plan(cell, &plan).map_err(|e| e.to_string())?;
     let part = plan

@@ -90,6 +90,11 @@ impl Link {
         }
     }
 
+    /// Whether plans arrive by themselves (iceoryx2's plan service), rather than on asking.
+    pub(crate) fn pushes_plans(&self) -> bool {
+        matches!(self, Link::Ice { .. })
+    }
+
     /// The latest plan the coordinator offers (its JSON bytes), if any: iceoryx2's plan
     /// service, or the coordinator's Zenoh plan queryable (asked with a short timeout).
     pub(crate) fn fetch_plan(&self, cell: &Cell) -> Result<Option<Vec<u8>>, AgentError> {

@@ -285,16 +285,21 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> Result<AgentReport, Ag
         }
         // A newer plan in force: taken over once the robot stands (not mid-weld), from where
         // it stands.
-        let welding = matches!(line.get(piece), Some(Piece::Dwell { weld: true, .. }))
-            && in_piece > 0.0;
-        if ramp.is_none() && now >= go_until && !welding && handover.due(Instant::now()) {
+        let welding =
+            matches!(line.get(piece), Some(Piece::Dwell { weld: true, .. })) && in_piece > 0.0;
+        // Plans pushed (iceoryx2) are read every tick, so a stale one is seen and counted;
+        // plans pulled (Zenoh) are asked for while one is wanted.
+        if (link.pushes_plans() || handover.due(Instant::now()))
+            && let Some(bytes) = link.fetch_plan(cell)?
+        {
+            handover.received(cell, &args.robot, &bytes);
+        }
+        if ramp.is_none() && now >= go_until && !welding && handover.wanted.is_some() {
             let here = match line.get(piece) {
                 Some(p) => p.at(in_piece),
                 None => line.last().map_or(part.start, |p| p.at(p.duration())),
             };
-            if let Some(bytes) = link.fetch_plan(cell)?
-                && let Some((new, mine)) = handover.offer(cell, &args.robot, &here, &bytes)
-            {
+            if let Some((new, mine)) = handover.take(cell, &args.robot, &here) {
                 line = pieces(cell, r, &mine, new.time_model);
                 total = line.iter().map(Piece::duration).sum();
                 part = mine;

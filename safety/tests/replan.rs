@@ -50,11 +50,8 @@ fn a_frozen_robot_stays_frozen_when_an_agent_joins_for_it_again() {
     let far = t_with_clearance(0.5);
     let (_, mut core) = robot_1_next_to_frozen_robot_0(far);
     core.step(c, Event::Joined { robot: 0, session: 11 }, 1.0);
-    let out = core.step(
-        c,
-        Event::Pose { robot: 0, pose: pose(11, 1, weld_q(2, 0), 20.0, 1.0) },
-        1.002,
-    );
+    let out =
+        core.step(c, Event::Pose { robot: 0, pose: pose(11, 1, weld_q(2, 0), 20.0, 1.0) }, 1.002);
     assert!(core.is_frozen(0), "out of the cell for the rest of the run");
     assert_eq!(lease_of(&core, &out, 0), Some(Lease::Stop));
 }

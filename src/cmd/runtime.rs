@@ -133,7 +133,11 @@ pub fn coordinator(a: CoordinatorArgs) -> Outcome {
             program: std::env::current_exe()?,
             cell: a.cell.clone(),
             plan: a.plan.clone(),
-            dir: a.log.parent().filter(|p| !p.as_os_str().is_empty()).map_or_else(|| ".".into(), |p| p.to_path_buf()),
+            dir: a
+                .log
+                .parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .map_or_else(|| ".".into(), |p| p.to_path_buf()),
             cache: a.cache.clone(),
         }),
     };

@@ -256,16 +256,36 @@ pub fn check_i3(ticks: &[Tick], plan: &Path, robot: &str, done: u32) -> u32 {
 /// cannot pass, and time held at the pose after the count is not taken for welding; a visit
 /// never counted is a cut weld. A restarted agent's clock starting again counts no time.
 fn check_dwells(ticks: &[Tick], plan: &Path, robot: &str, done: u32) -> u32 {
+    let tasks = plan_tasks(plan, robot);
+    let (full, cut) = dwelt(ticks, &tasks, robot);
+    assert_eq!(
+        full.len() as u32,
+        done,
+        "I3 by the joint angles: {robot} dwelt the whole weld time at {} joints",
+        full.len()
+    );
+    cut
+}
+
+/// `robot`'s tasks in a plan file (JSON values).
+pub fn plan_tasks(plan: &Path, robot: &str) -> Vec<serde_json::Value> {
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(plan).unwrap()).unwrap();
     let rp = v["robots"].as_array().unwrap().iter().find(|r| r["robot"] == robot).unwrap();
+    rp["tasks"].as_array().unwrap().clone()
+}
+
+/// The joints of `tasks` whose weld pose `robot`'s true trace dwelt at for the whole weld
+/// time, and the number of visits cut short; a weld pose visited twice fails (see
+/// [`check_dwells`]).
+pub fn dwelt(ticks: &[Tick], tasks: &[serde_json::Value], robot: &str) -> (Vec<String>, u32) {
     let weld_time = cell().process.weld_time;
     // The interval of true time between two ticks (a restarted agent's clock starts again).
     let gap = |i: usize| {
         if i > 0 && ticks[i].t > ticks[i - 1].t { ticks[i].t - ticks[i - 1].t } else { 0.0 }
     };
-    let (mut full, mut cut) = (0u32, 0u32);
+    let (mut full, mut cut) = (Vec::new(), 0u32);
     let mut short = Vec::new();
-    for t in rp["tasks"].as_array().unwrap() {
+    for t in tasks {
         let w: Vec<f64> =
             t["weld_q"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
         let at = |k: &Tick| (0..6).all(|i| (k.q[i] - w[i]).abs() < 1e-6);
@@ -298,7 +318,7 @@ fn check_dwells(ticks: &[Tick], plan: &Path, robot: &str, done: u32) -> u32 {
             Some(k) => {
                 let upper: f64 = (first..=k).map(gap).sum();
                 if upper >= weld_time - 1e-9 {
-                    full += 1;
+                    full.push(t["joint"].as_str().unwrap_or("?").to_string());
                 } else {
                     short.push((t["joint"].clone(), upper));
                 }
@@ -307,11 +327,7 @@ fn check_dwells(ticks: &[Tick], plan: &Path, robot: &str, done: u32) -> u32 {
         }
     }
     assert!(short.is_empty(), "I3: {robot} counted welds it did not dwell in full: {short:?}");
-    assert_eq!(
-        full, done,
-        "I3 by the joint angles: {robot} dwelt the whole weld time at {full} joints"
-    );
-    cut
+    (full, cut)
 }
 
 /// Wall time (ns) from which on the robot stood still up to `until_ns`: of the ticks recorded
