@@ -570,6 +570,22 @@ pub enum Bench {
         #[arg(long, default_value_t = 3)]
         runs: usize,
     },
+    /// How long the cell stands when a robot is lost: its agent SIGKILLed at each fraction of
+    /// its planned work, the coordinator replanning (`--on-loss replan`); detection, replan
+    /// (of which the planner), hand-over and the time to the first survivor moving again.
+    Replan {
+        /// A cell.toml (default: the embedded cell); its first robot is the one lost.
+        cell: Option<PathBuf>,
+        /// Fractions of the first robot's planned work at which it is lost (comma-separated).
+        #[arg(long, value_delimiter = ',', default_values_t = [0.25, 0.5, 0.75])]
+        at: Vec<f64>,
+        /// Runs per row.
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+        /// Scratch directory for the plan, its move store and the runs.
+        #[arg(long, default_value = "target/bench-replan")]
+        dir: PathBuf,
+    },
     /// The voxel grid's build time, and the ant colony vs A* over every blocked gun move.
     Paths {
         /// A cell.toml (default: the embedded cell).

@@ -4,6 +4,7 @@
 //! fault-injection build for the fault tests) are this with one flag apart.
 
 mod bench_load;
+mod bench_replan;
 mod bench_runtime;
 mod bench_scaling;
 mod certs;

@@ -39,6 +39,16 @@ pub fn bench(what: Bench) -> Outcome {
             let exe = std::env::current_exe()?;
             print!("{}", crate::bench_load::load(&exe, &time_scale, &hogs, runs)?);
         }
+        Bench::Replan { cell, at, runs, dir } => {
+            if let Some(f) = at.iter().find(|f| !(f.is_finite() && **f > 0.0 && **f < 1.0)) {
+                return Err(bad(format!("--at: {f} is not a fraction between 0 and 1")));
+            }
+            if runs == 0 {
+                return Err(bad("--runs: at least one run per row"));
+            }
+            let exe = std::env::current_exe()?;
+            print!("{}", crate::bench_replan::replan(&exe, cell, &at, runs, &dir)?);
+        }
         Bench::Runtime { seconds, rate } => {
             let exe = std::env::current_exe()?;
             print!("{}", crate::bench_runtime::runtime(&exe, seconds, rate)?);
