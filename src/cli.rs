@@ -43,6 +43,9 @@ pub enum Command {
     /// the welds (GC-PSO), the simulated run; writes the plan file (`--paths-only`: the paths
     /// and the cost model only).
     Plan(PlanArgs),
+    /// Replan the rest of a run when a robot is out: the remaining welds for the robots still
+    /// working, each from where it stands, the robots out frozen where last seen.
+    Replan(ReplanArgs),
     /// Plan and run the whole cell as separate processes over iceoryx2.
     Run(RunArgs),
     /// The far side of `bench runtime`'s floor measurement.
@@ -122,6 +125,34 @@ pub struct PlanArgs {
     /// plan.
     #[arg(long, hide = true)]
     pub fault: Option<String>,
+}
+
+/// Arguments of `weldcell replan`.
+#[derive(clap::Args)]
+pub struct ReplanArgs {
+    /// A cell.toml, or a directory holding one (default: the embedded cell).
+    pub cell: Option<PathBuf>,
+    /// The plan in force (`weldcell plan --out`, or an earlier replan).
+    #[arg(long, value_name = "FILE")]
+    pub plan: PathBuf,
+    /// The replan request (JSON: each robot's standing, configuration, progress and speed).
+    #[arg(long, value_name = "FILE")]
+    pub request: PathBuf,
+    /// Where to write the new plan.
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Move-store directory (as `plan --cache`).
+    #[arg(long, value_name = "DIR")]
+    pub cache: Option<PathBuf>,
+    /// Seed of the ant colony the plan's moves were made with (as `plan --seed`).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Search for blocked gun moves (as `plan --avoidance`).
+    #[arg(long, default_value = "astar")]
+    pub avoidance: Avoidance,
+    /// Print the summary as JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Arguments of `weldcell run`.

@@ -25,6 +25,7 @@ pub mod costs;
 pub mod export;
 pub mod grid;
 pub mod moves;
+pub mod replan;
 pub mod report;
 pub mod search;
 pub mod simulate;

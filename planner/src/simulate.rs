@@ -10,7 +10,8 @@
 //! path, which the margin's stopping term covers). Moves run at the travel speed along the
 //! TCP path, the approach, weld dwell and retract at each joint and the reversal dwell before
 //! a pose change follow the cost model's time model, so without conflicts the simulated times
-//! equal the tours' times.
+//! equal the tours' times. A replan's robots out of the cell stand frozen where they were
+//! last seen, as the coordinator freezes them.
 
 use std::time::Instant;
 
@@ -78,6 +79,17 @@ pub fn simulate(cell: &Cell, costs: &CostModel, plan: &CellPlan) -> Prediction {
     replay(cell, &file, &robots, &plan.gates, cfg, SIM_DT, &mut |_| {})
 }
 
+/// Simulates plan file `file` with its own gates as [`simulate`] does; a replan's frozen
+/// robots ([`Plan::frozen`]) stand frozen where they were last seen from the start (the core's
+/// `freeze`), are never stepped and never waited for. An error names a robot the cell does
+/// not have.
+pub fn simulate_file(cell: &Cell, file: &Plan) -> Result<Prediction, String> {
+    let robots = weldcell_safety::gates::robot_indices(cell, file).map_err(|e| e.to_string())?;
+    let gates = weldcell_safety::gates::gates_of_plan(cell, file, &robots);
+    let cfg = Config { judge_workpiece: false, ..Config::for_cell(cell) };
+    Ok(replay(cell, file, &robots, &gates, cfg, SIM_DT, &mut |_| {}))
+}
+
 /// One pose decision of a [`replay`]: the robot, its reported pose, and the core's time for it.
 #[derive(Clone, Copy, Debug)]
 pub struct Decision {
@@ -123,16 +135,33 @@ pub fn replay(
             )
         })
         .collect();
+    // A replan's robots out of the cell: frozen where last seen from the start, never
+    // stepped, never waited for (their part is empty).
+    let frozen: Vec<Option<&weldcell_proto::plan::FrozenRobot>> = file
+        .robots
+        .iter()
+        .take(n)
+        .map(|rp| file.frozen.iter().find(|f| f.robot == rp.robot))
+        .collect();
     let mut core = Core::new(cfg, cell.robots.len());
-    core.set_gates(gates.to_vec());
-    for (line, &r) in lines.iter().zip(robots) {
-        core.set_path(r, line.clone());
+    // Poses carry the plan's version, as the agents' do.
+    core.new_plan(file.version, gates.to_vec());
+    for ((line, &r), f) in lines.iter().zip(robots).zip(&frozen) {
+        if f.is_none() {
+            core.set_path(r, line.clone());
+        }
     }
     for (k, &r) in robots.iter().enumerate() {
-        core.step(cell, Event::Joined { robot: r, session: 1 + k as u64 }, 0.0);
+        match frozen[k] {
+            Some(f) => core.freeze(cell, r, f.q, f.speed, 0.0),
+            None => {
+                core.step(cell, Event::Joined { robot: r, session: 1 + k as u64 }, 0.0);
+            }
+        }
     }
     let mut done = vec![0.0f64; n];
-    let mut finish = vec![f64::NAN; n];
+    let mut finish: Vec<f64> =
+        frozen.iter().map(|f| if f.is_some() { 0.0 } else { f64::NAN }).collect();
     let mut wait_time = vec![0.0f64; n];
     let mut waits = vec![0u64; n];
     let mut lease = vec![Lease::Hold; n];
@@ -149,6 +178,9 @@ pub fn replay(
     while finish.iter().any(|f| f.is_nan()) && now < limit && !deadlock {
         seq += 1;
         for k in 0..n {
+            if frozen[k].is_some() {
+                continue;
+            }
             let (q, state) = lines[k].at(done[k]);
             let motion = match state {
                 MotionState::Moving => Motion::Air,

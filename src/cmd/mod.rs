@@ -3,6 +3,7 @@
 
 mod bench;
 mod cell;
+mod replan;
 mod runtime;
 mod watch;
 
@@ -18,6 +19,7 @@ pub fn run(cli: Cli) -> Outcome {
     match cli.command {
         Command::Check(a) => cell::check(a),
         Command::Plan(a) => cell::plan(a),
+        Command::Replan(a) => replan::replan(a),
         Command::Export { what } => cell::export(what),
         Command::Run(a) => runtime::run(a),
         Command::Coordinator(a) => runtime::coordinator(a),

@@ -1,0 +1,109 @@
+//! The robots out of the cell as obstacles: every other robot keeps the coordinator's margin
+//! for the frozen robot's last speed plus the hysteresis from its capsules
+//! (`cfg.margin(0, v_frozen) + cfg.hysteresis`, the least the core asks of a robot that
+//! stands).
+
+use weldcell_model::Cell;
+use weldcell_model::clearance::robot_robot;
+use weldcell_model::kinematics::Joints;
+use weldcell_model::robot::PosedRobot;
+use weldcell_proto::plan::FrozenRobot;
+use weldcell_safety::Config;
+
+/// Joint step (rad) at which a straight piece of a path is sampled for the check.
+const CHECK_STEP: f64 = 0.01;
+
+/// One frozen robot: its cell index, capsules where it stands, and the clearance others keep.
+struct Obstacle {
+    r: usize,
+    id: String,
+    posed: PosedRobot,
+    need: f64,
+}
+
+/// The frozen robots of a replan.
+pub(super) struct Obstacles {
+    list: Vec<Obstacle>,
+}
+
+/// Too close: the frozen robot, the clearance found and the clearance needed (m).
+#[derive(Clone, Debug)]
+pub(super) struct TooClose {
+    pub id: String,
+    pub d: f64,
+    pub need: f64,
+}
+
+impl std::fmt::Display for TooClose {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:.3} m from frozen {} (needs {:.3} m)", self.d, self.id, self.need)
+    }
+}
+
+impl Obstacles {
+    /// The obstacles of `frozen` (robots of `cell`; unknown ids are skipped).
+    pub(super) fn new(cell: &Cell, frozen: &[FrozenRobot]) -> Obstacles {
+        let cfg = Config::for_cell(cell);
+        let mut links = Vec::new();
+        let list = frozen
+            .iter()
+            .filter_map(|f| {
+                let r = cell.robots.iter().position(|x| x.id == f.robot)?;
+                let mut posed = PosedRobot::default();
+                cell.robots[r].pose_capsules(&f.q, &mut links, &mut posed);
+                Some(Obstacle {
+                    r,
+                    id: f.robot.clone(),
+                    posed,
+                    need: cfg.margin(0.0, f.speed) + cfg.hysteresis,
+                })
+            })
+            .collect();
+        Obstacles { list }
+    }
+
+    /// The first frozen robot robot `r` at `q` comes too close to.
+    pub(super) fn at(&self, cell: &Cell, r: usize, q: &Joints) -> Option<TooClose> {
+        if self.list.is_empty() {
+            return None;
+        }
+        let mut links = Vec::new();
+        let mut posed = PosedRobot::default();
+        cell.robots[r].pose_capsules(q, &mut links, &mut posed);
+        self.list.iter().filter(|o| o.r != r).find_map(|o| {
+            let d = robot_robot(&cell.robots[r], &posed, &cell.robots[o.r], &o.posed).robot.distance;
+            (d < o.need).then(|| TooClose { id: o.id.clone(), d, need: o.need })
+        })
+    }
+
+    /// The first configuration of `path` (each straight step sampled at [`CHECK_STEP`]) that
+    /// comes too close to a frozen robot.
+    pub(super) fn along(&self, cell: &Cell, r: usize, path: &[Joints]) -> Option<TooClose> {
+        if self.list.is_empty() || path.is_empty() {
+            return None;
+        }
+        if let Some(c) = self.at(cell, r, &path[0]) {
+            return Some(c);
+        }
+        for w in path.windows(2) {
+            let big = (0..6).map(|k| (w[1][k] - w[0][k]).abs()).fold(0.0, f64::max);
+            let n = (big / CHECK_STEP).ceil().max(1.0) as usize;
+            for s in 1..=n {
+                let f = s as f64 / n as f64;
+                let q: Joints = std::array::from_fn(|k| w[0][k] + (w[1][k] - w[0][k]) * f);
+                if let Some(c) = self.at(cell, r, &q) {
+                    return Some(c);
+                }
+            }
+        }
+        None
+    }
+
+    /// Why robot `r` may not weld joint `j` beside the frozen robots: its approach, weld or
+    /// the straight way between them comes too close.
+    pub(super) fn joint(&self, cell: &Cell, r: usize, j: usize) -> Option<String> {
+        let x = cell.reach[j][r].as_ref().ok()?;
+        self.along(cell, r, &[x.approach, x.weld.q])
+            .map(|c| format!("its approach or weld configuration comes {c}"))
+    }
+}
