@@ -60,13 +60,7 @@ fn request(cell: &Cell, plan: &Plan, lost: &str, at: f64) -> ReplanRequest {
 }
 
 /// `weldcell replan` of `plan` after `req` into `out`.
-fn replan(
-    dir: &Path,
-    cell: Option<&Path>,
-    plan: &Path,
-    req: &ReplanRequest,
-    out: &Path,
-) -> Output {
+fn replan(dir: &Path, cell: Option<&Path>, plan: &Path, req: &ReplanRequest, out: &Path) -> Output {
     let rq = dir.join(format!("request-{}.json", out.file_name().unwrap().to_string_lossy()));
     std::fs::write(&rq, req.encode()).unwrap();
     let mut c = Command::new(BIN);

@@ -6,15 +6,15 @@ use std::process::ExitCode;
 use weldcell_planner::replan::{ReplanError, replan as plan_rest};
 use weldcell_proto::replan::ReplanRequest;
 
-use super::{load, read_plan};
+use super::load_with_plan;
 use crate::cli::ReplanArgs;
 use crate::exit::{BadInput, Failure, Outcome, bad};
 
 /// `weldcell replan`.
 pub fn replan(a: ReplanArgs) -> Outcome {
     let ReplanArgs { cell, plan, request, out, cache, seed, avoidance, json } = a;
-    let c = load(cell)?;
-    let in_force = read_plan(&c, &plan, true)?;
+    // Without CELL, the cell the plan records (as `export` finds it).
+    let (c, in_force) = load_with_plan(cell, &plan, true)?;
     let bytes = std::fs::read(&request)
         .map_err(|e| bad(format!("{}: cannot read: {e}", request.display())))?;
     let req = ReplanRequest::decode(&bytes, &c.hash).bad_input_at(&request)?;
@@ -38,9 +38,8 @@ pub fn replan(a: ReplanArgs) -> Outcome {
     }
     done.plan.write_atomic(&out)?;
     let t = done.timing;
-    let tasks = |id: &str| {
-        done.plan.robots.iter().find(|r| r.robot == id).map_or(0, |r| r.tasks.len())
-    };
+    let tasks =
+        |id: &str| done.plan.robots.iter().find(|r| r.robot == id).map_or(0, |r| r.tasks.len());
     if json {
         let v = serde_json::json!({
             "plan": out.display().to_string(),

@@ -1,7 +1,10 @@
 //! The robots out of the cell as obstacles: every other robot keeps the coordinator's margin
 //! for the frozen robot's last speed plus the hysteresis from its capsules
 //! (`cfg.margin(0, v_frozen) + cfg.hysteresis`, the least the core asks of a robot that
-//! stands).
+//! stands). A lead-in (the way from where a robot stands onto the plan's paths, which it
+//! cannot choose) is held to the rule the core lets a robot within that margin move by: its
+//! path keeps `d_safe + 2 · uncertainty` plus the frozen robot's reach at its last speed
+//! (`v_frozen · (lease + stop_time)`).
 
 use weldcell_model::Cell;
 use weldcell_model::clearance::robot_robot;
@@ -19,6 +22,7 @@ struct Obstacle {
     id: String,
     posed: PosedRobot,
     need: f64,
+    lead_need: f64,
 }
 
 /// The frozen robots of a replan.
@@ -56,14 +60,18 @@ impl Obstacles {
                     id: f.robot.clone(),
                     posed,
                     need: cfg.margin(0.0, f.speed) + cfg.hysteresis,
+                    lead_need: cfg.d_safe
+                        + 2.0 * cfg.uncertainty
+                        + f.speed * (cfg.lease + cfg.stop_time),
                 })
             })
             .collect();
         Obstacles { list }
     }
 
-    /// The first frozen robot robot `r` at `q` comes too close to.
-    pub(super) fn at(&self, cell: &Cell, r: usize, q: &Joints) -> Option<TooClose> {
+    /// The first frozen robot robot `r` at `q` comes too close to (`lead`: by the lead-in
+    /// rule).
+    fn near(&self, cell: &Cell, r: usize, q: &Joints, lead: bool) -> Option<TooClose> {
         if self.list.is_empty() {
             return None;
         }
@@ -71,18 +79,29 @@ impl Obstacles {
         let mut posed = PosedRobot::default();
         cell.robots[r].pose_capsules(q, &mut links, &mut posed);
         self.list.iter().filter(|o| o.r != r).find_map(|o| {
-            let d = robot_robot(&cell.robots[r], &posed, &cell.robots[o.r], &o.posed).robot.distance;
-            (d < o.need).then(|| TooClose { id: o.id.clone(), d, need: o.need })
+            let d =
+                robot_robot(&cell.robots[r], &posed, &cell.robots[o.r], &o.posed).robot.distance;
+            let need = if lead { o.lead_need } else { o.need };
+            (d < need).then(|| TooClose { id: o.id.clone(), d, need })
         })
     }
 
     /// The first configuration of `path` (each straight step sampled at [`CHECK_STEP`]) that
     /// comes too close to a frozen robot.
     pub(super) fn along(&self, cell: &Cell, r: usize, path: &[Joints]) -> Option<TooClose> {
+        self.walk(cell, r, path, false)
+    }
+
+    /// [`Self::along`] for a lead-in, by the lead-in rule (the module doc).
+    pub(super) fn along_lead(&self, cell: &Cell, r: usize, path: &[Joints]) -> Option<TooClose> {
+        self.walk(cell, r, path, true)
+    }
+
+    fn walk(&self, cell: &Cell, r: usize, path: &[Joints], lead: bool) -> Option<TooClose> {
         if self.list.is_empty() || path.is_empty() {
             return None;
         }
-        if let Some(c) = self.at(cell, r, &path[0]) {
+        if let Some(c) = self.near(cell, r, &path[0], lead) {
             return Some(c);
         }
         for w in path.windows(2) {
@@ -91,7 +110,7 @@ impl Obstacles {
             for s in 1..=n {
                 let f = s as f64 / n as f64;
                 let q: Joints = std::array::from_fn(|k| w[0][k] + (w[1][k] - w[0][k]) * f);
-                if let Some(c) = self.at(cell, r, &q) {
+                if let Some(c) = self.near(cell, r, &q, lead) {
                     return Some(c);
                 }
             }

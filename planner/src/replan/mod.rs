@@ -145,7 +145,8 @@ pub fn replan(
     if req.cell_hash != in_force.cell_hash || in_force.cell_hash != cell.hash {
         return bad("for another cell than the plan in force".into());
     }
-    if let Some(x) = req.robots.iter().find(|x| !in_force.robots.iter().any(|rp| rp.robot == x.robot))
+    if let Some(x) =
+        req.robots.iter().find(|x| !in_force.robots.iter().any(|rp| rp.robot == x.robot))
     {
         return bad(format!("unknown robot '{}': not a robot of the plan in force", x.robot));
     }
@@ -230,7 +231,7 @@ pub fn replan(
         let x = &now[k];
         let mut l = start::lead(cell, x.r, x.rp, tm, x.q, x.progress)
             .map_err(|e| ReplanError::Request(format!("robot '{}': {e}", x.rp.robot)))?;
-        if let Some(c) = obstacles.along(cell, x.r, &l.path) {
+        if let Some(c) = obstacles.along_lead(cell, x.r, &l.path) {
             return Err(ReplanError::Unsafe(format!(
                 "robot '{}' {}: its way onto the plan's paths comes {c}",
                 x.rp.robot, l.place
@@ -307,13 +308,9 @@ pub fn replan(
             }
         }
     }
-    let starts: Vec<Node> =
-        leads.iter().map(|l| l.first.map_or(l.node, Node::Joint)).collect();
-    let base: Vec<f64> = working
-        .iter()
-        .zip(&leads)
-        .map(|(&k, l)| start::lead_time(cell, now[k].r, l, tm))
-        .collect();
+    let starts: Vec<Node> = leads.iter().map(|l| l.first.map_or(l.node, Node::Joint)).collect();
+    let base: Vec<f64> =
+        working.iter().zip(&leads).map(|(&k, l)| start::lead_time(cell, now[k].r, l, tm)).collect();
     let mut checked = Checked::default();
     let rs: Vec<usize> = working.iter().map(|&k| now[k].r).collect();
     let orphan_sets: Vec<(usize, Vec<usize>)> =
@@ -396,9 +393,8 @@ pub fn replan(
             None
         }
     };
-    let sim = |plan: &Plan| {
-        crate::simulate::simulate_file(cell, plan).map_err(ReplanError::Request)
-    };
+    let sim =
+        |plan: &Plan| crate::simulate::simulate_file(cell, plan).map_err(ReplanError::Request);
     let mut prediction = sim(&plan)?;
     let mut gated = false;
     if let Some(why) = unsafe_why(&prediction) {

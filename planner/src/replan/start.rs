@@ -252,3 +252,23 @@ pub(super) fn lead_time(cell: &Cell, r: usize, l: &Lead, tm: TimeModel) -> f64 {
     }
     t
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_lead_in_keeps_its_ends_exact_and_its_steps_small() {
+        let a = [0.1, -0.2, 0.3, 0.0, 1.0, -3.0];
+        let b = [0.9, -0.2, 0.31, 0.05, 1.0, 0.0];
+        let p = subdivide(&[a, b, b]);
+        assert_eq!(p.first(), Some(&a));
+        assert_eq!(p.last(), Some(&b));
+        assert!(p.len() >= 16, "3 rad on joint 6 in steps of at most {LEAD_STEP}");
+        for w in p.windows(2) {
+            let big = (0..6).map(|k| (w[1][k] - w[0][k]).abs()).fold(0.0, f64::max);
+            assert!(big <= LEAD_STEP + 1e-12, "{big}");
+        }
+        assert_eq!(straight(a, a), vec![a]);
+    }
+}
