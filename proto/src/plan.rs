@@ -99,6 +99,18 @@ pub struct RobotPlan {
     pub end: Vec<Waypoint>,
     /// Planned waits, in order of `at`.
     pub gates: Vec<Gate>,
+    /// How many configurations at the start of the robot's first move (its first task's air
+    /// move, or its move home if it has no task) run along a joint's approach line: a
+    /// replan's way back out of a joint the robot stood at (in its approach, or retracting).
+    /// That piece is reported at the joint, as an approach is (the torch tip exempt from the
+    /// workpiece distance); `check_plan` checks that it lies on one joint's approach line.
+    /// 0 (absent in the file) for a plan made before the run.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub lead_in: u32,
+}
+
+fn is_zero(v: &u32) -> bool {
+    *v == 0
 }
 
 /// A whole plan.
@@ -384,6 +396,7 @@ mod tests {
                 }],
                 end: vec![],
                 gates: vec![],
+                lead_in: 0,
             }],
             predicted_cell_time: 3.5,
             time_model: TimeModel::Limits,

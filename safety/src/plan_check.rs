@@ -176,6 +176,54 @@ pub fn check_plan(cell: &Cell, plan: &Plan) -> Result<(), PlanCheckError> {
         for (w, p) in rp.end.iter().enumerate() {
             step(&p.q, &format!("end, waypoint {w}"))?;
         }
+        check_lead_in(cell, r, rp)?;
     }
     Ok(())
+}
+
+/// A part's `lead_in` (see [`weldcell_proto::RobotPlan::lead_in`]): at least two and at most
+/// the first move's configurations, every one with the TCP within 1 mm of the approach line
+/// (joint to approach point) of one joint the robot reaches.
+fn check_lead_in(
+    cell: &Cell,
+    r: usize,
+    rp: &weldcell_proto::RobotPlan,
+) -> Result<(), PlanCheckError> {
+    let lead = rp.lead_in as usize;
+    if lead == 0 {
+        return Ok(());
+    }
+    let first = rp.tasks.first().map_or(&rp.end, |t| &t.path);
+    let refuse = |what: String| PlanCheckError::Refused {
+        robot: rp.robot.clone(),
+        at: "lead-in".to_string(),
+        what,
+    };
+    if lead < 2 || lead > first.len() {
+        return Err(refuse(format!(
+            "lead_in {lead}: a lead-in is 2 to {} configurations of the first move",
+            first.len()
+        )));
+    }
+    let robot = &cell.robots[r];
+    let on_line = |j: usize| {
+        let (a, b) = (cell.joints[j].position.coords, cell.approach_point(j).coords);
+        first[..lead].iter().all(|w| {
+            let p = robot.tcp(&w.q).translation.vector;
+            let ab = b - a;
+            let f = if ab.norm_squared() > 0.0 {
+                ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (p - (a + ab * f)).norm() <= 1e-3
+        })
+    };
+    if (0..cell.joints.len()).any(|j| cell.reach[j][r].is_ok() && on_line(j)) {
+        Ok(())
+    } else {
+        Err(refuse(
+            "its configurations do not lie on the approach line of a joint it reaches".to_string(),
+        ))
+    }
 }

@@ -136,7 +136,20 @@ fn path(cell: &Cell, r: usize, q: Vec<Joints>, state: MotionState, tm: TimeModel
 pub fn pieces(cell: &Cell, r: usize, rp: &RobotPlan, tm: TimeModel) -> Vec<Piece> {
     let p = &cell.process;
     let mut out = Vec::new();
-    for t in &rp.tasks {
+    // A replan's way back out of a joint (`lead_in`): the first move's leading configurations,
+    // a piece at the joint of its own.
+    let lead = rp.lead_in as usize;
+    let first_move = |qs: Vec<Joints>, out: &mut Vec<Piece>| {
+        if lead >= 2 && qs.len() >= lead {
+            out.push(path(cell, r, qs[..lead].to_vec(), MotionState::AtJoint, tm));
+            if qs.len() > lead {
+                out.push(path(cell, r, qs[lead - 1..].to_vec(), MotionState::Moving, tm));
+            }
+        } else {
+            out.push(path(cell, r, qs, MotionState::Moving, tm));
+        }
+    };
+    for (k, t) in rp.tasks.iter().enumerate() {
         let first = t.path.first().map_or(rp.start, |w| w.q);
         if t.reversal_before {
             out.push(Piece::Dwell {
@@ -146,7 +159,12 @@ pub fn pieces(cell: &Cell, r: usize, rp: &RobotPlan, tm: TimeModel) -> Vec<Piece
                 weld: false,
             });
         }
-        out.push(path(cell, r, t.path.iter().map(|w| w.q).collect(), MotionState::Moving, tm));
+        let qs: Vec<Joints> = t.path.iter().map(|w| w.q).collect();
+        if k == 0 {
+            first_move(qs, &mut out);
+        } else {
+            out.push(path(cell, r, qs, MotionState::Moving, tm));
+        }
         let two = |a: Joints, b: Joints| Piece::Path {
             q: vec![a, b],
             s: vec![0.0, approach_time(cell, r, &a, &b, tm)],
@@ -163,7 +181,12 @@ pub fn pieces(cell: &Cell, r: usize, rp: &RobotPlan, tm: TimeModel) -> Vec<Piece
         out.push(two(t.weld_q, t.approach_q));
     }
     if !rp.end.is_empty() {
-        out.push(path(cell, r, rp.end.iter().map(|w| w.q).collect(), MotionState::Moving, tm));
+        let qs: Vec<Joints> = rp.end.iter().map(|w| w.q).collect();
+        if rp.tasks.is_empty() {
+            first_move(qs, &mut out);
+        } else {
+            out.push(path(cell, r, qs, MotionState::Moving, tm));
+        }
     }
     out
 }

@@ -46,7 +46,14 @@ pub fn plan_file(cell: &Cell, costs: &CostModel, plan: &CellPlan) -> Plan {
             .filter(|g| g.robot == r)
             .map(|g| Gate { at: g.at, other: cell.robots[g.other].id.clone(), until: g.until })
             .collect();
-        robots.push(RobotPlan { robot: robot.id.clone(), start: robot.home, tasks, end, gates });
+        robots.push(RobotPlan {
+            robot: robot.id.clone(),
+            start: robot.home,
+            tasks,
+            end,
+            gates,
+            lead_in: 0,
+        });
     }
     Plan {
         format: PLAN_FORMAT,

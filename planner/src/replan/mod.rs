@@ -367,6 +367,7 @@ pub fn replan(
                     tasks: Vec::new(),
                     end: Vec::new(),
                     gates: Vec::new(),
+                    lead_in: 0,
                 })
             }
         }
@@ -513,11 +514,16 @@ fn part(
             .ok_or_else(|| ReplanError::Unsafe(format!("{}: no move home", robot.id)))?;
         join(&mut pending, &e.samples)
     };
+    // The way back out of a joint, if the lead-in begins with one.
+    let first_len = tasks.first().map_or(end.len(), |t: &Task| t.path.len());
+    let lead_in =
+        if lead.at_joint >= 2 && lead.at_joint <= first_len { lead.at_joint as u32 } else { 0 };
     Ok(RobotPlan {
         robot: robot.id.clone(),
         start: q,
         tasks,
         end: end.iter().map(wp).collect(),
         gates: Vec::new(),
+        lead_in,
     })
 }

@@ -31,6 +31,9 @@ pub(super) enum Place {
     Weld(usize),
     /// The retract after task `k`.
     Retract(usize),
+    /// The leading piece of the part's first move along a joint's approach line (a replan's
+    /// way back out of a joint, [`RobotPlan::lead_in`]).
+    LeadIn,
     /// The move home.
     End,
     /// Past the end of the part.
@@ -46,14 +49,35 @@ pub(super) fn locate(
     progress: f64,
 ) -> (Place, f64, Option<Piece>) {
     let mut places = Vec::new();
+    let lead = rp.lead_in as usize;
+    // The first move's places: its lead-in (if any), then the rest of it as `then`.
+    let first_move = |len: usize, then: Place, places: &mut Vec<Place>| {
+        if lead >= 2 && len >= lead {
+            places.push(Place::LeadIn);
+            if len > lead {
+                places.push(then);
+            }
+        } else {
+            places.push(then);
+        }
+    };
     for (k, t) in rp.tasks.iter().enumerate() {
         if t.reversal_before {
             places.push(Place::Reversal(k));
         }
-        places.extend([Place::Air(k), Place::Approach(k), Place::Weld(k), Place::Retract(k)]);
+        if k == 0 {
+            first_move(t.path.len(), Place::Air(k), &mut places);
+        } else {
+            places.push(Place::Air(k));
+        }
+        places.extend([Place::Approach(k), Place::Weld(k), Place::Retract(k)]);
     }
     if !rp.end.is_empty() {
-        places.push(Place::End);
+        if rp.tasks.is_empty() {
+            first_move(rp.end.len(), Place::End, &mut places);
+        } else {
+            places.push(Place::End);
+        }
     }
     let ps = pieces(cell, r, rp, tm);
     debug_assert_eq!(ps.len(), places.len(), "one place per piece");
@@ -81,6 +105,9 @@ pub struct Lead {
     pub first: Option<usize>,
     /// Where the robot stands, in words.
     pub place: String,
+    /// How many configurations at the start of `path` run along a joint's approach line
+    /// (the way back out of a joint: [`RobotPlan::lead_in`] of the new part when ≥ 2).
+    pub at_joint: usize,
 }
 
 /// The way of robot `r` standing at `q` after `progress` s of work on `rp` onto a node (see the
@@ -114,7 +141,7 @@ pub(super) fn lead(
             Node::Home => "at its start".to_string(),
             Node::Joint(j) => format!("at the approach point of joint '{}'", cell.joints[j].id),
         };
-        Ok(Some(Lead { path: straight(q, nq), node, first: None, place }))
+        Ok(Some(Lead { path: straight(q, nq), node, first: None, place, at_joint: 0 }))
     };
     let (place, t, piece) = locate(cell, r, rp, tm, progress);
     let rest = |qs: &[Joints]| -> Vec<Joints> {
@@ -134,6 +161,7 @@ pub(super) fn lead(
                 node: Node::Joint(j),
                 first: Some(j),
                 place: format!("before its air move to joint '{}'", cell.joints[j].id),
+                at_joint: 0,
             })
         }
         Place::Air(k) => {
@@ -156,12 +184,15 @@ pub(super) fn lead(
                 node: Node::Joint(j),
                 first: Some(j),
                 place: format!("in its air move to joint '{}'", cell.joints[j].id),
+                at_joint: 0,
             })
         }
         Place::Approach(k) => {
             let j = joint(k)?;
+            let path = straight(q, rp.tasks[k].approach_q);
             Ok(Lead {
-                path: straight(q, rp.tasks[k].approach_q),
+                at_joint: path.len(),
+                path,
                 node: Node::Joint(j),
                 first: Some(j),
                 place: format!("in its approach to joint '{}'", cell.joints[j].id),
@@ -169,12 +200,46 @@ pub(super) fn lead(
         }
         Place::Weld(k) | Place::Retract(k) => {
             let j = joint(k)?;
+            let path = straight(q, rp.tasks[k].approach_q);
             Ok(Lead {
-                path: straight(q, rp.tasks[k].approach_q),
+                at_joint: path.len(),
+                path,
                 node: Node::Joint(j),
                 first: None,
                 place: format!("at or leaving joint '{}' (welded)", cell.joints[j].id),
             })
+        }
+        Place::LeadIn => {
+            // On the way back out of a joint: the rest of it (at the joint), then the rest of
+            // the first move.
+            let all: Vec<Joints> = match rp.tasks.first() {
+                Some(t) => t.path.iter().map(|w| w.q).collect(),
+                None => rp.end.iter().map(|w| w.q).collect(),
+            };
+            let lead_n = rp.lead_in as usize;
+            let ahead = match &piece {
+                Some(Piece::Path { q: qs, s, ramp, .. }) if qs.len() >= 2 => {
+                    let d = profiled_progress(t, *s.last().unwrap_or(&0.0), *ramp);
+                    let i = s.partition_point(|x| *x < d).clamp(1, qs.len() - 1);
+                    qs[i..].to_vec()
+                }
+                _ => all[lead_n - 1..lead_n].to_vec(),
+            };
+            let mut line = rest(&ahead);
+            let at_joint = line.len();
+            line.extend(all[lead_n..].iter().copied());
+            let (node, first, place) = match rp.tasks.first() {
+                Some(_) => {
+                    let j = joint(0)?;
+                    (
+                        Node::Joint(j),
+                        Some(j),
+                        format!("leaving a joint before joint '{}'", cell.joints[j].id),
+                    )
+                }
+                None => (Node::Home, None, "leaving a joint before its move home".to_string()),
+            };
+            Ok(Lead { path: line, node, first, place, at_joint })
         }
         Place::End => {
             if t <= 1e-9
@@ -198,6 +263,7 @@ pub(super) fn lead(
                 node: Node::Home,
                 first: None,
                 place: "on its move home".into(),
+                at_joint: 0,
             })
         }
         Place::Finished => {
@@ -210,6 +276,7 @@ pub(super) fn lead(
                 node: Node::Home,
                 first: None,
                 place: "home, its part done".into(),
+                at_joint: 0,
             })
         }
     }
