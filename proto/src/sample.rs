@@ -268,14 +268,14 @@ mod tests {
                 ..Default::default()
             },
             |s, x| {
-                s.pad0 = [x; 7];
+                s.pad0 = [x; 3];
                 s.pad1 = x.into();
             },
         );
         check_sample(
             LeaseSample { robot: 1, command: 1, duration_ns: 7, speed: 1.0, ..Default::default() },
             |s, x| {
-                s.pad0 = [x; 7];
+                s.pad0 = [x; 3];
                 s.pad1 = x.into();
             },
         );
