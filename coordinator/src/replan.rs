@@ -54,6 +54,10 @@ pub struct ReplanRecord {
     pub took_s: f64,
     /// Of which the planner process (s, wall).
     pub planner_s: f64,
+    /// Of which the planner's own compute (s, wall; its `--json` report's total).
+    pub compute_s: f64,
+    /// Welds the new plan moved from a robot out to one still working.
+    pub moved: u32,
     /// Welds per robot id in the new plan.
     pub welds: Vec<(String, u32)>,
 }
@@ -218,7 +222,13 @@ impl Replanner {
                 if let Some(c) = &self.setup.cache {
                     cmd.arg("--cache").arg(c);
                 }
-                cmd.stdin(Stdio::null()).stdout(Stdio::null());
+                // Its report (JSON) beside the plan: the timing and the welds moved.
+                let report = dir.join(format!("plan-v{}.report.json", p.version));
+                let stdout = match std::fs::File::create(&report) {
+                    Ok(f) => Stdio::from(f),
+                    Err(e) => return Step::Failed(format!("{}: {e}", report.display())),
+                };
+                cmd.arg("--json").stdin(Stdio::null()).stdout(stdout);
                 match cmd.spawn() {
                     Ok(c) => {
                         tracing::info!(
@@ -250,7 +260,14 @@ impl Replanner {
                 };
                 match take(cell, core, robots, &bytes, p.version) {
                     Ok(plan) => {
+                        let report: serde_json::Value =
+                            std::fs::read(out.with_extension("report.json"))
+                                .ok()
+                                .and_then(|b| serde_json::from_slice(&b).ok())
+                                .unwrap_or_default();
                         let record = ReplanRecord {
+                            compute_s: report["timing_s"]["total"].as_f64().unwrap_or(f64::NAN),
+                            moved: report["moved"].as_array().map_or(0, |m| m.len() as u32),
                             version: p.version,
                             reason: p.reason,
                             at: p.at,

@@ -73,6 +73,22 @@ pub struct RunSummary {
 impl RunSummary {
     /// The summary as JSON (`summary.json`); non-finite numbers (nothing measured) are null.
     pub fn to_json(&self, predicted_cell_time: f64) -> String {
+        let replans = self
+            .replans
+            .iter()
+            .map(|r| {
+                serde_json::json!({
+                    "version": r.version,
+                    "reason": r.reason,
+                    "at_s": r.at,
+                    "took_s": r.took_s,
+                    "planner_s": r.planner_s,
+                    "compute_s": r.compute_s,
+                    "welds_moved": r.moved,
+                    "welds": r.welds.iter().cloned().collect::<std::collections::BTreeMap<_, _>>(),
+                })
+            })
+            .collect::<Vec<_>>();
         let v = serde_json::json!({
             "cell_time_s": self.cell_time,
             "d_safe_m": self.d_safe,
@@ -107,14 +123,7 @@ impl RunSummary {
             "lease_moved_ns_p50": self.lease_moved_ns.0,
             "lease_moved_ns_p99": self.lease_moved_ns.1,
             "coordinator_cpu_s": self.cpu_s,
-            "replans": self.replans.iter().map(|r| serde_json::json!({
-                "version": r.version,
-                "reason": r.reason,
-                "at_s": r.at,
-                "took_s": r.took_s,
-                "planner_s": r.planner_s,
-                "welds": r.welds.iter().cloned().collect::<std::collections::BTreeMap<_, _>>(),
-            })).collect::<Vec<_>>(),
+            "replans": replans,
             "welds_not_done": self.left_out.iter().filter(|(_, why)| why != "welded").map(|(j, why)| serde_json::json!({
                 "joint": j, "reason": why,
             })).collect::<Vec<_>>(),
