@@ -64,7 +64,7 @@ fn no_robot_moves_on_a_plan_that_is_no_longer_in_force() {
     joined(&mut core);
     let (q0, q1) = (c.robots[0].home, c.robots[1].home);
     let mut now = 0.0;
-    let mut step = |core: &mut Core, r: usize, seq: u64, version: u32, now: f64| {
+    let step = |core: &mut Core, r: usize, seq: u64, version: u32, now: f64| {
         let mut p = pose(10 * (r as u64 + 1), seq, if r == 0 { q0 } else { q1 }, 5.0, 0.0);
         p.plan_version = version;
         let out = core.step(c, Event::Pose { robot: r, pose: p }, now);
