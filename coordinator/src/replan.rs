@@ -14,7 +14,7 @@
 //! froze; then it is in force (gates, timelines, speed bounds) and published to the agents.
 //! A robot lost while the planner runs ends that run (its plan would count on the robot):
 //! the version goes one up again and the request is made anew. No plan: every robot stays
-//! held and the cell ends ([`Step::Failed`]).
+//! held and the cell ends (a `replan_failed` record).
 
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
