@@ -256,9 +256,10 @@ fn ctrl_c_case(extra: &[&str]) {
     assert!(shm_files(&prefix).is_empty(), "left in /dev/shm: {:?}", shm_files(&prefix));
 }
 
-/// An agent that crashes under `weldcell run` (`--inject r2=crash`: it aborts mid-move after
-/// its third weld): the coordinator judges the silence and logs `agent_lost` before the
-/// launcher ends the cell; the end is logged, every process ends, `run` fails naming the
+/// An agent that crashes under `weldcell run --on-loss hold` (`--inject r2=crash`: it aborts
+/// mid-move after its third weld): the coordinator judges the silence and logs `agent_lost`
+/// before the launcher ends the cell (with the default `--on-loss replan` the cell goes on:
+/// fault scenario S10); the end is logged, every process ends, `run` fails naming the
 /// crashed agent, and no shared memory is left.
 #[test]
 fn a_crashed_agent_is_logged_lost_and_the_cell_ends_safely() {
@@ -266,7 +267,8 @@ fn a_crashed_agent_is_logged_lost_and_the_cell_ends_safely() {
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("wccrash{}_", std::process::id());
     let out = Command::new(ROGUE)
-        .args(["run", "--time-scale", "4", "--prefix", &prefix, "--inject", "r2=crash", "--dir"])
+        .args(["run", "--time-scale", "4", "--prefix", &prefix, "--inject", "r2=crash"])
+        .args(["--on-loss", "hold", "--dir"])
         .arg(dir.path())
         .env("WELDCELL_CACHE", dir.path().join("cache"))
         .output()
