@@ -292,6 +292,37 @@ fn a_crashed_agent_is_logged_lost_and_the_cell_ends_safely() {
     assert!(shm_files(&prefix).is_empty(), "left in /dev/shm: {:?}", shm_files(&prefix));
 }
 
+/// Under `weldcell run` (its default `--on-loss replan`), an agent that dies past half its
+/// work (`--inject r1=crash-at=0.5`) does not end the cell: r1 is frozen, the rest is
+/// replanned, r2 finishes, and `run` exits 0 with the replan and the welds not done in its
+/// summary and a warning naming the failed agent; no shared memory is left.
+#[test]
+fn under_run_a_dead_agent_is_replanned_around_and_the_cell_finishes() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = format!("wcreplan{}_", std::process::id());
+    let out = Command::new(ROGUE)
+        .args(["run", "--time-scale", "3", "--prefix", &prefix, "--inject", "r1=crash-at=0.5"])
+        .arg("--dir")
+        .arg(dir.path())
+        .env("WELDCELL_CACHE", dir.path().join("cache"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(err.contains("agent r1 failed") && err.contains("replanned"), "{err}");
+    assert!(err.contains("replan to plan version 2: r1 lost"), "{err}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["violations"], 0, "{summary}");
+    assert_eq!(summary["replans"].as_array().map(Vec::len), Some(1), "{summary}");
+    let welds: u64 = summary["welds"].as_array().unwrap().iter().map(|w| w.as_u64().unwrap()).sum();
+    let not_done = summary["welds_not_done"].as_array().unwrap().len() as u64;
+    assert_eq!(welds + not_done, 31, "every joint welded or reported not done: {summary}");
+    assert!(dir.path().join("plan-v2.json").exists());
+    assert!(shm_files(&prefix).is_empty(), "left in /dev/shm: {:?}", shm_files(&prefix));
+}
+
 /// The production binary cannot be told to misbehave: `weldcell` refuses every fault-injection
 /// option (exit 2, the option named, nothing started: no run directory, no plan), which only
 /// the test binary `weldcell-rogue` accepts.
