@@ -60,6 +60,8 @@ pub struct RunData {
     pub spans: Vec<(usize, Span, f64, f64)>,
     /// The clearance curve is complete (MCAP) rather than known at events only.
     pub continuous: bool,
+    /// Cell times at which a replanned plan came in force (the Gantt marks each).
+    pub replans: Vec<f64>,
 }
 
 fn num(v: &serde_json::Value) -> f64 {
@@ -175,6 +177,8 @@ impl RunData {
                     d.clearance.push((e.t, e.value))
                 }
                 "agent_lost" => busy[k].push((Span::Stopped, e.t, e.t)),
+                // Out of the cell for the rest of the run.
+                "robot_out" => busy[k].push((Span::Stopped, e.t, end)),
                 _ => {}
             }
         }
@@ -198,6 +202,7 @@ impl RunData {
             }
         }
         d.clearance.sort_by(|a, b| a.0.total_cmp(&b.0));
+        d.replans = d.events.iter().filter(|e| e.kind == "replanned").map(|e| e.t).collect();
         Ok(d)
     }
 
@@ -284,6 +289,8 @@ impl RunData {
             "waits": count("wait_start"),
             "agents_lost": count("agent_lost"),
             "deadlocks": count("deadlock"),
+            "robots_out": self.events.iter().filter(|e| e.kind == "robot_out").map(|e| e.robot.clone()).collect::<Vec<_>>(),
+            "replans": count("replanned"),
             "welds": welds,
             "min_robot_clearance_m": if min.is_finite() { serde_json::json!(min) } else { serde_json::Value::Null },
             "clearance_known": if self.continuous { "continuous" } else { "at events only" },
@@ -405,7 +412,11 @@ impl RunData {
             let names = self.robots.clone();
             let mut chart = ChartBuilder::on(&root)
                 .caption(
-                    "moves (blue), welds (green), waits (amber), stopped (red)",
+                    if self.replans.is_empty() {
+                        "moves (blue), welds (green), waits (amber), stopped (red)"
+                    } else {
+                        "moves (blue), welds (green), waits (amber), stopped or out (red), replanned (purple)"
+                    },
                     ("sans-serif", 18),
                 )
                 .margin(12)
@@ -441,6 +452,14 @@ impl RunData {
                     .draw_series(std::iter::once(Rectangle::new(
                         [(a, y + 0.15), (b, y + 0.85)],
                         c.filled(),
+                    )))
+                    .map_err(|x| e(&x))?;
+            }
+            for &t in &self.replans {
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(t, 0.0), (t, n as f64)],
+                        RGBColor(140, 60, 200).stroke_width(3),
                     )))
                     .map_err(|x| e(&x))?;
             }
@@ -493,4 +512,37 @@ pub fn report(
     s["clearance_plot"] = clearance.display().to_string().into();
     s["gantt_chart"] = gantt.display().to_string().into();
     Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_robot_out_is_red_to_the_end_and_the_replan_is_marked() {
+        let log = [
+            r#"{"event":"weld_done","t":1.0,"robot":"r1","welds":1,"seq":1,"wall_ns":1}"#,
+            r#"{"event":"weld_done","t":1.5,"robot":"r2","welds":1,"seq":2,"wall_ns":2}"#,
+            r#"{"event":"agent_lost","t":2.0,"robot":"r1","seq":3,"wall_ns":3}"#,
+            r#"{"event":"robot_out","t":2.0,"robot":"r1","why":"lost","q":[0,0,0,0,0,0],"version":2,"seq":4,"wall_ns":4}"#,
+            r#"{"event":"replanned","t":2.6,"version":2,"reason":"r1 lost at 2.00 s","took_s":0.6,"welds":{"r1":0,"r2":3},"left_out":[],"seq":5,"wall_ns":5}"#,
+            r#"{"event":"weld_done","t":4.0,"robot":"r2","welds":2,"seq":6,"wall_ns":6}"#,
+            r#"{"event":"end","t":5.0,"interrupted":false,"failed":false,"seq":7,"wall_ns":7}"#,
+        ]
+        .join("\n");
+        let d = RunData::from_events(&log, Path::new("events.jsonl"), 0.15, 0.5).unwrap();
+        assert_eq!(d.replans, vec![2.6]);
+        let r1 = d.robots.iter().position(|r| r == "r1").unwrap();
+        assert!(
+            d.spans
+                .iter()
+                .any(|&(k, s, a, b)| k == r1 && s == Span::Stopped && a == 2.0 && b == 5.0),
+            "{:?}",
+            d.spans
+        );
+        let s = d.summary();
+        assert_eq!(s["replans"], 1);
+        assert_eq!(s["robots_out"], serde_json::json!(["r1"]));
+        assert!(d.gantt_svg().unwrap().contains("replanned (purple)"));
+    }
 }
