@@ -117,8 +117,11 @@ pub enum LogEvent {
     Operator {
         /// Cell time (s).
         t: f64,
-        /// `pause`, `resume` or `stop`.
+        /// `pause`, `resume`, `stop` or `retire`.
         command: String,
+        /// The robot a `retire` takes out of the cell.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        robot: Option<String>,
         /// The command's sequence number.
         command_seq: u64,
     },
@@ -250,6 +253,7 @@ impl LogEvent {
             | LogEvent::WeldInterrupted { robot, .. }
             | LogEvent::Untrusted { robot, .. }
             | LogEvent::RobotOut { robot, .. } => Some(robot),
+            LogEvent::Operator { robot, .. } => robot.as_deref(),
             _ => None,
         }
     }
@@ -318,7 +322,13 @@ mod tests {
             LogEvent::WeldDone { t: 1.0, robot: r(), welds: 3 },
             LogEvent::WeldInterrupted { t: 1.0, robot: r(), weld: 4 },
             LogEvent::Untrusted { t: 1.0, robot: r(), reason: "clock".into() },
-            LogEvent::Operator { t: 1.0, command: "pause".into(), command_seq: 7 },
+            LogEvent::Operator { t: 1.0, command: "pause".into(), robot: None, command_seq: 7 },
+            LogEvent::Operator {
+                t: 1.0,
+                command: "retire".into(),
+                robot: Some(r()),
+                command_seq: 8,
+            },
             LogEvent::Recovered { t: 0.0, prior_events: 9, welds: BTreeMap::from([(r(), 2)]) },
             LogEvent::End { t: 2.0, interrupted: false, failed: false },
         ]

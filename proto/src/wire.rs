@@ -41,9 +41,10 @@
 //! the agent's own timestamp comes back, so no two clocks need to agree, and however late the
 //! decision arrives the robot moves at most `duration` past the pose the coordinator judged.
 //!
-//! `OperatorSample`, 32 bytes (`weldcell pause | resume | stop` → coordinator): version u16 @0,
-//! kind (= 5) u16 @2, command u32 @4 (1 pause, 2 resume, 3 stop), session u64 @8 (the
-//! operator tool's), seq u64 @16, crc32 of bytes 0..24 u32 @24, padding u32 @28.
+//! `OperatorSample`, 32 bytes (`weldcell pause | resume | stop | retire` → coordinator):
+//! version u16 @0, kind (= 5) u16 @2, command u32 @4 (1 pause, 2 resume, 3 stop,
+//! 16 + r retire robot index r, for r in 0..[`MAX_ROBOTS`]), session u64 @8 (the operator
+//! tool's), seq u64 @16, crc32 of bytes 0..24 u32 @24, padding u32 @28.
 //!
 //! Decoding is strict: a wrong length, version, kind, CRC or a non-zero padding byte is an error.
 //! The codec is the one every sample shares, [`Sample`]'s ([`crate::sample`]).
@@ -53,6 +54,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 pub use crate::sample::Sample;
 use crate::sample::{Reader, Writer, inherent_sample_methods};
+use crate::status::MAX_ROBOTS;
 
 /// Version of the wire samples.
 pub const WIRE_VERSION: u16 = 4;
@@ -72,15 +74,24 @@ pub enum OperatorCommand {
     Resume,
     /// Every robot stops; the cell ends.
     Stop,
+    /// The robot of this index stops where it stands and is out of the cell for good; its
+    /// remaining welds go to the others (a replan) or stay undone.
+    Retire(usize),
 }
 
+/// The wire value of [`OperatorCommand::Retire`] for robot 0; robot `r` is this plus `r`.
+pub const RETIRE_WIRE: u32 = 16;
+
 impl OperatorCommand {
-    /// From the wire (1 pause, 2 resume, 3 stop).
+    /// From the wire (1 pause, 2 resume, 3 stop, 16 + r retire robot r).
     pub fn from_wire(v: u32) -> Option<OperatorCommand> {
         match v {
             1 => Some(OperatorCommand::Pause),
             2 => Some(OperatorCommand::Resume),
             3 => Some(OperatorCommand::Stop),
+            v if (RETIRE_WIRE..RETIRE_WIRE + MAX_ROBOTS as u32).contains(&v) => {
+                Some(OperatorCommand::Retire((v - RETIRE_WIRE) as usize))
+            }
             _ => None,
         }
     }
@@ -90,6 +101,14 @@ impl OperatorCommand {
             OperatorCommand::Pause => 1,
             OperatorCommand::Resume => 2,
             OperatorCommand::Stop => 3,
+            OperatorCommand::Retire(r) => RETIRE_WIRE + r as u32,
+        }
+    }
+    /// The robot it names (a retire), if one.
+    pub fn robot(self) -> Option<usize> {
+        match self {
+            OperatorCommand::Retire(r) => Some(r),
+            _ => None,
         }
     }
     /// Its name in the event log.
@@ -98,6 +117,7 @@ impl OperatorCommand {
             OperatorCommand::Pause => "pause",
             OperatorCommand::Resume => "resume",
             OperatorCommand::Stop => "stop",
+            OperatorCommand::Retire(_) => "retire",
         }
     }
 }
@@ -111,7 +131,7 @@ pub struct OperatorSample {
     pub version: u16,
     /// 5.
     pub kind: u16,
-    /// 1 pause, 2 resume, 3 stop.
+    /// 1 pause, 2 resume, 3 stop, 16 + r retire robot r.
     pub command: u32,
     /// The operator tool's session.
     pub session: u64,
@@ -151,7 +171,7 @@ impl Sample for OperatorSample {
     }
 
     fn fields_valid(&self) -> bool {
-        (1..=3).contains(&self.command)
+        OperatorCommand::from_wire(self.command).is_some()
     }
 }
 
@@ -463,5 +483,23 @@ mod tests {
         v.version = WIRE_VERSION - 1;
         assert_eq!(v.verify(), Err(WireError::Version(WIRE_VERSION - 1)));
         assert!(LeaseSample::decode(&pose().encode()).is_err());
+    }
+
+    #[test]
+    fn a_retire_carries_its_robot_index_and_only_cell_sized_ones_decode() {
+        for r in 0..MAX_ROBOTS {
+            let c = OperatorCommand::Retire(r);
+            assert_eq!(c.wire(), 16 + r as u32);
+            assert_eq!(OperatorCommand::from_wire(c.wire()), Some(c));
+            assert_eq!((c.name(), c.robot()), ("retire", Some(r)));
+            let o = OperatorSample { command: c.wire(), seq: 1, ..Default::default() }.sealed();
+            assert_eq!(OperatorSample::decode(&o.encode()).unwrap(), o);
+        }
+        for v in [0, 4, 15, 16 + MAX_ROBOTS as u32, u32::MAX] {
+            assert_eq!(OperatorCommand::from_wire(v), None, "{v}");
+            let o = OperatorSample { command: v, seq: 1, ..Default::default() }.sealed();
+            assert!(OperatorSample::decode(&o.encode()).is_err(), "{v}");
+        }
+        assert_eq!(OperatorCommand::Stop.robot(), None);
     }
 }

@@ -173,6 +173,8 @@ pub struct RobotView {
     pub lost: bool,
     /// Out of the cell, frozen where last seen.
     pub frozen: bool,
+    /// An operator retired it (stopped for good; the coordinator freezes it where it stands).
+    pub retired: bool,
     /// Stopped for good (deadlock).
     pub stopped: bool,
     /// The robot it waits for.

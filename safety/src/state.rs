@@ -49,6 +49,8 @@ struct RobotState {
     /// Out of the cell (lost or retired) and frozen where it was last seen: an obstacle to
     /// every other robot, never sent a `Go` again ([`Core::freeze`]).
     frozen: bool,
+    /// An operator retired it: stopped for good, to be frozen where it stands.
+    retired: bool,
 }
 
 /// The core's state: per robot, its session, last poses, wait and loss status; counters.
@@ -332,6 +334,7 @@ impl Core {
             joined: s.session.is_some(),
             lost: s.lost,
             frozen: s.frozen,
+            retired: s.retired,
             stopped: s.stopped,
             waiting_for: s.waiting_for,
             lease: s.last_lease,

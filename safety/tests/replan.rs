@@ -64,7 +64,7 @@ fn no_robot_moves_on_a_plan_that_is_no_longer_in_force() {
     joined(&mut core);
     let (q0, q1) = (c.robots[0].home, c.robots[1].home);
     let mut now = 0.0;
-    let mut step = |core: &mut Core, r: usize, seq: u64, version: u32, now: f64| {
+    let step = |core: &mut Core, r: usize, seq: u64, version: u32, now: f64| {
         let mut p = pose(10 * (r as u64 + 1), seq, if r == 0 { q0 } else { q1 }, 5.0, 0.0);
         p.plan_version = version;
         let out = core.step(c, Event::Pose { robot: r, pose: p }, now);
@@ -86,4 +86,54 @@ fn no_robot_moves_on_a_plan_that_is_no_longer_in_force() {
         "on the plan in force again"
     );
     assert_eq!(step(&mut core, 0, 5, 1, now), Some(Lease::Hold));
+}
+
+/// An operator's retire stops its robot at once and marks it for the coordinator to freeze;
+/// the other robot goes on. Frozen, the retired robot's live agent goes on reporting: it stays
+/// out (no `agent_joined`, `Stop`), and the other keeps going where it is clear of it. A
+/// retire naming no robot of the cell is not applied.
+#[test]
+fn a_retired_robot_is_stopped_at_once_and_stays_out_once_frozen() {
+    use weldcell_safety::{CellEvent, OperatorCommand};
+    let c = cell();
+    let mut core = Core::new(Config::for_cell(c), 2);
+    joined(&mut core);
+    let home = [c.robots[0].home, c.robots[1].home];
+    let mut seq = 0;
+    let mut step = |core: &mut Core, t: f64| {
+        seq += 1;
+        let mut out =
+            core.step(c, Event::Pose { robot: 0, pose: pose(10, seq, home[0], 10.0, 0.0) }, t);
+        let second =
+            core.step(c, Event::Pose { robot: 1, pose: pose(20, seq, home[1], 10.0, 0.0) }, t);
+        out.leases.extend(second.leases);
+        out.events.extend(second.events);
+        out
+    };
+    let out = step(&mut core, 0.002);
+    assert!(matches!(lease_of(&core, &out, 0), Some(Lease::Go { .. })), "{out:?}");
+    let none = core.step(c, Event::Operator { command: OperatorCommand::Retire(5), seq: 3 }, 0.003);
+    assert!(none.events.is_empty(), "no robot 5: {none:?}");
+    let out = core.step(c, Event::Operator { command: OperatorCommand::Retire(0), seq: 4 }, 0.004);
+    assert!(out.events.iter().any(|e| matches!(
+        e,
+        CellEvent::Operator { command: OperatorCommand::Retire(0), seq: 4, .. }
+    )));
+    assert_eq!(lease_of(&core, &out, 0), Some(Lease::Stop), "stopped at once: {out:?}");
+    let v = core.view(0);
+    assert!(v.retired && !v.frozen && !core.view(1).retired);
+    let out = step(&mut core, 0.006);
+    assert_eq!(lease_of(&core, &out, 0), Some(Lease::Stop));
+    assert!(matches!(lease_of(&core, &out, 1), Some(Lease::Go { .. })), "{out:?}");
+    core.freeze(c, 0, home[0], core.speed(0), 0.007);
+    for k in 0..3 {
+        let out = step(&mut core, 0.008 + 0.002 * k as f64);
+        assert!(
+            !out.events.iter().any(|e| matches!(e, CellEvent::AgentJoined { .. })),
+            "{out:?}"
+        );
+        assert_eq!(lease_of(&core, &out, 0), Some(Lease::Stop));
+        assert!(matches!(lease_of(&core, &out, 1), Some(Lease::Go { .. })), "{out:?}");
+    }
+    assert!(core.is_frozen(0) && core.view(0).retired);
 }

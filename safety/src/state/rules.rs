@@ -107,6 +107,7 @@ impl Core {
                     session: Some(session),
                     welds: s.welds,
                     frozen: s.frozen,
+                    retired: s.retired,
                     ..RobotState::default()
                 };
                 out.events.push(CellEvent::AgentJoined { robot, t: now });
@@ -173,7 +174,7 @@ impl Core {
                     return out;
                 }
                 s.untrusted = false;
-                if s.lost {
+                if s.lost && !s.retired {
                     // Fresh poses after a silence: the robot is back (the silence stopped it by
                     // lease expiry; from now on it is judged by its new poses).
                     s.lost = false;
@@ -238,6 +239,11 @@ impl Core {
                             s.stopped = true;
                         }
                     }
+                    OperatorCommand::Retire(r) => match self.robots.get_mut(r) {
+                        Some(s) => s.retired = true,
+                        // No such robot: nothing to apply, nothing to acknowledge.
+                        None => return out,
+                    },
                 }
                 out.events.push(CellEvent::Operator { command, seq, t: now });
             }
@@ -368,6 +374,7 @@ impl Core {
                 self.fresh(r, now)
                     && !self.robots[r].stopped
                     && !self.robots[r].frozen
+                    && !self.robots[r].retired
                     && !self.paused
                     && self.on_plan(r)
             })
@@ -658,7 +665,8 @@ impl Core {
             if self.robots[r].session.is_none() {
                 continue;
             }
-            let lease = if self.robots[r].stopped || self.robots[r].lost || self.robots[r].frozen {
+            let s = &self.robots[r];
+            let lease = if s.stopped || s.lost || s.frozen || s.retired {
                 Lease::Stop
             } else if *ok && let Some((_, p)) = self.robots[r].last {
                 let f = speed[r].clamp(MIN_SPEED, 1.0);
