@@ -28,6 +28,8 @@ STATUS_BYTES, EVENT_BYTES = 536, 72
 EVENTS = {1: "violation", 2: "violation_end", 3: "wait_start", 4: "wait_end",
           5: "agent_lost", 6: "agent_joined", 7: "deadlock", 8: "weld_done",
           9: "weld_interrupted", 10: "end", 11: "untrusted", 12: "operator"}
+# An operator event's `other` is its command: 1 pause, 2 resume, 3 stop, 16 + r retire robot r.
+OPERATOR = {1: "pause", 2: "resume", 3: "stop"}
 STATES = ["idle", "moving", "at joint", "waiting", "held", "stopped", "lost", "done"]
 
 
@@ -70,9 +72,20 @@ def decode_event(b):
     session, seq, t_ns, wall_ns = struct.unpack_from("<4Q", b, 8)
     value, limit = struct.unpack_from("<2d", b, 40)
     (count,) = struct.unpack_from("<Q", b, 56)
-    return {"seq": seq, "event": EVENTS.get(event, "?"), "robot": robot,
-            "other": None if other == 255 else other, "t": t_ns * 1e-9,
-            "value_m": None if math.isnan(value) else value, "count": count}
+    e = {"seq": seq, "event": EVENTS.get(event, "?"), "robot": robot,
+         "other": None if other == 255 else other, "t": t_ns * 1e-9,
+         "value_m": None if math.isnan(value) else value, "count": count}
+    if e["event"] == "operator":
+        e["command"] = operator_name(other)
+    return e
+
+
+def operator_name(v):
+    """An operator command's name from its wire value; a retire names its robot as the status
+    lines do (robot index k is r{k + 1}), e.g. `retire r1`."""
+    if 16 <= v < 24:
+        return f"retire r{v - 16 + 1}"
+    return OPERATOR.get(v, "?")
 
 
 def main():
@@ -128,6 +141,7 @@ def main():
             seen["events"] += 1
             seen["violations"] += e["event"] == "violation"
         print(f"event #{e['seq']} {e['event']} robot {e['robot']} t={e['t']:.2f} s"
+              + (f" {e['command']}" if "command" in e else "")
               + (f" {e['value_m']:.3f} m" if e["value_m"] is not None else ""), flush=True)
         if e["event"] == "end":
             ended.set()

@@ -35,6 +35,15 @@ pub struct OperatorTarget {
     pub timeout: f64,
 }
 
+/// `weldcell retire`: which robot, of which running cell.
+#[derive(clap::Args)]
+pub struct RetireArgs {
+    /// The robot's id in the cell (e.g. r1).
+    pub robot: String,
+    #[command(flatten)]
+    pub target: OperatorTarget,
+}
+
 #[derive(Subcommand)]
 pub enum Command {
     /// Load and validate a cell and print a summary (the embedded default cell without CELL).
@@ -57,6 +66,10 @@ pub enum Command {
     Resume(OperatorTarget),
     /// Stop a running cell: every robot stops, the cell ends, every process exits.
     Stop(OperatorTarget),
+    /// Retire one robot of a running cell: it stops where it stands, out of the cell for the
+    /// rest of the run, and its remaining welds are replanned onto the others (`--on-loss
+    /// replan`; under `hold` they stay undone while the others go on).
+    Retire(RetireArgs),
     /// Make a demo CA and per-role certificates (coordinator, one per robot's agent, monitor,
     /// operator) for Zenoh TLS into DIR, which must not exist yet.
     Certs(CertsArgs),

@@ -6,6 +6,9 @@
 //!   paused), resume lets the cell finish every weld with no violation.
 //! - Stop (over Zenoh) stops every robot and ends the cell: every process exits, `weldcell run`
 //!   with status 3, the summary says so, no shared memory is left.
+//! - Retire takes one robot out mid-run: it stops where it stands, frozen, and the other
+//!   robot gets its remaining welds (a replan, `why = "retired"`); the run ends normally. A
+//!   robot the cell does not have is refused before anything is sent (exit 2).
 //! - Without TLS a Zenoh sender has no identity: its commands are refused, logged and counted
 //!   unless the cell was started with `--allow-unauthenticated-control`, and a `--listen` on an
 //!   address other hosts reach is refused before anything starts.
@@ -227,4 +230,62 @@ fn zenoh_commands_without_tls_are_refused_and_counted() {
     let summary = summary(tmp.path());
     assert!(summary["operator_refused"].as_u64().unwrap() >= 1, "{summary}");
     assert_eq!(summary["stopped_by_operator"], true, "{summary}");
+}
+
+/// `weldcell retire r1` mid-run: r1 is frozen where it stands (a `robot_out` record, why
+/// "retired"), one replan gives its remaining welds to r2, which does every weld of its new
+/// plan; the run ends normally with no violation. `retire r9` names the robot and the cell,
+/// exit 2.
+#[test]
+fn retire_takes_one_robot_out_and_the_other_takes_over_its_welds() {
+    let _s = serial();
+    let out = operator("retire", &["r9", "--timeout", "1"]);
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{e}");
+    let cell = weldcell_model::Cell::load_default().unwrap();
+    assert!(e.contains("'r9'") && e.contains(&cell.name), "{e}");
+
+    let tmp = tempfile::tempdir().unwrap();
+    let prefix = format!("wcopt{}_", std::process::id());
+    let run = start_run(tmp.path(), &["--prefix", &prefix]);
+    wait_welds(tmp.path(), 4);
+    let out = operator("retire", &["r1", "--prefix", &prefix, "--timeout", "20"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).starts_with("retire r1: applied"));
+    let out = run.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let ev = events(tmp.path());
+    assert!(
+        ev.iter().any(|e| matches!(&e.event,
+            LogEvent::Operator { command, robot: Some(r), .. } if command == "retire" && r == "r1")),
+        "{ev:?}"
+    );
+    let outs: Vec<_> = ev
+        .iter()
+        .filter_map(|e| match &e.event {
+            LogEvent::RobotOut { robot, why, version, .. } => Some((robot, why, *version)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(outs.len(), 1, "{outs:?}");
+    assert_eq!((outs[0].0.as_str(), outs[0].1.as_str(), outs[0].2), ("r1", "retired", 2));
+    assert!(!ev.iter().any(|e| matches!(e.event, LogEvent::AgentLost { .. })), "not lost");
+    let summary = summary(tmp.path());
+    assert_eq!(summary["violations"], 0, "{summary}");
+    assert_eq!(summary["stopped_by_operator"], false);
+    let replans = summary["replans"].as_array().unwrap();
+    assert_eq!(replans.len(), 1, "{summary}");
+    let reason = replans[0]["reason"].as_str().unwrap();
+    assert!(reason.starts_with("r1 retired at "), "{reason}");
+    // r2 did every weld of the plan it was handed, after the replan.
+    let replanned = ev.iter().position(|e| matches!(e.event, LogEvent::Replanned { .. }));
+    let r2_after = ev[replanned.expect("a replanned record")..]
+        .iter()
+        .filter(|e| matches!(&e.event, LogEvent::WeldDone { robot, .. } if robot == "r2"))
+        .count() as u64;
+    let r2_planned = replans[0]["welds"]["r2"].as_u64().unwrap();
+    assert!(r2_planned > 0 && r2_after >= r2_planned, "{r2_after} of {r2_planned}: {summary}");
+    assert_eq!(replans[0]["welds"]["r1"].as_u64(), Some(0), "{summary}");
+    assert!(matches!(ev.last().unwrap().event, LogEvent::End { failed: false, .. }));
 }

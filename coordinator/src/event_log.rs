@@ -51,9 +51,12 @@ pub(crate) fn log_record(cell: &Cell, seq: u64, wall: u64, e: &CellEvent) -> Log
         CellEvent::Untrusted { robot, reason, t } => {
             LogEvent::Untrusted { t, robot: id(robot), reason: reason.to_string() }
         }
-        CellEvent::Operator { command, seq, t } => {
-            LogEvent::Operator { t, command: command.name().to_string(), command_seq: seq }
-        }
+        CellEvent::Operator { command, seq, t } => LogEvent::Operator {
+            t,
+            command: command.name().to_string(),
+            robot: command.robot().filter(|&r| r < cell.robots.len()).map(id),
+            command_seq: seq,
+        },
     };
     LogRecord { event, seq, wall_ns: wall }
 }
@@ -119,7 +122,9 @@ pub(crate) fn event_sample(
             u64::from(*reason == "clock"),
         ),
         CellEvent::Operator { command, seq, t } => {
-            (EventKind::Operator, NONE, command.wire() as u8, *t, f64::NAN, f64::NAN, *seq)
+            // A retire's robot also in `robot`; `other` is the command's wire value.
+            let robot = command.robot().map_or(NONE, idx);
+            (EventKind::Operator, robot, command.wire() as u8, *t, f64::NAN, f64::NAN, *seq)
         }
     };
     EventSample {

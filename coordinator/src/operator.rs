@@ -1,8 +1,10 @@
-//! `weldcell pause | resume | stop`: an operator's command to a running cell. It goes to the
-//! coordinator like everything else (iceoryx2 on the cell's host, Zenoh with `--connect`), the
-//! coordinator's core applies it (pause: every robot holds; resume; stop: every robot stops and
-//! the cell ends) and logs an `operator` event, and the command returns once that event has
-//! come back — so a zero exit means the cell did it, not that a sample was sent.
+//! `weldcell pause | resume | stop | retire`: an operator's command to a running cell. It goes
+//! to the coordinator like everything else (iceoryx2 on the cell's host, Zenoh with
+//! `--connect`), the coordinator's core applies it (pause: every robot holds; resume; stop:
+//! every robot stops and the cell ends; retire: one robot stops where it stands, out of the
+//! cell for good, its remaining welds replanned onto the others) and logs an `operator` event,
+//! and the command returns once that event has come back — so a zero exit means the cell did
+//! it, not that a sample was sent.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};

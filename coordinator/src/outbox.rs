@@ -193,7 +193,8 @@ impl Outbox<'_> {
             let k = self.robots.iter().position(|&x| x == r);
             let state = if !v.joined {
                 RobotState::Idle
-            } else if v.lost {
+            } else if v.lost && !v.retired {
+                // A retired robot's agent is alive: stopped, not lost.
                 RobotState::Lost
             } else if k.is_some_and(|k| c.done[k]) {
                 RobotState::Done

@@ -1,6 +1,6 @@
 //! Keep welding when a robot is out: the coordinator's side of a replan.
 //!
-//! When the core declares a robot lost, the robot is frozen where it was last seen (an
+//! When the core declares a robot lost, or an operator retires one, the robot is frozen where it was last seen (an
 //! obstacle from then on, [`Core::freeze`]) and the core's plan version goes one up with no
 //! plan behind it yet: every lease names the new version, so every agent holds (an agent
 //! moves only on the plan its leases name). Once every working robot stands (held, stopped
@@ -67,6 +67,47 @@ struct Pending {
     child: Option<(Child, Instant, PathBuf)>,
 }
 
+/// A robot out of the cell from this pass on, frozen at `q`.
+pub(crate) struct RobotOut {
+    pub(crate) robot: usize,
+    pub(crate) q: [f64; 6],
+    /// The plan version in force from now on (one up under a replan).
+    pub(crate) version: u32,
+    /// `lost` or `retired`.
+    pub(crate) why: &'static str,
+}
+
+/// The robots out of the cell from this pass on. With a replanner every robot lost or
+/// retired ([`Replanner::robots_out`]); without one (`--on-loss hold`) a retired robot is
+/// frozen where it stands all the same, under the plan in force: the others go on with their
+/// own parts where they keep clear of it, its welds left undone (a lost robot holds whoever
+/// could meet it, as ever).
+pub(crate) fn robots_out(
+    replanner: Option<&mut Replanner>,
+    cell: &Cell,
+    core: &mut Core,
+    robots: &[usize],
+    now: f64,
+) -> Vec<RobotOut> {
+    if let Some(rp) = replanner {
+        return rp.robots_out(cell, core, robots, now);
+    }
+    let mut out = Vec::new();
+    for &r in robots {
+        if !core.view(r).retired || core.is_frozen(r) {
+            continue;
+        }
+        let Some((_, pose)) = core.last_pose(r) else { continue };
+        core.freeze(cell, r, pose.q, core.speed(r), now);
+        tracing::warn!(
+            "[coordinator] {} retired at {now:.2} s, no replan (--on-loss hold): frozen where it stands, its welds left undone",
+            cell.robots[r].id
+        );
+        out.push(RobotOut { robot: r, q: pose.q, version: core.plan_version(), why: "retired" });
+    }
+    out
+}
+
 /// What a pass of the coordinator learns from [`Replanner::poll`].
 pub(crate) enum Step {
     /// Nothing new.
@@ -103,21 +144,23 @@ impl Replanner {
         self.pending.is_some()
     }
 
-    /// Freezes every robot the core has declared lost and not frozen yet; returns the robots
-    /// frozen now, with the version asked for. Every robot is held from here on: the core's
-    /// plan version is one the agents do not have.
+    /// Freezes every robot the core has declared lost, or an operator retired, and not
+    /// frozen yet; returns the robots frozen now, with the version asked for. Every robot is
+    /// held from here on: the core's plan version is one the agents do not have.
     pub(crate) fn robots_out(
         &mut self,
         cell: &Cell,
         core: &mut Core,
         robots: &[usize],
         now: f64,
-    ) -> Vec<(usize, [f64; 6], u32)> {
+    ) -> Vec<RobotOut> {
         let mut out = Vec::new();
         for &r in robots {
-            if !core.view(r).lost || core.is_frozen(r) {
+            let v = core.view(r);
+            if !(v.lost || v.retired) || core.is_frozen(r) {
                 continue;
             }
+            let why = if v.retired { "retired" } else { "lost" };
             let Some((_, pose)) = core.last_pose(r) else {
                 // Never heard from: nowhere known to freeze it; the core holds whoever could
                 // meet it, as before.
@@ -128,16 +171,16 @@ impl Replanner {
             if let Some(p) = self.pending.as_mut()
                 && let Some((mut child, _, _)) = p.child.take()
             {
-                // Its plan would count on the robot just lost.
+                // Its plan would count on the robot just out.
                 let _ = child.kill();
                 let _ = child.wait();
                 tracing::warn!(
-                    "[coordinator] {} lost while plan version {} was being made: asking for version {version}",
+                    "[coordinator] {} {why} while plan version {} was being made: asking for version {version}",
                     cell.robots[r].id,
                     p.version
                 );
             }
-            let reason = format!("{} lost at {now:.2} s", cell.robots[r].id);
+            let reason = format!("{} {why} at {now:.2} s", cell.robots[r].id);
             match self.pending.as_mut() {
                 Some(p) => {
                     p.version = version;
@@ -154,7 +197,7 @@ impl Replanner {
                 }
             }
             core.new_plan(version, Vec::new());
-            out.push((r, pose.q, version));
+            out.push(RobotOut { robot: r, q: pose.q, version, why });
         }
         out
     }
@@ -187,10 +230,10 @@ impl Replanner {
                             let (_, pose) = core.last_pose(r)?;
                             Some(RobotNow {
                                 robot: cell.robots[r].id.clone(),
-                                status: if core.is_frozen(r) {
-                                    Standing::Lost
-                                } else {
-                                    Standing::Working
+                                status: match (core.is_frozen(r), core.view(r).retired) {
+                                    (false, _) => Standing::Working,
+                                    (true, false) => Standing::Lost,
+                                    (true, true) => Standing::Retired,
                                 },
                                 q: pose.q,
                                 progress: pose.progress,

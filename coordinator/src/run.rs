@@ -390,7 +390,9 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
                 continue;
             }
             applied_ops.push((o.session, o.seq));
-            tracing::info!("[coordinator] operator: {} at {now:.3} s", command.name());
+            let who = command.robot().and_then(|r| cell.robots.get(r));
+            let who = who.map_or(String::new(), |x| format!(" {}", x.id));
+            tracing::info!("[coordinator] operator: {}{who} at {now:.3} s", command.name());
             let out = core.step(cell, Event::Operator { command, seq: o.seq }, now);
             events |= !out.events.is_empty();
             outbox.apply(out, core.violations, None)?;
@@ -404,19 +406,18 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
             events |= !out.events.is_empty();
             outbox.apply(out, core.violations, None)?;
         }
+        for o in crate::replan::robots_out(replanner.as_mut(), cell, &mut core, &robots, now) {
+            outbox.plan_version = o.version;
+            outbox.log(LogEvent::RobotOut {
+                t: now,
+                robot: cell.robots[o.robot].id.clone(),
+                why: o.why.to_string(),
+                q: o.q,
+                version: o.version,
+            })?;
+            events = true;
+        }
         if let Some(rp) = replanner.as_mut() {
-            for (r, q, version) in rp.robots_out(cell, &mut core, &robots, now) {
-                outbox.plan_version = version;
-                let why = "lost".to_string();
-                outbox.log(LogEvent::RobotOut {
-                    t: now,
-                    robot: cell.robots[r].id.clone(),
-                    why,
-                    q,
-                    version,
-                })?;
-                events = true;
-            }
             match rp.poll(cell, &core, &robots, &last_state) {
                 Step::Nothing => {}
                 Step::Plan(new, bytes, record) => {

@@ -214,10 +214,13 @@ impl<'a> Recorder<'a> {
                 let kind = e.event_kind();
                 let robot = (e.robot != NONE).then(|| id(e.robot));
                 let other = match kind {
-                    Some(EventKind::Operator) => {
-                        weldcell_proto::wire::OperatorCommand::from_wire(u32::from(e.other))
-                            .map(|c| c.name().to_string())
-                    }
+                    Some(EventKind::Operator) => weldcell_proto::wire::OperatorCommand::from_wire(
+                        u32::from(e.other),
+                    )
+                    .map(|c| match c.robot() {
+                        Some(r) => format!("{} {}", c.name(), id(r.min(254) as u8)),
+                        None => c.name().to_string(),
+                    }),
                     Some(EventKind::Violation | EventKind::ViolationEnd) => Some(id(e.other)),
                     _ => (e.other != NONE).then(|| id(e.other)),
                 };

@@ -152,9 +152,12 @@ impl View {
             }
             Some(EventKind::Deadlock | EventKind::End) => {}
             Some(EventKind::Operator) => {
-                // `other` holds the command; no robot.
+                // `other` holds the command; a retire names its robot.
                 let c = weldcell_proto::wire::OperatorCommand::from_wire(u32::from(e.other));
                 let _ = write!(s, " {}", c.map_or("?", |c| c.name()));
+                if let Some(r) = c.and_then(|c| c.robot()) {
+                    let _ = write!(s, " {}", self.id(r.min(254) as u8));
+                }
             }
             _ if e.robot == NONE => {}
             _ => {
@@ -282,5 +285,32 @@ impl View {
             "max_violation_delay_ms": self.max_violation_delay_ns as f64 * 1e-6,
             "last_events": self.events.iter().map(|(_, e)| self.event_line(e)).collect::<Vec<_>>(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use weldcell_proto::wire::OperatorCommand;
+
+    #[test]
+    fn an_operator_event_names_its_command_and_a_retire_its_robot() {
+        let v = View::new("cell", vec!["r1".into(), "r2".into()], 0.01);
+        let line = |c: OperatorCommand| {
+            let e = EventSample {
+                event: EventKind::Operator as u8,
+                robot: c.robot().map_or(NONE, |r| r as u8),
+                other: c.wire() as u8,
+                ..Default::default()
+            };
+            v.event_line(&e)
+        };
+        assert!(
+            line(OperatorCommand::Retire(0)).ends_with(" retire r1"),
+            "{}",
+            line(OperatorCommand::Retire(0))
+        );
+        assert!(line(OperatorCommand::Retire(1)).ends_with(" retire r2"));
+        assert!(line(OperatorCommand::Pause).ends_with(" pause"));
     }
 }

@@ -128,10 +128,7 @@ fn a_retired_robot_is_stopped_at_once_and_stays_out_once_frozen() {
     core.freeze(c, 0, home[0], core.speed(0), 0.007);
     for k in 0..3 {
         let out = step(&mut core, 0.008 + 0.002 * k as f64);
-        assert!(
-            !out.events.iter().any(|e| matches!(e, CellEvent::AgentJoined { .. })),
-            "{out:?}"
-        );
+        assert!(!out.events.iter().any(|e| matches!(e, CellEvent::AgentJoined { .. })), "{out:?}");
         assert_eq!(lease_of(&core, &out, 0), Some(Lease::Stop));
         assert!(matches!(lease_of(&core, &out, 1), Some(Lease::Go { .. })), "{out:?}");
     }

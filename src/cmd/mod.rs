@@ -27,6 +27,7 @@ pub fn run(cli: Cli) -> Outcome {
         Command::Pause(t) => runtime::operator(t, weldcell_proto::wire::OperatorCommand::Pause),
         Command::Resume(t) => runtime::operator(t, weldcell_proto::wire::OperatorCommand::Resume),
         Command::Stop(t) => runtime::operator(t, weldcell_proto::wire::OperatorCommand::Stop),
+        Command::Retire(a) => runtime::retire(a),
         Command::Certs(a) => runtime::certs(a),
         Command::Monitor(a) => watch::monitor(a),
         Command::Report(a) => watch::report(a),

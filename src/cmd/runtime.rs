@@ -7,7 +7,7 @@ use weldcell_proto::wire::OperatorCommand;
 use weldcell_robot_agents::Fault;
 
 use super::{load, load_with_plan, read_plan, refuse_fault, session_id, set_realtime, stderr_line};
-use crate::cli::{AgentArgs, CertsArgs, CoordinatorArgs, OperatorTarget, RunArgs};
+use crate::cli::{AgentArgs, CertsArgs, CoordinatorArgs, OperatorTarget, RetireArgs, RunArgs};
 use crate::exit::{Outcome, bad};
 
 /// `weldcell run`: the whole cell as separate processes.
@@ -97,7 +97,41 @@ pub fn run(a: RunArgs) -> Outcome {
 
 /// `weldcell pause | resume | stop`.
 pub fn operator(t: OperatorTarget, command: OperatorCommand) -> Outcome {
-    let c = load(t.cell)?;
+    let c = load(t.cell.clone())?;
+    send_operator(c, t, command, command.name())
+}
+
+/// `weldcell retire ROBOT`: the robot must be one of the cell's.
+pub fn retire(a: RetireArgs) -> Outcome {
+    let c = load(a.target.cell.clone())?;
+    let Some(r) = c.robots.iter().position(|x| x.id == a.robot) else {
+        let ids: Vec<&str> = c.robots.iter().map(|x| x.id.as_str()).collect();
+        return Err(bad(format!(
+            "no robot '{}' in cell '{}' (its robots: {})",
+            a.robot,
+            c.name,
+            ids.join(", ")
+        )));
+    };
+    if r >= weldcell_proto::status::MAX_ROBOTS {
+        return Err(bad(format!(
+            "robot '{}' of cell '{}': only the first {} robots of a cell can be retired",
+            a.robot,
+            c.name,
+            weldcell_proto::status::MAX_ROBOTS
+        )));
+    }
+    let what = format!("retire {}", a.robot);
+    send_operator(c, a.target, OperatorCommand::Retire(r), &what)
+}
+
+/// Sends `command` to the running cell `c` and waits until the coordinator applied it.
+fn send_operator(
+    c: weldcell_model::Cell,
+    t: OperatorTarget,
+    command: OperatorCommand,
+    what: &str,
+) -> Outcome {
     let args = weldcell_coordinator::operator::OperatorArgs {
         prefix: t.prefix.unwrap_or_else(|| weldcell_transport::ice::default_prefix(&c.name)),
         cell: c.name,
@@ -106,7 +140,7 @@ pub fn operator(t: OperatorTarget, command: OperatorCommand) -> Outcome {
         timeout: t.timeout,
     };
     let at = weldcell_coordinator::operator::send(&args, command)?;
-    println!("{}: applied by the coordinator at {at:.3} s of cell time", command.name());
+    println!("{what}: applied by the coordinator at {at:.3} s of cell time");
     Ok(ExitCode::SUCCESS)
 }
 
