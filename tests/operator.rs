@@ -289,3 +289,49 @@ fn retire_takes_one_robot_out_and_the_other_takes_over_its_welds() {
     assert_eq!(replans[0]["welds"]["r1"].as_u64(), Some(0), "{summary}");
     assert!(matches!(ev.last().unwrap().event, LogEvent::End { failed: false, .. }));
 }
+
+/// Under `--on-loss hold` a retired robot is stopped and frozen all the same (a `robot_out`
+/// record, why "retired", the plan in force kept) and the other robot goes on with its own
+/// plan where it keeps clear (it welds on after the retire, no violation); no replan is made.
+/// Where the other's own path passes within the margin of the frozen robot it holds there
+/// for good, and the run ends by the stall timer: the run's exit is not asserted.
+#[test]
+fn retire_without_replans_freezes_the_robot_and_the_other_goes_on() {
+    let _s = serial();
+    let tmp = tempfile::tempdir().unwrap();
+    let prefix = format!("wcoph{}_", std::process::id());
+    let run = start_run(tmp.path(), &["--prefix", &prefix, "--on-loss", "hold"]);
+    wait_welds(tmp.path(), 4);
+    let out = operator("retire", &["r1", "--prefix", &prefix, "--timeout", "20"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = run.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let ev = events(tmp.path());
+    let outs: Vec<_> = ev
+        .iter()
+        .filter_map(|e| match &e.event {
+            LogEvent::RobotOut { robot, why, version, .. } => Some((robot, why, *version)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(outs.len(), 1, "{outs:?}");
+    assert_eq!((outs[0].0.as_str(), outs[0].1.as_str(), outs[0].2), ("r1", "retired", 1));
+    let t_out = ev.iter().find(|e| e.event.name() == "robot_out").unwrap().event.t();
+    // A weld under way burns to its end; none starts after.
+    let weld_time = weldcell_model::Cell::load_default().unwrap().process.weld_time;
+    assert!(
+        !ev.iter().any(|e| matches!(&e.event, LogEvent::WeldDone { robot, .. } if robot == "r1")
+            && e.event.t() > t_out + weld_time + 0.1),
+        "r1 welded after it was retired"
+    );
+    assert!(!ev.iter().any(|e| e.event.name() == "replanned"), "no replan under hold");
+    let r2_after = ev
+        .iter()
+        .filter(|e| matches!(&e.event, LogEvent::WeldDone { robot, .. } if robot == "r2"))
+        .filter(|e| e.event.t() > t_out + weld_time + 0.1)
+        .count();
+    assert!(r2_after > 0, "r2 went on with its plan after the retire: {stderr}");
+    assert!(!ev.iter().any(|e| matches!(e.event, LogEvent::Violation { .. })), "{stderr}");
+    let summary = summary(tmp.path());
+    assert_eq!(summary["violations"], 0, "{summary}");
+}
