@@ -223,7 +223,6 @@ fn the_default_cell_replans_with_r1_lost_halfway() {
 /// The three-robot cell, its middle robot lost at 40 % of the run: the others take over its
 /// welds they can reach, clear of it.
 #[test]
-#[ignore = "the replan of this snapshot still ends in a deadlock under the core, gates included: one order per robot is simulated, no other candidates yet"]
 fn the_three_robot_cell_replans_with_one_lost() {
     let dir = tempfile::tempdir().unwrap();
     let cell_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("cells/three-robot");

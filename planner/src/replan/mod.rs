@@ -31,8 +31,15 @@
 //! store makes the moves of the plan in force cheap; moves not known are planned). The plan is
 //! simulated under the coordinator's core with the frozen robots frozen: with two or more
 //! working robots that fails under the reactive rules alone, again with the gates of every
-//! pair of working robots' coordination diagrams ([`crate::cellplan::pair_gates`]).
+//! pair of working robots' coordination diagrams ([`crate::cellplan::pair_gates`]). Only if
+//! that plan is not safe are other candidates made and simulated the same way, in batches
+//! until one holds a safe plan ([`candidates`]): other orders per robot and another
+//! allocation; head starts (one working robot goes first, the others held at their starts
+//! until its first or second weld has ended); every mix of two robots' orders. The fastest
+//! safe candidate of the first batch with one wins; with none, the error names the two
+//! robots, their joints and the time where the last candidate failed.
 
+mod candidates;
 mod frozen;
 mod order;
 pub mod start;
@@ -43,11 +50,11 @@ use std::time::Instant;
 
 use weldcell_model::Cell;
 use weldcell_model::kinematics::Joints;
-use weldcell_proto::plan::{FrozenRobot, Gate, LeftOut, Plan, RobotPlan, Task, Waypoint};
+use weldcell_proto::plan::{FrozenRobot, LeftOut, Plan, RobotPlan, Task, Waypoint};
 use weldcell_proto::replan::{ReplanRequest, Standing};
 use weldcell_safety::Timeline;
 
-use crate::costs::{CostParams, Node};
+use crate::costs::{CostModel, CostParams, Node};
 use crate::simulate::Prediction;
 use frozen::Obstacles;
 use order::Checked;
@@ -343,6 +350,106 @@ pub fn replan(
     let on_demand = engine.timing().moves_s + engine.timing().grid_s - before;
     cost_model_s += on_demand;
     let sequencing_s = t2.elapsed().as_secs_f64() - on_demand;
+
+    // The plan file of each working robot's order.
+    let build = |model: &CostModel, orders: &[Vec<usize>]| -> Result<Plan, ReplanError> {
+        let mut robots = Vec::new();
+        for (k, x) in now.iter().enumerate() {
+            match working.iter().position(|&w| w == k) {
+                Some(w) => robots.push(part(cell, model, x.r, x.q, &leads[w], &orders[w])?),
+                None => {
+                    let q = frozen_list.iter().find(|f| f.robot == x.rp.robot).map_or(x.q, |f| f.q);
+                    robots.push(RobotPlan {
+                        robot: x.rp.robot.clone(),
+                        start: q,
+                        tasks: Vec::new(),
+                        end: Vec::new(),
+                        gates: Vec::new(),
+                        lead_in: 0,
+                    })
+                }
+            }
+        }
+        Ok(Plan {
+            robots,
+            predicted_cell_time: 0.0,
+            version: in_force.version + 1,
+            frozen: frozen_list.clone(),
+            left_out: left_out.clone(),
+            ..in_force.clone()
+        })
+    };
+
+    // The check under the core: the first plan, then (if it is not safe) the other candidates.
+    let t3 = Instant::now();
+    let mut more_moves_s = 0.0;
+    let first =
+        candidates::check(cell, build(&model, &orders)?, &working).map_err(ReplanError::Request)?;
+    let mut tries = 1;
+    let (mut plan, prediction, gated) = match first {
+        Ok(x) => x,
+        Err(failed) => {
+            let before = engine.timing().moves_s + engine.timing().grid_s;
+            let batches = candidates::other_orders(
+                cell,
+                &mut engine,
+                &mut model,
+                &mut checked,
+                &obstacles,
+                &rs,
+                &starts,
+                &orders,
+                &own,
+                &leads,
+                &orphan_sets,
+            );
+            more_moves_s = engine.timing().moves_s + engine.timing().grid_s - before;
+            cost_model_s += more_moves_s;
+            let mut best: Option<(Plan, Prediction, bool, Vec<Vec<usize>>)> = None;
+            let first_plan = build(&model, &orders)?;
+            let mut last = (first_plan.clone(), failed);
+            let heads = candidates::head_starts(cell, &first_plan, &working);
+            let mut batches: Vec<Vec<(Vec<Vec<usize>>, Plan)>> = batches
+                .into_iter()
+                .map(|b| {
+                    b.into_iter()
+                        .map(|o| build(&model, &o).map(|p| (o, p)))
+                        .collect::<Result<Vec<_>, _>>()
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            batches.insert(1, heads.into_iter().map(|p| (orders.clone(), p)).collect());
+            for batch in batches {
+                let (batch, plans): (Vec<_>, Vec<_>) = batch.into_iter().unzip();
+                tries += plans.len();
+                let checks = candidates::check_all(cell, plans.clone(), &working);
+                for ((res, o), pl) in checks.into_iter().zip(batch).zip(plans) {
+                    match res.map_err(ReplanError::Request)? {
+                        Ok((pl, pr, g)) => {
+                            if best.as_ref().is_none_or(|b| pr.cell_time < b.1.cell_time) {
+                                best = Some((pl, pr, g, o));
+                            }
+                        }
+                        Err(pr) => last = (pl, pr),
+                    }
+                }
+                if best.is_some() {
+                    break;
+                }
+            }
+            match best {
+                Some((pl, pr, g, o)) => {
+                    orders = o;
+                    let gated = g || pl.robots.iter().any(|rp| !rp.gates.is_empty());
+                    (pl, pr, gated)
+                }
+                None => {
+                    return Err(ReplanError::Unsafe(candidates::unsafe_error(
+                        cell, &last.0, tries, &last.1,
+                    )));
+                }
+            }
+        }
+    };
     let mut moved = Vec::new();
     for (j, _, from) in &orphans {
         if let Some(w) = orders.iter().position(|o| o.contains(j)) {
@@ -353,77 +460,8 @@ pub fn replan(
             });
         }
     }
-
-    // The plan file.
-    let mut robots = Vec::new();
-    for (k, x) in now.iter().enumerate() {
-        match working.iter().position(|&w| w == k) {
-            Some(w) => robots.push(part(cell, &model, x.r, x.q, &leads[w], &orders[w])?),
-            None => {
-                let q = frozen_list.iter().find(|f| f.robot == x.rp.robot).map_or(x.q, |f| f.q);
-                robots.push(RobotPlan {
-                    robot: x.rp.robot.clone(),
-                    start: q,
-                    tasks: Vec::new(),
-                    end: Vec::new(),
-                    gates: Vec::new(),
-                    lead_in: 0,
-                })
-            }
-        }
-    }
-    let mut plan = Plan {
-        robots,
-        predicted_cell_time: 0.0,
-        version: in_force.version + 1,
-        frozen: frozen_list,
-        left_out,
-        ..in_force.clone()
-    };
-
-    // The check under the core.
-    let t3 = Instant::now();
-    let unsafe_why = |p: &Prediction| -> Option<String> {
-        if p.violations > 0 {
-            Some(format!("{} violations", p.violations))
-        } else if p.deadlock {
-            Some("a deadlock".into())
-        } else if !p.cell_time.is_finite() {
-            Some("a robot held until the simulation's limit".into())
-        } else {
-            None
-        }
-    };
-    let sim =
-        |plan: &Plan| crate::simulate::simulate_file(cell, plan).map_err(ReplanError::Request);
-    let mut prediction = sim(&plan)?;
-    let mut gated = false;
-    if let Some(why) = unsafe_why(&prediction) {
-        if working.len() < 2 {
-            return Err(ReplanError::Unsafe(why));
-        }
-        let work = Plan {
-            robots: working.iter().map(|&k| plan.robots[k].clone()).collect(),
-            frozen: Vec::new(),
-            ..plan.clone()
-        };
-        let gates = crate::cellplan::pair_gates(cell, &work);
-        for rp in plan.robots.iter_mut() {
-            let Some(r) = cell.robots.iter().position(|x| x.id == rp.robot) else { continue };
-            rp.gates = gates
-                .iter()
-                .filter(|g| g.robot == r)
-                .map(|g| Gate { at: g.at, other: cell.robots[g.other].id.clone(), until: g.until })
-                .collect();
-        }
-        prediction = sim(&plan)?;
-        if let Some(why) = unsafe_why(&prediction) {
-            return Err(ReplanError::Unsafe(format!("{why}, with the pairs' gates too")));
-        }
-        gated = true;
-    }
     plan.predicted_cell_time = prediction.cell_time;
-    let simulation_s = t3.elapsed().as_secs_f64();
+    let simulation_s = t3.elapsed().as_secs_f64() - more_moves_s;
     let t4 = Instant::now();
     let _ = engine.save();
     cost_model_s += t4.elapsed().as_secs_f64();

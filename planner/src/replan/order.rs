@@ -239,3 +239,46 @@ pub(super) fn allocate(
     }
     sets
 }
+
+/// Whether robot `r`'s order `ord` from `start` to home can be flown as is: every move of it
+/// planned (the unknown ones planned now), feasible and clear of the frozen robots.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn usable(
+    cell: &Cell,
+    engine: &mut CostEngine<'_>,
+    model: &mut CostModel,
+    checked: &mut Checked,
+    obstacles: &Obstacles,
+    r: usize,
+    start: Node,
+    ord: &[usize],
+) -> bool {
+    let mut nodes = vec![start];
+    nodes.extend(ord.iter().map(|&j| Node::Joint(j)));
+    nodes.push(Node::Home);
+    let arcs: Vec<(Node, Node)> =
+        nodes.windows(2).filter(|w| w[0] != w[1]).map(|w| (w[0], w[1])).collect();
+    let unknown: Vec<(usize, Node, Node)> = arcs
+        .iter()
+        .filter(|&&(a, b)| !model.robots[r].known(a, b))
+        .map(|&(a, b)| (r, a, b))
+        .collect();
+    if !unknown.is_empty() && engine.extend(model, &unknown).is_err() {
+        return false;
+    }
+    for (a, b) in arcs {
+        if checked.clear.contains(&(r, a, b)) {
+            continue;
+        }
+        if checked.blocked.contains(&(r, a, b)) {
+            return false;
+        }
+        let Some(e) = model.robots[r].edge(a, b) else { return false };
+        if obstacles.along(cell, r, &e.samples).is_some() {
+            checked.blocked.insert((r, a, b));
+            return false;
+        }
+        checked.clear.insert((r, a, b));
+    }
+    true
+}
