@@ -24,6 +24,12 @@
 //! capsules is not given to that robot, and a move whose samples come that close is not used
 //! (other orders are tried; a joint that cannot be connected is left out with the reason).
 //!
+//! # The version
+//! The coordinator raises its plan version once for each robot it declares out, also for a
+//! robot lost while the planner runs (it then asks anew, for the version after): the new plan
+//! is `in_force.version` plus the robots out now that were not out under the plan in force
+//! (at least one).
+//!
 //! # Allocation and the check
 //! Working robots keep their own remaining welds; the others' go to the working robots that
 //! reach them, min-max on the robots' finishing times ([`order::allocate`]). Each robot's
@@ -133,7 +139,9 @@ struct Now<'a> {
 
 /// Replans the rest of the run of `in_force` for `cell` after `req` (see the module doc), on
 /// the cost model of `p` with its move store in `cache` (as `weldcell plan` uses them). The
-/// new plan is version `in_force.version + 1`.
+/// new plan's version is `in_force.version` plus one for each robot out now that was not out
+/// under `in_force` (at least one): the coordinator raises its version once per robot it
+/// declares out, also while a replan is under way.
 pub fn replan(
     cell: &Cell,
     in_force: &Plan,
@@ -228,6 +236,8 @@ pub fn replan(
         }
     }
     let obstacles = Obstacles::new(cell, &frozen_list);
+    let newly_out = frozen_list.len() - in_force.frozen.len();
+    let version = in_force.version + (newly_out as u32).max(1);
 
     // Each working robot's lead-in.
     let working: Vec<usize> =
@@ -373,7 +383,7 @@ pub fn replan(
         Ok(Plan {
             robots,
             predicted_cell_time: 0.0,
-            version: in_force.version + 1,
+            version,
             frozen: frozen_list.clone(),
             left_out: left_out.clone(),
             ..in_force.clone()
