@@ -57,5 +57,8 @@ mod s8_forged_poses;
 #[path = "faults/s10_robot_lost_replan.rs"]
 mod s10_robot_lost_replan;
 
+#[path = "faults/s11_lost_during_replan.rs"]
+mod s11_lost_during_replan;
+
 #[path = "faults/s12_stale_plan.rs"]
 mod s12_stale_plan;
