@@ -73,6 +73,9 @@ pub(super) fn order(
     (tour[1..].iter().map(|&k| joints[k as usize - 1]).collect(), best)
 }
 
+/// A final order and the joints dropped from it, each with the reason.
+pub(super) type Final = (Vec<usize>, Vec<(usize, String)>);
+
 /// Robot `r`'s final order from `start` through `joints` (the lead-in's first joint not among
 /// them): sequenced, the moves it uses planned if not known and checked against the frozen
 /// robots, again until every move of it is planned, feasible and clear. A joint that cannot be
@@ -87,7 +90,7 @@ pub(super) fn finalize(
     r: usize,
     start: Node,
     joints: &[usize],
-) -> Result<(Vec<usize>, Vec<(usize, String)>), String> {
+) -> Result<Final, String> {
     let mut joints = joints.to_vec();
     let mut dropped = Vec::new();
     let mut rounds = 0;
