@@ -334,11 +334,8 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         // With replanning, a robot whose agent died is the coordinator's to handle (frozen,
         // the rest replanned): only another role's failure ends the cell.
         let agents_only = |f: &[(String, String)]| f.iter().all(|(n, _)| n.starts_with("agent "));
-        if !failed.is_empty()
-            && !interrupted
-            && end_at.is_none()
-            && !(args.replan && agents_only(&failed))
-        {
+        let replanned_around = args.replan && agents_only(&failed);
+        if !failed.is_empty() && !interrupted && end_at.is_none() && !replanned_around {
             // An agent (or another role) died: the coordinator judges its silence within its
             // deadline, logs `agent_lost` and holds whoever could meet the lost robot; then the
             // cell is ended as Ctrl-C ends it — SIGTERM to what still runs: the coordinator

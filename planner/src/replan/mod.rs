@@ -12,10 +12,10 @@
 //!
 //! # Where each robot starts
 //! A working robot starts exactly at its reported configuration and reaches a node of the cost
-//! model along geometry the plan in force already checked ([`start::lead`]): the rest of its
+//! model along geometry the plan in force already checked (`start::lead`): the rest of its
 //! air move (that joint stays its first task), back out of its approach (that joint first),
 //! out of its retract to the approach point, the rest of its move home; a straight step to a
-//! node it stands at is cut to at most [`start::LEAD_STEP`] rad.
+//! node it stands at is cut to at most `start::LEAD_STEP` rad.
 //!
 //! # Frozen robots
 //! Each robot out of the cell is in the new plan with its frozen configuration as start and
@@ -32,14 +32,14 @@
 //!
 //! # Allocation and the check
 //! Working robots keep their own remaining welds; the others' go to the working robots that
-//! reach them, min-max on the robots' finishing times ([`order::allocate`]). Each robot's
+//! reach them, min-max on the robots' finishing times (`order::allocate`). Each robot's
 //! remaining joints are sequenced from its node to home on the cost model's moves (the move
 //! store makes the moves of the plan in force cheap; moves not known are planned). The plan is
 //! simulated under the coordinator's core with the frozen robots frozen: with two or more
 //! working robots that fails under the reactive rules alone, again with the gates of every
 //! pair of working robots' coordination diagrams ([`crate::cellplan::pair_gates`]). Only if
 //! that plan is not safe are other candidates made and simulated the same way, in batches
-//! until one holds a safe plan ([`candidates`]): other orders per robot and another
+//! until one holds a safe plan (`candidates`): other orders per robot and another
 //! allocation; head starts (one working robot goes first, the others held at their starts
 //! until its first or second weld has ended); every mix of two robots' orders. The fastest
 //! safe candidate of the first batch with one wins; with none, the error names the two

@@ -96,7 +96,7 @@ pub(super) fn locate(
 #[derive(Clone, Debug)]
 pub struct Lead {
     /// From the robot's configuration (first, exactly) to `node`'s configuration (last,
-    /// exactly), no joint step above [`LEAD_STEP`].
+    /// exactly), no joint step above `LEAD_STEP`.
     pub path: Vec<Joints>,
     /// The node of the cost model it ends at.
     pub node: Node,
