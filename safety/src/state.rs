@@ -3,6 +3,7 @@
 
 mod rules;
 mod waits;
+mod welds;
 
 use weldcell_model::Cell;
 use weldcell_model::clearance::{RobotPair, WorkpieceParts, robot_robot, robot_workpiece};

@@ -60,6 +60,14 @@ pub fn cell() -> &'static weldcell_model::Cell {
     C.get_or_init(|| weldcell_model::Cell::load_default().unwrap())
 }
 
+/// The shipped three-robot cell: its `cell.toml` and the cell, loaded once.
+pub fn three_robot_cell() -> (PathBuf, &'static weldcell_model::Cell) {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("cells/three-robot/cell.toml");
+    static C: std::sync::OnceLock<weldcell_model::Cell> = std::sync::OnceLock::new();
+    let cell = C.get_or_init(|| weldcell_model::Cell::load(&path).unwrap());
+    (path, cell)
+}
+
 /// A cell's processes under one iceoryx2 prefix and one directory.
 pub struct Cell {
     pub dir: tempfile::TempDir,

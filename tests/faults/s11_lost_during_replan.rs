@@ -21,19 +21,10 @@
 //! nothing but the node counter (I4).
 
 use std::collections::HashSet;
-use std::path::PathBuf;
-use std::sync::OnceLock;
 
 use crate::harness::*;
 use crate::oracle::*;
 use weldcell_proto::event_log::LogEvent;
-
-fn three_robot_cell() -> (PathBuf, &'static weldcell_model::Cell) {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("cells/three-robot/cell.toml");
-    static C: OnceLock<weldcell_model::Cell> = OnceLock::new();
-    let cell = C.get_or_init(|| weldcell_model::Cell::load(&path).unwrap());
-    (path, cell)
-}
 
 #[test]
 fn s11_a_second_robot_lost_during_the_replan_ends_that_run_and_nobody_moves_on_a_stale_plan() {

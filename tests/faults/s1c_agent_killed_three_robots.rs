@@ -9,19 +9,9 @@
 //! (parry3d-f64 on the true trajectories) finds no moment of any pair under d_safe outside a
 //! logged violation, and the log has none (I1, every pair); the processes exit as S1's (I4).
 
-use std::path::PathBuf;
-use std::sync::OnceLock;
-
 use crate::harness::*;
 use crate::oracle::*;
 use weldcell_proto::event_log::LogEvent;
-
-fn three_robot_cell() -> (PathBuf, &'static weldcell_model::Cell) {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("cells/three-robot/cell.toml");
-    static C: OnceLock<weldcell_model::Cell> = OnceLock::new();
-    let cell = C.get_or_init(|| weldcell_model::Cell::load(&path).unwrap());
-    (path, cell)
-}
 
 #[test]
 fn s1c_in_a_three_robot_cell_a_killed_agent_holds_the_others_and_a_restart_finishes_every_weld() {

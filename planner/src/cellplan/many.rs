@@ -405,7 +405,7 @@ fn unsafe_error(cell: &Cell, tries: usize, last: Option<Failed>) -> PlanError {
 
 /// `joints` ordered along the cell's longer horizontal side (`dir` 1: ascending), in slices of
 /// d_safe + 0.1 m, each slice by pose group then across.
-fn sweep(cell: &Cell, joints: &[usize], dir: f64) -> Vec<usize> {
+pub(crate) fn sweep(cell: &Cell, joints: &[usize], dir: f64) -> Vec<usize> {
     let pts: Vec<_> = (0..cell.joints.len()).map(|j| cell.approach_point(j)).collect();
     let spread = |k: usize| {
         let (lo, hi) = pts

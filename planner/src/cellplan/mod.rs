@@ -44,6 +44,7 @@
 
 mod lazy;
 mod many;
+pub(crate) use many::sweep;
 mod output;
 mod sequencing;
 

@@ -127,27 +127,6 @@ pub(super) fn unsafe_error(cell: &Cell, plan: &Plan, tries: usize, p: &Predictio
     )
 }
 
-/// `joints` ordered along the cell's longer horizontal side (`dir` 1: ascending), in slices of
-/// d_safe + 0.1 m, each slice by pose group then across (as the initial plan's sweeps).
-pub(super) fn sweep(cell: &Cell, joints: &[usize], dir: f64) -> Vec<usize> {
-    let pts: Vec<_> = (0..cell.joints.len()).map(|j| cell.approach_point(j)).collect();
-    let spread = |k: usize| {
-        let (lo, hi) = pts
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p[k]), hi.max(p[k])));
-        hi - lo
-    };
-    let (along, across) = if spread(0) >= spread(1) { (0, 1) } else { (1, 0) };
-    let slice = cell.process.d_safe + 0.1;
-    let key = |j: usize| {
-        let s = (dir * pts[j][along] / slice).floor() as i64;
-        (s, cell.joints[j].group.clone(), (pts[j][across] * 1e6).round() as i64, j)
-    };
-    let mut order = joints.to_vec();
-    order.sort_by_key(|&j| key(j));
-    order
-}
-
 /// Another allocation: each joint of `orphans` (with the working robots that may take it) to
 /// the candidate whose kept joints (`kept[k]`, its first joint included) have the approach
 /// point nearest to it; a robot that keeps none counts as far. Returns each robot's joints,
@@ -219,7 +198,9 @@ pub(super) fn other_orders(
         for (w, o) in base.iter().enumerate() {
             let mut c = vec![o.clone()];
             let local = order::order(model, checked, rs[w], starts[w], o, false).0;
-            for alt in [local, sweep(cell, o, 1.0), sweep(cell, o, -1.0)] {
+            for alt in
+                [local, crate::cellplan::sweep(cell, o, 1.0), crate::cellplan::sweep(cell, o, -1.0)]
+            {
                 let ok =
                     order::usable(cell, engine, model, checked, obstacles, rs[w], starts[w], &alt);
                 c.push(if ok { alt } else { o.clone() });

@@ -171,14 +171,7 @@ pub(super) fn lead(
                 return Ok(l);
             }
             let j = joint(k)?;
-            let ahead = match &piece {
-                Some(Piece::Path { q: qs, s, ramp, .. }) if qs.len() >= 2 => {
-                    let d = profiled_progress(t, *s.last().unwrap_or(&0.0), *ramp);
-                    let i = s.partition_point(|x| *x < d).clamp(1, qs.len() - 1);
-                    qs[i..].to_vec()
-                }
-                _ => vec![rp.tasks[k].approach_q],
-            };
+            let ahead = ahead_on(&piece, t).unwrap_or_else(|| vec![rp.tasks[k].approach_q]);
             Ok(Lead {
                 path: rest(&ahead),
                 node: Node::Joint(j),
@@ -217,14 +210,7 @@ pub(super) fn lead(
                 None => rp.end.iter().map(|w| w.q).collect(),
             };
             let lead_n = rp.lead_in as usize;
-            let ahead = match &piece {
-                Some(Piece::Path { q: qs, s, ramp, .. }) if qs.len() >= 2 => {
-                    let d = profiled_progress(t, *s.last().unwrap_or(&0.0), *ramp);
-                    let i = s.partition_point(|x| *x < d).clamp(1, qs.len() - 1);
-                    qs[i..].to_vec()
-                }
-                _ => all[lead_n - 1..lead_n].to_vec(),
-            };
+            let ahead = ahead_on(&piece, t).unwrap_or_else(|| all[lead_n - 1..lead_n].to_vec());
             let mut line = rest(&ahead);
             let at_joint = line.len();
             line.extend(all[lead_n..].iter().copied());
@@ -247,14 +233,7 @@ pub(super) fn lead(
             {
                 return Ok(l);
             }
-            let ahead = match &piece {
-                Some(Piece::Path { q: qs, s, ramp, .. }) if qs.len() >= 2 => {
-                    let d = profiled_progress(t, *s.last().unwrap_or(&0.0), *ramp);
-                    let i = s.partition_point(|x| *x < d).clamp(1, qs.len() - 1);
-                    qs[i..].to_vec()
-                }
-                _ => rp.end.iter().map(|w| w.q).collect(),
-            };
+            let ahead = ahead_on(&piece, t).unwrap_or_else(|| rp.end.iter().map(|w| w.q).collect());
             if !ahead.last().is_some_and(|l| same(l, &robot.home)) {
                 return Err("its move home does not end at its home configuration".into());
             }
@@ -279,6 +258,19 @@ pub(super) fn lead(
                 at_joint: 0,
             })
         }
+    }
+}
+
+/// The samples of path piece `piece` still ahead `t` s into it (the next sample on), or
+/// `None` if it is no path of two samples or more.
+fn ahead_on(piece: &Option<Piece>, t: f64) -> Option<Vec<Joints>> {
+    match piece {
+        Some(Piece::Path { q: qs, s, ramp, .. }) if qs.len() >= 2 => {
+            let d = profiled_progress(t, *s.last().unwrap_or(&0.0), *ramp);
+            let i = s.partition_point(|x| *x < d).clamp(1, qs.len() - 1);
+            Some(qs[i..].to_vec())
+        }
+        _ => None,
     }
 }
 
