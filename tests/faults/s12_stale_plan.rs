@@ -1,9 +1,9 @@
 //! **S12 — a plan of the previous version arrives after the replan.** S10's run (r1 lost past
 //! half its work, r2 takes over on plan version 2); once r2 welds on version 2, the plan of
-//! version 1 is published twice, back to back, on the cell's plan service, as a replayed or delayed
+//! version 1 is published three times on the cell's plan service, as a replayed or delayed
 //! plan message would come.
 //!
-//! Proves: r2 refuses each (its report counts 2 plans refused, it ends on plan version 2), it
+//! Proves: r2 refuses each (its report counts 3 plans refused, it ends on plan version 2), it
 //! never moves on the old plan — the run satisfies every invariant of S10 (every joint welded
 //! once or reported not done, I1 with the frozen r1, I3 from the joint angles, I4).
 
@@ -24,9 +24,9 @@ fn s12_a_plan_of_the_previous_version_after_the_replan_is_refused_and_counted() 
     let old = std::fs::read(&c.plan).unwrap();
     let node = weldcell_transport::ice::node("s12_replay", &c.prefix).unwrap();
     let publisher = weldcell_transport::ice::plan_publisher(&node, "default", old.len()).unwrap();
-    // Two back to back: both fit the agent's plan buffer (2), however late it drains it.
-    for _ in 0..2 {
+    for _ in 0..3 {
         weldcell_transport::ice::publish_plan(&publisher, &old).unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(100));
     }
     drop(publisher);
     drop(node);
@@ -39,7 +39,7 @@ fn s12_a_plan_of_the_previous_version_after_the_replan_is_refused_and_counted() 
         .map(|e| std::fs::read_to_string(e.path()).unwrap())
         .collect();
     assert!(
-        err.contains("ended on plan version 2: 1 plan(s) taken over, 2 refused"),
+        err.contains("ended on plan version 2: 1 plan(s) taken over, 3 refused"),
         "r2's report: {err}"
     );
     assert!(err.contains("older than version 2 followed"), "r2's log: {err}");
