@@ -383,16 +383,18 @@ pub struct Coordination {
     pub cell_time: f64,
 }
 
-/// Sorts `gates` by robot and point and merges the gates of one robot at the same point:
-/// they hold it until the last of them opens.
+/// Sorts `gates` by robot and point and merges the gates of one robot at the same point for
+/// the same other robot: they hold it until the last of them opens.
 pub fn merge_gates(gates: &mut Vec<Gate>) {
     gates.sort_by(|a, b| {
-        (a.robot, a.at, a.until)
-            .partial_cmp(&(b.robot, b.at, b.until))
+        (a.robot, a.at, a.other, a.until)
+            .partial_cmp(&(b.robot, b.at, b.other, b.until))
             .unwrap_or(std::cmp::Ordering::Equal)
     });
     gates.dedup_by(|later, kept| {
-        let same = later.robot == kept.robot && (later.at - kept.at).abs() < 1e-9;
+        let same = later.robot == kept.robot
+            && later.other == kept.other
+            && (later.at - kept.at).abs() < 1e-9;
         if same {
             kept.until = kept.until.max(later.until);
         }
@@ -472,6 +474,15 @@ mod tests {
             total: [(n[0] - 1) as f64 * STEP, (n[1] - 1) as f64 * STEP],
             cfg: config(),
         }
+    }
+
+    #[test]
+    fn gates_for_other_robots_at_one_point_are_kept_apart() {
+        let g = |other: usize, until: f64| Gate { robot: 0, at: 1.0, other, until };
+        let mut gates = vec![g(2, 3.0), g(1, 5.0), g(1, 4.0)];
+        merge_gates(&mut gates);
+        // Robot 1's two gates are one (the later opening); robot 2's progress is its own.
+        assert_eq!(gates, vec![g(1, 5.0), g(2, 3.0)]);
     }
 
     #[test]

@@ -183,9 +183,15 @@ fn many_summary(s: &mut String, cell: &Cell, plan: &CellPlan) {
                 .collect();
             let _ = writeln!(
                 s,
-                "predicted under the coordinator's safety core ({} candidates simulated, {} planned waits (gates) from the pairs' coordination diagrams): {}; violations {}{}",
+                "predicted under the coordinator's safety core ({} candidates simulated, {} planned waits (gates) from the pairs' coordination diagrams{}): {}; violations {}{}",
                 plan.simulated,
                 plan.gates.len(),
+                match weldcell_safety::gates::check_order(&plan.gates, cell.robots.len()) {
+                    Ok(()) => String::new(),
+                    Err(ring) => format!(
+                        ", not in one order — {ring}; the core lets the robot of the ring with most work left go"
+                    ),
+                },
                 per.join("; "),
                 p.violations,
                 if plan.tours.len() > 1 {
