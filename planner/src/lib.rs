@@ -31,3 +31,4 @@ pub mod search;
 pub mod simulate;
 pub mod synthetic;
 pub mod tsp;
+pub mod zones;

@@ -39,7 +39,10 @@
 //!   robot once its progress reaches the gate, until the other robot's progress has passed the
 //!   conflict, and the robot a gate holds is the waiter wherever the two meet. So the robots
 //!   pass each conflict in the order the plan found to be fastest, and a robot never waits
-//!   inside the other's path. Gates only ever hold: safety stays with the rules here.
+//!   inside the other's path. Gates only ever hold: safety stays with the rules here. With two
+//!   robots a gated waiter that blocks a stalled mover is let go after the stall timeout; with
+//!   three and more the gates are the plan's one order through every zone of every pair
+//!   ([`gates::check_order`]) and open only when the robot waited for has passed.
 //! - **No deadlock** in what the plan did not foresee: when the robot allowed to move makes no
 //!   progress for [`Config::stall_timeout`] (held, or blocked) while the other waits, the roles
 //!   swap; after [`MAX_SWAPS`] swaps without the robots separating, both are stopped and a

@@ -19,12 +19,14 @@
 //! # Sequencing and the check
 //! Each robot of each variant is sequenced by GC-PSO on its travel time (seeded; the job
 //! list runs on the cores and is reduced in a fixed order), and by the local search alone;
-//! both candidates are simulated under the coordinator's core (the reactive rules on every
-//! pair of robots) and the fastest safe one wins. When none is safe, the first ones are
-//! simulated again with the gates of every pair's coordination diagram ([`pair_gates`]). A
-//! variant whose candidates all deadlock or violate is sequenced again with another seed, up
-//! to [`MANY_TRIES`] times. When no variant is safe, the error names the two robots and the
-//! joints where the last candidate failed.
+//! both candidates are simulated under the coordinator's core and the fastest safe one wins.
+//! With three robots and more every candidate carries the planned waits of its zones
+//! ([`crate::zones`]: every conflict of every pair passed one robot at a time, in one order
+//! for the whole cell, so no interleaving of the robots' progress holds them all), and is
+//! simulated with them. A variant whose candidates all deadlock or violate is sequenced again
+//! with another seed, up to [`MANY_TRIES`] times. When no variant is safe, the error names the
+//! two robots and the joints where the last candidate failed, or the robots whose conflicts no
+//! order passes.
 
 use weldcell_model::Cell;
 use weldcell_proto::plan::TimeModel;
@@ -207,8 +209,12 @@ pub(super) fn spread(t: &[f64]) -> f64 {
     if t.is_empty() { 0.0 } else { max - min }
 }
 
-/// An unsafe candidate: its prediction and its orders.
-type Failed = (Prediction, Vec<Vec<usize>>);
+/// An unsafe candidate: its prediction and its orders, or why its robots have no order
+/// through their conflicts.
+enum Failed {
+    Simulated(Prediction, Vec<Vec<usize>>),
+    NoOrder(String),
+}
 
 /// A variant's best safe plan, its last unsafe candidate, and the simulations it ran.
 type Outcome = (Option<CellPlan>, Option<Failed>, usize);
@@ -243,7 +249,6 @@ fn run_variant(
             }
         }
         cands.retain(|orders| (0..n).all(|r| costs.complete(r, &orders[r])));
-        let mut unsafe_cands: Vec<(CellPlan, Vec<Vec<usize>>)> = Vec::new();
         for orders in &cands {
             let mut cp = unsimulated(cell, costs, orders);
             if costs.time_model == TimeModel::Paper {
@@ -253,12 +258,22 @@ fn run_variant(
                 }
                 continue;
             }
+            // Three robots and more: every conflict a zone passed in one order (no ring of
+            // waits in any interleaving), simulated with those gates.
+            if n >= 3 {
+                match planned_gates(cell, &plan_file(cell, costs, &cp)) {
+                    Ok(g) => cp.gates = g,
+                    Err(e) => {
+                        last = Some(Failed::NoOrder(e.to_string()));
+                        continue;
+                    }
+                }
+            }
             let pred = crate::simulate::simulate(cell, costs, &cp);
             simulated += 1;
             let ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
             if !ok {
-                last = Some((pred, orders.clone()));
-                unsafe_cands.push((cp, orders.clone()));
+                last = Some(Failed::Simulated(pred, orders.clone()));
                 continue;
             }
             cp.cell_time = pred.cell_time;
@@ -269,28 +284,6 @@ fn run_variant(
                 best = Some(cp);
             }
         }
-        // No candidate safe under the reactive rules: the first ones again with the gates of
-        // every pair's coordination diagram.
-        if best.is_none() {
-            for (mut cp, orders) in unsafe_cands.into_iter().take(super::GATED_TRIES) {
-                cp.gates = pair_gates(cell, &plan_file(cell, costs, &cp));
-                if cp.gates.is_empty() {
-                    continue;
-                }
-                let pred = crate::simulate::simulate(cell, costs, &cp);
-                simulated += 1;
-                if pred.deadlock || pred.violations > 0 || !pred.cell_time.is_finite() {
-                    last = Some((pred, orders));
-                    continue;
-                }
-                cp.cell_time = pred.cell_time;
-                cp.balanced = spread(&pred.finish) < cell.process.balance_tolerance;
-                cp.waits_modelled = true;
-                cp.prediction = Some(pred);
-                best = Some(cp);
-                break;
-            }
-        }
         if best.is_some() {
             break;
         }
@@ -298,15 +291,30 @@ fn run_variant(
     (best, last, simulated)
 }
 
+/// The planned waits of plan file `file`: with two robots the pair's coordination diagram's
+/// ([`pair_gates`]), with three and more every pair's conflicts as zones in one order
+/// ([`crate::zones::zone_gates`]).
+pub fn planned_gates(
+    cell: &Cell,
+    file: &weldcell_proto::Plan,
+) -> Result<Vec<weldcell_safety::Gate>, crate::zones::ZoneError> {
+    if file.robots.len() <= 2 {
+        return Ok(pair_gates(cell, file));
+    }
+    crate::zones::zone_gates(cell, file)
+}
+
 /// Sequencings per variant and seed at most, each with another seed, while none is safe.
 pub const MANY_TRIES: usize = 3;
 
-/// The gates of plan file `file` of any number of robots: the gates of every pair's
-/// coordination diagram ([`crate::coordination::coordinate`] on the pair's parts), gates of
-/// one robot at the same point merged (held until the last opens). Gates are progress
-/// points, so a pair's gates keep their meaning whatever a third robot makes either wait; a
-/// ring of gates across pairs is released by the core (its robot with most work left).
+/// The gates of plan file `file` of two robots: the pair's coordination diagram's
+/// ([`crate::coordination::coordinate`]), gates of one robot at the same point merged (held
+/// until the last opens). With three robots and more, those of [`planned_gates`] (none
+/// where it finds no order).
 pub fn pair_gates(cell: &Cell, file: &weldcell_proto::Plan) -> Vec<weldcell_safety::Gate> {
+    if file.robots.len() > 2 {
+        return planned_gates(cell, file).unwrap_or_default();
+    }
     let mut gates = Vec::new();
     for a in 0..file.robots.len() {
         for b in a + 1..file.robots.len() {
@@ -366,8 +374,10 @@ pub(super) fn plan_variants(
 /// The error of a cell with no safe candidate: the two robots and the joints where the last
 /// candidate failed.
 fn unsafe_error(cell: &Cell, tries: usize, last: Option<Failed>) -> PlanError {
-    let Some((pred, orders)) = last else {
-        return PlanError::Unsafe { tries, why: "deadlock".into() };
+    let (pred, orders) = match last {
+        None => return PlanError::Unsafe { tries, why: "deadlock".into() },
+        Some(Failed::NoOrder(why)) => return PlanError::Unsafe { tries, why },
+        Some(Failed::Simulated(pred, orders)) => (pred, orders),
     };
     let Some(c) = pred.clash else {
         let stuck: Vec<&str> = (0..orders.len())

@@ -3,7 +3,7 @@
 //! another allocation of the robots' out welds (each to the working robot with a kept joint
 //! nearest to it), head starts (one robot first, the others held at their starts), each
 //! simulated with the frozen robots frozen, under the reactive rules and
-//! then with the gates of every pair of working robots ([`crate::cellplan::pair_gates`]).
+//! then with the planned waits of the working robots ([`crate::cellplan::planned_gates`]).
 
 use weldcell_model::Cell;
 use weldcell_proto::plan::{Gate, Plan};
@@ -47,7 +47,7 @@ pub(super) fn check(cell: &Cell, mut plan: Plan, working: &[usize]) -> Result<Ch
         frozen: Vec::new(),
         ..plan.clone()
     };
-    let gates = crate::cellplan::pair_gates(cell, &work);
+    let Ok(gates) = crate::cellplan::planned_gates(cell, &work) else { return Ok(Err(p)) };
     if gates.is_empty() {
         return Ok(Err(p));
     }

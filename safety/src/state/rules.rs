@@ -452,14 +452,17 @@ impl Core {
                         match self.ssm_fraction(d, waiter, mover) {
                             Some(f) => speed[mover] = speed[mover].min(f),
                             None if n > 2 && self.path_clear(cell, mover, waiter) => {}
-                            None if n > 2 && self.path_clear(cell, mover, waiter) => {}
                             None => allowed[mover] = false,
                         }
-                        // A mover that cannot pass the gated robot (the run left the plan's
-                        // timing so far that the waiter stands in its way) releases the gate
-                        // after the stall timeout: the reactive rules take over, no endless
-                        // wait.
-                        if self.mover_stalled(mover, now)
+                        // With two robots, a mover that cannot pass the gated robot (the run
+                        // left the plan's timing so far that the waiter stands in its way)
+                        // releases the gate after the stall timeout: the reactive rules take
+                        // over, no endless wait. With three and more the gates are the plan's
+                        // one order through every zone (a mover may also stand for a third
+                        // robot, a lost one among them): a gate opens only when its robot
+                        // has passed, or the plan is replaced.
+                        if n <= 2
+                            && self.mover_stalled(mover, now)
                             && let Some(g) = self.robots[waiter].gated
                         {
                             self.gate_done[g] = true;

@@ -1,0 +1,294 @@
+//! Planned waits for three robots and more: every conflict of every pair a reservation zone,
+//! passed in one order the plan fixes, so that no interleaving of the robots' progress can
+//! hold them all.
+//!
+//! With two robots, the gates of the pair's fastest schedule ([`crate::coordination`]) are
+//! enough: a robot that leaves the schedule's timing meets the other under the reactive
+//! rules, and of two robots one can always be let go. With three and more, robots that meet
+//! off the schedule can stand in each other's paths in a ring (robot A waits for B, B cannot
+//! pass C, C waits for A), and gates of pairs taken one by one can wait on each other across
+//! the pairs. So here:
+//!
+//! - **Zones.** In each pair's coordination diagram ([`Diagram`]), every connected set of
+//!   states that are not free (under the hold margin, or blocked) is a conflict; conflicts
+//!   whose bounding boxes overlap are one zone, its box `[a_in, a_out] × [b_in, b_out]` in
+//!   the two robots' planned work.
+//! - **One robot at a time.** A zone is passed by one robot first: the other holds before
+//!   its box, `ahead` (a lease, the latency and the stopping time, plus one sample) short of
+//!   it — where it stands still once held — until the first robot's progress is past the box.
+//!   Every state any interleaving can then reach is outside every box, so the robots never
+//!   meet under the margin where the plan did not say who goes first.
+//! - **Who goes first** is the side of the box the pair's fastest schedule passes on. Should
+//!   the zones of all pairs then wait on each other in a ring ([`check_order`]: the gates'
+//!   precedence graph has a cycle), a zone of the ring is turned round, and after that the
+//!   robots' order in the plan decides every zone (earlier first), where the order fits.
+//!   Only gates in one order leave here: in every state of progress the unfinished robot whose
+//!   next event comes first in that order may move (the proof is in [`check_order`], the
+//!   enumeration in the tests).
+//! - A hold never cuts a weld: a gate inside a weld's dwell (or within `ahead` before it) is
+//!   moved to before the dwell — earlier, which only holds the robot farther from the zone.
+
+use weldcell_model::Cell;
+use weldcell_proto::Plan;
+use weldcell_safety::gates::{GateRing, check_order};
+use weldcell_safety::{Config, Gate, Timeline};
+
+use crate::coordination::{Diagram, STEP, Zone};
+
+/// Why a plan of three robots and more gets no planned waits.
+#[derive(Debug, thiserror::Error)]
+pub enum ZoneError {
+    /// A robot of the plan is not in the cell.
+    #[error("the plan's robot '{0}' is not in the cell")]
+    UnknownRobot(String),
+    /// Two robots' paths cross where neither can wait for the other.
+    #[error("robots '{a}' and '{b}' have no order through their conflicts: {why}")]
+    NoOrder {
+        /// One robot.
+        a: String,
+        /// The other.
+        b: String,
+        /// Why.
+        why: String,
+    },
+    /// The zones wait on each other in a ring in every order tried.
+    #[error(transparent)]
+    Ring(#[from] GateRing),
+}
+
+/// One zone of a pair: the box in sample indices, inclusive.
+#[derive(Clone, Debug)]
+struct Box2 {
+    /// Cell indices of the pair's robots.
+    robots: [usize; 2],
+    lo: [usize; 2],
+    hi: [usize; 2],
+    /// Which robot passes first (0 or 1), from the pair's fastest schedule.
+    first: usize,
+    /// Whether each robot may go first (the other can hold outside the box).
+    may_first: [bool; 2],
+}
+
+/// A connected set of exclusive states: its box (lowest and highest sample per robot) and a
+/// state of it.
+type Found = ([usize; 2], [usize; 2], (usize, usize));
+
+/// The zones of the pair `robots` following `lines`, with the side the fastest schedule
+/// passes each on.
+fn pair_zones(cell: &Cell, robots: [usize; 2], lines: [&Timeline; 2]) -> Result<Vec<Box2>, String> {
+    let d = Diagram::new(cell, robots, lines);
+    let [n0, n1] = d.n;
+    // States only one robot may be in: under the hold margin (where the core would hold one
+    // of them) or blocked. Outside every such box the core's reactive rules never hold a
+    // robot, so the gates alone decide, and they are in one order.
+    let exclusive = |i: usize, j: usize| d.zone(i, j) != Zone::Free;
+    // Connected sets of states that are not free (8-neighbours), as boxes.
+    let mut label = vec![false; n0 * n1];
+    let mut boxes: Vec<Found> = Vec::new();
+    for i in 0..n0 {
+        for j in 0..n1 {
+            if label[i * n1 + j] || !exclusive(i, j) {
+                continue;
+            }
+            let (mut lo, mut hi) = ([i, j], [i, j]);
+            let mut stack = vec![(i, j)];
+            label[i * n1 + j] = true;
+            while let Some((a, b)) = stack.pop() {
+                lo = [lo[0].min(a), lo[1].min(b)];
+                hi = [hi[0].max(a), hi[1].max(b)];
+                for (da, db) in
+                    [(-1i64, -1i64), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
+                {
+                    let (x, y) = (a as i64 + da, b as i64 + db);
+                    if x < 0 || y < 0 || x >= n0 as i64 || y >= n1 as i64 {
+                        continue;
+                    }
+                    let (x, y) = (x as usize, y as usize);
+                    if !label[x * n1 + y] && exclusive(x, y) {
+                        label[x * n1 + y] = true;
+                        stack.push((x, y));
+                    }
+                }
+            }
+            boxes.push((lo, hi, (i, j)));
+        }
+    }
+    if boxes.is_empty() {
+        return Ok(Vec::new());
+    }
+    // Boxes that overlap are one zone (a robot cannot be between them).
+    let mut merged = true;
+    while merged {
+        merged = false;
+        'outer: for x in 0..boxes.len() {
+            for y in x + 1..boxes.len() {
+                let (a, b) = (&boxes[x], &boxes[y]);
+                let overlap = (0..2).all(|k| a.0[k] <= b.1[k] + 1 && b.0[k] <= a.1[k] + 1);
+                if overlap {
+                    let b = boxes.remove(y);
+                    let a = &mut boxes[x];
+                    a.0 = [a.0[0].min(b.0[0]), a.0[1].min(b.0[1])];
+                    a.1 = [a.1[0].max(b.1[0]), a.1[1].max(b.1[1])];
+                    merged = true;
+                    break 'outer;
+                }
+            }
+        }
+    }
+    let schedule = d.schedule().ok_or_else(|| {
+        if d.blocked(0, 0) {
+            "they are too close where both start".to_string()
+        } else if d.blocked(n0 - 1, n1 - 1) {
+            "they are too close where both end".to_string()
+        } else {
+            "each blocks the other's path (no order of the two passes)".to_string()
+        }
+    })?;
+    // The first robot of a state the path passes: robot 0 when the path, once robot 1 is at
+    // the state's column, has robot 0 beyond it.
+    let first_at = |(i, j): (usize, usize)| -> usize {
+        let at_col = schedule.path.iter().find(|&&(_, b)| b >= j).map_or(n0, |&(a, _)| a);
+        usize::from(at_col <= i)
+    };
+    let n = [n0, n1];
+    Ok(boxes
+        .into_iter()
+        .map(|(lo, hi, seed)| {
+            // Robot k may go first when the other, held before the box, stands where k's
+            // whole pass is clear of it (and k, done inside the box, would not stand in
+            // the other's way for good).
+            let may_first = std::array::from_fn(|k| {
+                let o = 1 - k;
+                let state = |mine: usize, theirs: usize| {
+                    if k == 0 { (mine, theirs) } else { (theirs, mine) }
+                };
+                // The other holds before the box (at its start, where it begins there:
+                // held from its first pose) ...
+                let holds_outside = lo[o] > 0
+                    || (lo[k]..=hi[k]).all(|m| {
+                        let (a, b) = state(m, 0);
+                        !d.blocked(a, b)
+                    });
+                // ... and passes once k is past the box (k, done inside it, stands at its
+                // end for good).
+                let passes_after = hi[k] + 1 < n[k]
+                    || (lo[o]..=hi[o]).all(|m| {
+                        let (a, b) = state(n[k] - 1, m);
+                        !d.blocked(a, b)
+                    });
+                holds_outside && passes_after
+            });
+            let mut first = first_at(seed);
+            if !may_first[first] && may_first[1 - first] {
+                first = 1 - first;
+            }
+            Box2 { robots, lo, hi, first, may_first }
+        })
+        .collect())
+}
+
+/// The gates of the zones, each as its `first` says.
+fn gates_of(zones: &[Box2], lines: &[(usize, Timeline)], ahead: f64) -> Vec<Gate> {
+    let line = |r: usize| &lines.iter().find(|(x, _)| *x == r).expect("a timeline per robot").1;
+    let mut gates: Vec<Gate> = zones
+        .iter()
+        .map(|z| {
+            let (k, o) = (z.first, 1 - z.first);
+            let (robot, other) = (z.robots[o], z.robots[k]);
+            let mut at = (z.lo[o] as f64 * STEP - ahead).max(0.0);
+            // Latest first: a gate moved before one dwell may then meet an earlier one.
+            for (start, end) in line(robot).weld_dwells().into_iter().rev() {
+                if at < end && at + ahead > start {
+                    at = at.min((start - ahead).max(0.0));
+                }
+            }
+            let until = ((z.hi[k] + 1) as f64 * STEP).min(line(other).total());
+            Gate { robot, at, other, until }
+        })
+        .collect();
+    gates.sort_by(|a, b| {
+        (a.robot, a.at, a.other, a.until)
+            .partial_cmp(&(b.robot, b.at, b.other, b.until))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    gates.dedup_by(|later, kept| {
+        let same = later.robot == kept.robot && later.other == kept.other && later.at == kept.at;
+        if same {
+            kept.until = kept.until.max(later.until);
+        }
+        same
+    });
+    gates
+}
+
+/// The planned waits of plan file `file` (any number of robots; meant for three and more):
+/// every pair's zones, in one order. Gates use cell indices, as the core's.
+pub fn zone_gates(cell: &Cell, file: &Plan) -> Result<Vec<Gate>, ZoneError> {
+    let cfg = Config::for_cell(cell);
+    let ahead = cfg.latency.max(cfg.lease) + cfg.stop_time + STEP;
+    let mut lines: Vec<(usize, Timeline)> = Vec::new();
+    for rp in &file.robots {
+        let r = cell
+            .robots
+            .iter()
+            .position(|x| x.id == rp.robot)
+            .ok_or_else(|| ZoneError::UnknownRobot(rp.robot.clone()))?;
+        lines.push((r, Timeline::new(cell, r, rp, file.time_model)));
+    }
+    let mut zones = Vec::new();
+    for a in 0..lines.len() {
+        for b in a + 1..lines.len() {
+            let robots = [lines[a].0, lines[b].0];
+            let z = pair_zones(cell, robots, [&lines[a].1, &lines[b].1]).map_err(|why| {
+                ZoneError::NoOrder {
+                    a: cell.robots[robots[0]].id.clone(),
+                    b: cell.robots[robots[1]].id.clone(),
+                    why,
+                }
+            })?;
+            zones.extend(z);
+        }
+    }
+    let n = cell.robots.len();
+    // The schedules' sides; a zone of each ring found turned round, while that helps.
+    let mut ring = None;
+    for _ in 0..=zones.len() {
+        let gates = gates_of(&zones, &lines, ahead);
+        match check_order(&gates, n) {
+            Ok(()) => return Ok(gates),
+            Err(e) => {
+                let flip = e.gates.iter().find_map(|g| {
+                    zones.iter().position(|z| {
+                        z.robots[1 - z.first] == g.robot
+                            && z.robots[z.first] == g.other
+                            && z.may_first[1 - z.first]
+                    })
+                });
+                ring = Some(e);
+                match flip {
+                    Some(zi) => {
+                        let z = &mut zones[zi];
+                        z.first = 1 - z.first;
+                        z.may_first[z.first] = true;
+                        // Not back again: this zone keeps its new order.
+                        z.may_first[1 - z.first] = false;
+                    }
+                    None => break,
+                }
+            }
+        }
+    }
+    // The plan's robot order decides every zone it can.
+    let rank = |r: usize| lines.iter().position(|(x, _)| *x == r).unwrap_or(usize::MAX);
+    for z in &mut zones {
+        let earlier = usize::from(rank(z.robots[1]) < rank(z.robots[0]));
+        if z.may_first[earlier] || !z.may_first[1 - earlier] {
+            z.first = earlier;
+        }
+    }
+    let gates = gates_of(&zones, &lines, ahead);
+    match check_order(&gates, n) {
+        Ok(()) => Ok(gates),
+        Err(e) => Err(ring.unwrap_or(e).into()),
+    }
+}
