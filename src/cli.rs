@@ -562,10 +562,8 @@ pub const FOXGLOVE_ADDR: &str = "127.0.0.1:8765";
 /// An event kind by its event-log name (`--until`).
 pub fn parse_event_kind(s: &str) -> Result<weldcell_proto::status::EventKind, String> {
     weldcell_proto::status::EventKind::from_name(s).ok_or_else(|| {
-        let names: Vec<&str> = (1..=12)
-            .filter_map(weldcell_proto::status::EventKind::from_u8)
-            .map(|k| k.name())
-            .collect();
+        let names: Vec<&str> =
+            weldcell_proto::status::EventKind::ALL.iter().map(|k| k.name()).collect();
         format!("unknown event kind '{s}' (one of: {})", names.join(", "))
     })
 }

@@ -330,6 +330,22 @@ mod tests {
                 command_seq: 8,
             },
             LogEvent::Recovered { t: 0.0, prior_events: 9, welds: BTreeMap::from([(r(), 2)]) },
+            LogEvent::RobotOut {
+                t: 1.5,
+                robot: r(),
+                why: "retired".into(),
+                q: [0.1, -0.2, 0.3, 0.0, 1.0, -1.0],
+                version: 2,
+            },
+            LogEvent::Replanned {
+                t: 1.9,
+                version: 2,
+                reason: "r1 retired at 1.50 s".into(),
+                took_s: 0.6,
+                welds: BTreeMap::from([(r(), 0), ("r2".into(), 9)]),
+                left_out: vec![("j7".into(), "unreachable".into())],
+            },
+            LogEvent::ReplanFailed { t: 2.0, version: 3, why: "the planner failed".into() },
             LogEvent::End { t: 2.0, interrupted: false, failed: false },
         ]
     }

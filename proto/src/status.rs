@@ -39,9 +39,11 @@
 //! `EventSample`, 72 bytes: version u16 @0, kind (= 4) u16 @2, event u8 @4 ([`EventKind`]),
 //! robot u8 @5, other u8 @6 (255: the workpiece or none), padding u8 @7, session u64 @8, seq u64
 //! @16 (1, 2, … per coordinator session), t_ns u64 @24 (cell time), wall_ns u64 @32, value f64
-//! @40 (distance, clearance or smallest distance, m; NaN none), limit f64 @48 (m; NaN none),
-//! count u64 @56 (welds done for `weld_done`, the episode number for `violation`), crc32 of bytes
-//! 0..64 u32 @64, padding u32 @68.
+//! @40 (distance, clearance or smallest distance, m; a `replanned` event's time, s; NaN none),
+//! limit f64 @48 (m; a `replanned` event's planner time, s; NaN none), count u64 @56 (welds
+//! done for `weld_done`, the episode number for `violation`, the plan version for `robot_out`,
+//! `replanned` and `replan_failed`), crc32 of bytes 0..64 u32 @64, padding u32 @68. Each
+//! kind's use of the fields: [`EventKind`].
 //!
 //! [`WIRE_VERSION`]: crate::wire::WIRE_VERSION
 
@@ -49,6 +51,8 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::sample::{Reader, Sample, Writer, inherent_sample_methods};
+
+pub use crate::event_kind::{EventKind, OutReason, ReplanFailure};
 
 /// Robots a status sample has room for.
 pub const MAX_ROBOTS: usize = 8;
@@ -99,82 +103,6 @@ impl RobotState {
             RobotState::Stopped => "stopped",
             RobotState::Lost => "lost",
             RobotState::Done => "done",
-        }
-    }
-}
-
-/// A cell event's kind.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[repr(u8)]
-pub enum EventKind {
-    /// A violation episode started.
-    Violation = 1,
-    /// A violation episode ended.
-    ViolationEnd = 2,
-    /// A robot started waiting for another.
-    WaitStart = 3,
-    /// A robot resumed.
-    WaitEnd = 4,
-    /// An agent was lost.
-    AgentLost = 5,
-    /// An agent joined (or came back).
-    AgentJoined = 6,
-    /// The robots deadlocked; both stopped.
-    Deadlock = 7,
-    /// A weld was completed.
-    WeldDone = 8,
-    /// A weld was cut off mid-dwell.
-    WeldInterrupted = 9,
-    /// The run ended (every robot got Stop).
-    End = 10,
-    /// A robot's poses are rejected as untrustworthy (count: 0 impossible motion, 1 clock).
-    Untrusted = 11,
-    /// An operator command was applied (other: 1 pause, 2 resume, 3 stop; count: its seq).
-    Operator = 12,
-}
-
-impl EventKind {
-    /// From the wire byte.
-    pub fn from_u8(v: u8) -> Option<EventKind> {
-        use EventKind::*;
-        [
-            Violation,
-            ViolationEnd,
-            WaitStart,
-            WaitEnd,
-            AgentLost,
-            AgentJoined,
-            Deadlock,
-            WeldDone,
-            WeldInterrupted,
-            End,
-            Untrusted,
-            Operator,
-        ]
-        .get((v as usize).wrapping_sub(1))
-        .copied()
-    }
-
-    /// The kind named `name` in the event log, if any.
-    pub fn from_name(name: &str) -> Option<EventKind> {
-        (1..=12).filter_map(EventKind::from_u8).find(|k| k.name() == name)
-    }
-
-    /// The name used in the event log (`"event"` field).
-    pub fn name(self) -> &'static str {
-        match self {
-            EventKind::Violation => "violation",
-            EventKind::ViolationEnd => "violation_end",
-            EventKind::WaitStart => "wait_start",
-            EventKind::WaitEnd => "wait_end",
-            EventKind::AgentLost => "agent_lost",
-            EventKind::AgentJoined => "agent_joined",
-            EventKind::Deadlock => "deadlock",
-            EventKind::WeldDone => "weld_done",
-            EventKind::WeldInterrupted => "weld_interrupted",
-            EventKind::End => "end",
-            EventKind::Untrusted => "untrusted",
-            EventKind::Operator => "operator",
         }
     }
 }
@@ -402,7 +330,9 @@ pub struct EventSample {
     pub event: u8,
     /// Robot index.
     pub robot: u8,
-    /// Other robot index, or [`NONE`] (the workpiece, or none).
+    /// Other robot index, or [`NONE`] (the workpiece, or none); a code in `operator`
+    /// (the command), `robot_out` ([`OutReason`]), `replan_failed` ([`ReplanFailure`]), the
+    /// welds moved in `replanned`.
     pub other: u8,
     /// Zero.
     pub pad0: u8,
@@ -414,11 +344,13 @@ pub struct EventSample {
     pub t_ns: u64,
     /// Unix time (ns) the coordinator logged it.
     pub wall_ns: u64,
-    /// Distance, clearance or smallest distance (m); NaN none.
+    /// Distance, clearance or smallest distance (m); in `replanned`, robot out → plan in
+    /// force (s); NaN none.
     pub value: f64,
-    /// The limit (m); NaN none.
+    /// The limit (m); in `replanned`, the planner process's time (s); NaN none.
     pub limit: f64,
-    /// Welds done (`weld_done`), the episode number (`violation`), else 0.
+    /// Welds done (`weld_done`), the episode number (`violation`), the plan version
+    /// (`robot_out`, `replanned`, `replan_failed`), else 0 (see [`EventKind`]).
     pub count: u64,
     /// CRC-32 of the encoding before this field.
     pub crc: u32,
