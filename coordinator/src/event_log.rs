@@ -3,11 +3,12 @@
 
 use weldcell_model::Cell;
 use weldcell_proto::event_log::{LogEvent, LogRecord, parse_log};
-use weldcell_proto::status::{EventKind, EventSample, NONE};
+use weldcell_proto::status::{EventKind, EventSample, NONE, OutReason, ReplanFailure};
 
 use weldcell_safety::CellEvent;
 
 use crate::CoordinatorError;
+use crate::replan::ReplanRecord;
 
 /// The log's record of core event `e`, number `seq`, written at `wall` (Unix ns).
 pub(crate) fn log_record(cell: &Cell, seq: u64, wall: u64, e: &CellEvent) -> LogRecord {
@@ -141,6 +142,48 @@ pub(crate) fn event_sample(
         ..Default::default()
     }
     .sealed()
+}
+
+/// The live sample of a `robot_out` record: `robot` out for `why` (`lost`, `retired`), the
+/// plan `version` in force from now on. [`Outbox::log`](crate::outbox::Outbox::log) fills in
+/// the session, number, times and CRC.
+pub(crate) fn robot_out_sample(robot: usize, why: &str, version: u32) -> EventSample {
+    EventSample {
+        event: EventKind::RobotOut as u8,
+        robot: robot.min(254) as u8,
+        other: OutReason::from_name(why) as u8,
+        value: f64::NAN,
+        limit: f64::NAN,
+        count: u64::from(version),
+        ..Default::default()
+    }
+}
+
+/// The live sample of a `replanned` record: the version in force, the welds it moved (at
+/// most 254 in the byte), robot out → plan in force and the planner process (s, wall).
+pub(crate) fn replanned_sample(r: &ReplanRecord) -> EventSample {
+    EventSample {
+        event: EventKind::Replanned as u8,
+        robot: NONE,
+        other: r.moved.min(254) as u8,
+        value: r.took_s,
+        limit: r.planner_s,
+        count: u64::from(r.version),
+        ..Default::default()
+    }
+}
+
+/// The live sample of a `replan_failed` record: the version asked for and why.
+pub(crate) fn replan_failed_sample(version: u32, why: ReplanFailure) -> EventSample {
+    EventSample {
+        event: EventKind::ReplanFailed as u8,
+        robot: NONE,
+        other: why as u8,
+        value: f64::NAN,
+        limit: f64::NAN,
+        count: u64::from(version),
+        ..Default::default()
+    }
 }
 
 /// What an earlier coordinator of this run left in the log.

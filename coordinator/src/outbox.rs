@@ -118,22 +118,34 @@ impl Outbox<'_> {
         Ok(())
     }
 
-    /// Writes one record to the event log and flushes it (events the core does not raise:
-    /// a robot out, a replan).
+    /// Writes one record to the event log and flushes it, then publishes `sample` as its
+    /// live event (events the core does not raise: a robot out, a replan). `sample` has the
+    /// kind's fields; the session, event number, times and CRC are filled in here, the same
+    /// as the record's.
     pub(crate) fn log(
         &mut self,
         event: weldcell_proto::event_log::LogEvent,
+        sample: EventSample,
     ) -> Result<(), CoordinatorError> {
         self.event_seq += 1;
-        let record = weldcell_proto::event_log::LogRecord {
-            event,
-            seq: self.event_seq,
-            wall_ns: weldcell_proto::status::wall_ns(),
-        };
+        let wall = wall_ns();
+        let t = event.t();
+        let record =
+            weldcell_proto::event_log::LogRecord { event, seq: self.event_seq, wall_ns: wall };
         tracing::info!("[coordinator] {}", serde_json::to_string(&record).unwrap_or_default());
-        crate::event_log::write_record(&mut self.log, &record)
-            .and_then(|_| std::io::Write::flush(&mut self.log))
-            .map_err(CoordinatorError::log_io(self.log_path))
+        write_record(&mut self.log, &record)
+            .and_then(|_| self.log.flush())
+            .map_err(CoordinatorError::log_io(self.log_path))?;
+        // Written down before anyone is told.
+        let s = EventSample {
+            session: self.session,
+            seq: self.event_seq,
+            t_ns: (t.max(0.0) * 1e9) as u64,
+            wall_ns: wall,
+            ..sample
+        }
+        .sealed();
+        self.publish_event(s)
     }
 
     pub(crate) fn publish_event(&mut self, s: EventSample) -> Result<(), CoordinatorError> {

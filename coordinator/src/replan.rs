@@ -23,6 +23,7 @@ use std::time::Instant;
 use weldcell_model::Cell;
 use weldcell_proto::plan::Plan;
 use weldcell_proto::replan::{ReplanRequest, RobotNow, Standing};
+use weldcell_proto::status::ReplanFailure;
 use weldcell_proto::wire::MotionState;
 use weldcell_safety::Core;
 
@@ -118,8 +119,8 @@ pub(crate) enum Step {
     Nothing,
     /// A checked plan of the version asked for, and its bytes.
     Plan(Box<Plan>, Vec<u8>, ReplanRecord),
-    /// No plan will come.
-    Failed(String),
+    /// No plan will come: why, in a code and in words.
+    Failed(ReplanFailure, String),
 }
 
 /// How long the working robots may take to stand before the request is made anyway
@@ -247,13 +248,16 @@ impl Replanner {
                         .collect(),
                 };
                 if req.robots.len() != robots.len() {
-                    return Step::Failed("a robot of the cell was never heard from".to_string());
+                    return Step::Failed(
+                        ReplanFailure::RobotUnheard,
+                        "a robot of the cell was never heard from".to_string(),
+                    );
                 }
                 let dir = &self.setup.dir;
                 let request = dir.join(format!("replan-v{}.request.json", p.version));
                 let out = dir.join(format!("plan-v{}.json", p.version));
                 if let Err(e) = write_new(&request, &req.encode()) {
-                    return Step::Failed(format!("{}: {e}", request.display()));
+                    return Step::Failed(ReplanFailure::Io, format!("{}: {e}", request.display()));
                 }
                 let mut cmd = Command::new(&self.setup.program);
                 cmd.arg("replan");
@@ -269,7 +273,12 @@ impl Replanner {
                 let report = dir.join(format!("plan-v{}.report.json", p.version));
                 let stdout = match std::fs::File::create(&report) {
                     Ok(f) => Stdio::from(f),
-                    Err(e) => return Step::Failed(format!("{}: {e}", report.display())),
+                    Err(e) => {
+                        return Step::Failed(
+                            ReplanFailure::Io,
+                            format!("{}: {e}", report.display()),
+                        );
+                    }
                 };
                 cmd.arg("--json").stdin(Stdio::null()).stdout(stdout);
                 match cmd.spawn() {
@@ -282,24 +291,37 @@ impl Replanner {
                         p.child = Some((c, Instant::now(), out));
                         Step::Nothing
                     }
-                    Err(e) => Step::Failed(format!("{}: {e}", self.setup.program.display())),
+                    Err(e) => Step::Failed(
+                        ReplanFailure::PlannerNotRun,
+                        format!("{}: {e}", self.setup.program.display()),
+                    ),
                 }
             }
             Some((child, started, out)) => {
                 let status = match child.try_wait() {
                     Ok(None) => return Step::Nothing,
                     Ok(Some(s)) => s,
-                    Err(e) => return Step::Failed(format!("the planner: {e}")),
+                    Err(e) => {
+                        return Step::Failed(
+                            ReplanFailure::PlannerNotRun,
+                            format!("the planner: {e}"),
+                        );
+                    }
                 };
                 let planner_s = started.elapsed().as_secs_f64();
                 let out = out.clone();
                 let p = self.pending.take().expect("pending");
                 if !status.success() {
-                    return Step::Failed(format!("the planner failed ({status})"));
+                    return Step::Failed(
+                        ReplanFailure::PlannerFailed,
+                        format!("the planner failed ({status})"),
+                    );
                 }
                 let bytes = match std::fs::read(&out) {
                     Ok(b) => b,
-                    Err(e) => return Step::Failed(format!("{}: {e}", out.display())),
+                    Err(e) => {
+                        return Step::Failed(ReplanFailure::Io, format!("{}: {e}", out.display()));
+                    }
                 };
                 match take(cell, core, robots, &bytes, p.version) {
                     Ok(plan) => {
@@ -327,7 +349,10 @@ impl Replanner {
                         self.records.push(record.clone());
                         Step::Plan(Box::new(plan), bytes, record)
                     }
-                    Err(why) => Step::Failed(format!("{}: {why}", out.display())),
+                    Err(why) => Step::Failed(
+                        ReplanFailure::PlanRejected,
+                        format!("{}: {why}", out.display()),
+                    ),
                 }
             }
         }

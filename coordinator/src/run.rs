@@ -408,13 +408,16 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
         }
         for o in crate::replan::robots_out(replanner.as_mut(), cell, &mut core, &robots, now) {
             outbox.plan_version = o.version;
-            outbox.log(LogEvent::RobotOut {
-                t: now,
-                robot: cell.robots[o.robot].id.clone(),
-                why: o.why.to_string(),
-                q: o.q,
-                version: o.version,
-            })?;
+            outbox.log(
+                LogEvent::RobotOut {
+                    t: now,
+                    robot: cell.robots[o.robot].id.clone(),
+                    why: o.why.to_string(),
+                    q: o.q,
+                    version: o.version,
+                },
+                crate::event_log::robot_out_sample(o.robot, o.why, o.version),
+            )?;
             events = true;
         }
         if let Some(rp) = replanner.as_mut() {
@@ -441,19 +444,26 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
                     if let Ok(mut offer) = plan_offer.lock() {
                         *offer = bytes;
                     }
-                    outbox.log(LogEvent::Replanned {
-                        t: now,
-                        version: new.version,
-                        reason: record.reason,
-                        took_s: record.took_s,
-                        welds: record.welds.into_iter().collect(),
-                        left_out: left_out.clone(),
-                    })?;
+                    let live = crate::event_log::replanned_sample(&record);
+                    outbox.log(
+                        LogEvent::Replanned {
+                            t: now,
+                            version: new.version,
+                            reason: record.reason,
+                            took_s: record.took_s,
+                            welds: record.welds.into_iter().collect(),
+                            left_out: left_out.clone(),
+                        },
+                        live,
+                    )?;
                     events = true;
                 }
-                Step::Failed(why) => {
+                Step::Failed(code, why) => {
                     let version = core.plan_version();
-                    outbox.log(LogEvent::ReplanFailed { t: now, version, why: why.clone() })?;
+                    outbox.log(
+                        LogEvent::ReplanFailed { t: now, version, why: why.clone() },
+                        crate::event_log::replan_failed_sample(version, code),
+                    )?;
                     failure = Some(CoordinatorError::Replan(why));
                     break;
                 }
