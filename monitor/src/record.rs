@@ -4,7 +4,9 @@
 //! - `/weldcell/status` — clearances (robot–robot, gun–gun, d_safe, margin, each robot's
 //!   workpiece clearance), counters and robot states: plottable, e.g.
 //!   `/weldcell/status.robot_clearance_m`.
-//! - `/weldcell/events` — every cell event, with its sequence number.
+//! - `/weldcell/events` — every cell event, with its sequence number; a robot out and a
+//!   replan also by name: `version`, and `why` (`robot_out`, `replan_failed`) or `moved`,
+//!   `took_s` and `planner_s` (`replanned`).
 //! - `/weldcell/robot/<id>/pose` — every pose: session, sequence number, the agent's clock,
 //!   joint angles, state, welds.
 //! - `/scene` (foxglove.SceneUpdate) — robot capsules (a gun turns red inside the hold margin of
@@ -27,7 +29,7 @@ use nalgebra::{UnitQuaternion, Vector3 as V3};
 use weldcell_model::Cell;
 use weldcell_model::kinematics::Joints;
 use weldcell_model::robot::PosedRobot;
-use weldcell_proto::status::{EventKind, NONE, RobotState};
+use weldcell_proto::status::{EventKind, NONE, OutReason, ReplanFailure, RobotState};
 
 use crate::source::Msg;
 
@@ -37,7 +39,7 @@ pub const SCENE_PERIOD: Duration = Duration::from_millis(50);
 pub const STATIC_PERIOD: Duration = Duration::from_secs(2);
 
 const STATUS_SCHEMA: &str = r#"{"type":"object","properties":{"t_s":{"type":"number"},"robot_clearance_m":{"type":["number","null"]},"gun_clearance_m":{"type":["number","null"]},"d_safe_m":{"type":"number"},"margin_m":{"type":["number","null"]},"min_robot_clearance_m":{"type":["number","null"]},"violations":{"type":"integer"},"waits":{"type":"integer"},"events":{"type":"integer"},"ended":{"type":"boolean"},"robots":{"type":"array","items":{"type":"object","properties":{"id":{"type":"string"},"state":{"type":"string"},"welds":{"type":"integer"},"speed":{"type":"number"},"workpiece_clearance_m":{"type":["number","null"]}}}}}}"#;
-const EVENT_SCHEMA: &str = r#"{"type":"object","properties":{"seq":{"type":"integer"},"event":{"type":"string"},"robot":{"type":["string","null"]},"other":{"type":["string","null"]},"t_s":{"type":"number"},"value_m":{"type":["number","null"]},"limit_m":{"type":["number","null"]},"count":{"type":"integer"},"wall_ns":{"type":"integer"}}}"#;
+const EVENT_SCHEMA: &str = r#"{"type":"object","properties":{"seq":{"type":"integer"},"event":{"type":"string"},"robot":{"type":["string","null"]},"other":{"type":["string","null"]},"t_s":{"type":"number"},"value_m":{"type":["number","null"]},"limit_m":{"type":["number","null"]},"count":{"type":"integer"},"wall_ns":{"type":"integer"},"version":{"type":"integer"},"why":{"type":"string"},"moved":{"type":"integer"},"took_s":{"type":["number","null"]},"planner_s":{"type":["number","null"]}}}"#;
 const POSE_SCHEMA: &str = r#"{"type":"object","properties":{"robot":{"type":"string"},"session":{"type":"integer"},"seq":{"type":"integer"},"t_s":{"type":"number"},"q":{"type":"array","items":{"type":"number"}},"state":{"type":"integer"},"welds":{"type":"integer"},"progress_s":{"type":"number"}}}"#;
 
 /// Messages written, per channel topic.
@@ -222,19 +224,41 @@ impl<'a> Recorder<'a> {
                         None => c.name().to_string(),
                     }),
                     Some(EventKind::Violation | EventKind::ViolationEnd) => Some(id(e.other)),
+                    Some(EventKind::RobotOut) => Some(OutReason::from_u8(e.other).name().into()),
+                    Some(EventKind::ReplanFailed) => {
+                        Some(ReplanFailure::from_u8(e.other).name().into())
+                    }
+                    Some(EventKind::Replanned) => None,
                     _ => (e.other != NONE).then(|| id(e.other)),
                 };
-                let v = serde_json::json!({
+                // A replan's times are seconds, not metres: under their own names.
+                let metres = kind != Some(EventKind::Replanned);
+                let mut v = serde_json::json!({
                     "seq": e.seq,
                     "event": kind.map_or("?", EventKind::name),
                     "robot": robot,
                     "other": other,
                     "t_s": e.t_ns as f64 * 1e-9,
-                    "value_m": e.value,
-                    "limit_m": e.limit,
+                    "value_m": if metres { e.value } else { f64::NAN },
+                    "limit_m": if metres { e.limit } else { f64::NAN },
                     "count": e.count,
                     "wall_ns": e.wall_ns,
                 });
+                if let Some(k) = kind.filter(|k| {
+                    matches!(
+                        k,
+                        EventKind::RobotOut | EventKind::Replanned | EventKind::ReplanFailed
+                    )
+                }) {
+                    v["version"] = e.count.into();
+                    if k == EventKind::Replanned {
+                        v["moved"] = e.other.into();
+                        v["took_s"] = e.value.into();
+                        v["planner_s"] = e.limit.into();
+                    } else {
+                        v["why"] = other.clone().into();
+                    }
+                }
                 self.log_json(Which::Events, &v, at);
             }
             Msg::Pose(p) => {

@@ -264,6 +264,7 @@ impl RunData {
             }
         }
         d.events.sort_by_key(|e| e.seq);
+        d.replans = d.events.iter().filter(|e| e.kind == "replanned").map(|e| e.t).collect();
         Ok(d)
     }
 

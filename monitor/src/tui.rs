@@ -138,15 +138,21 @@ pub fn draw(f: &mut ratatui::Frame, v: &View) {
         .map(|r| {
             let x = &s.robots[r];
             let st = RobotState::from_u8(x.state).unwrap_or(RobotState::Idle);
+            // A robot out of the cell (its `robot_out` event) says so, in red.
+            let style = if v.out_reason(r).is_some() {
+                Style::default().fg(Color::Red).add_modifier(Modifier::BOLD)
+            } else {
+                state_style(st)
+            };
             Row::new(vec![
                 v.ids.get(r).cloned().unwrap_or_default(),
-                st.name().to_string(),
+                v.state_name(r),
                 format!("{}/{}", x.welds, x.tasks),
                 format!("{:.0} %", x.speed * 100.0),
                 mm(x.workpiece_clearance),
                 format!("{:.1} s", x.remaining),
             ])
-            .style(state_style(st))
+            .style(style)
         })
         .collect();
     f.render_widget(
@@ -154,7 +160,7 @@ pub fn draw(f: &mut ratatui::Frame, v: &View) {
             rows,
             [
                 Constraint::Length(8),
-                Constraint::Length(10),
+                Constraint::Length(14),
                 Constraint::Length(8),
                 Constraint::Length(7),
                 Constraint::Length(12),
@@ -365,8 +371,8 @@ mod tests {
         let t = v.text();
         for want in [
             "cell demo — coordinator session id 0000000000000009, t = 4.00 s, running",
-            "r1       moving       3/18",
-            "r2       waiting      7/13",
+            "r1       moving           3/18",
+            "r2       waiting          7/13",
             "0.0040 m",
             "clearance robot–robot 0.110 m, gun–gun 0.120 m (d_safe 0.150 m",
             "violations 1, waits 2, events 3",
@@ -376,6 +382,58 @@ mod tests {
         let j = v.json();
         assert_eq!(j["violations"], 1);
         assert_eq!(j["robots"][1]["workpiece_clearance_m"], serde_json::Value::Null);
+    }
+
+    /// A robot out (its `robot_out` event) shows as out on its row, in red, in the snapshot
+    /// text and JSON; the replan's events are listed with their versions.
+    #[test]
+    fn a_robot_out_shows_on_its_row_and_the_replan_in_the_events() {
+        use weldcell_proto::status::{NONE, OutReason};
+        let mut v = View::new("demo", vec!["r1".into(), "r2".into()], 0.01);
+        v.take(1, &Msg::Status(status(1, 0.42, 0.40, [0.030, 0.05], 0)));
+        let ev = |seq: u64, event: EventKind, robot: u8, other: u8, value: f64, count: u64| {
+            EventSample {
+                event: event as u8,
+                robot,
+                other,
+                session: 9,
+                seq,
+                t_ns: 4_200_000_000,
+                value,
+                limit: 0.25,
+                count,
+                ..EventSample::default()
+            }
+            .sealed()
+        };
+        v.take(2, &Msg::Event(ev(1, EventKind::RobotOut, 0, OutReason::Retired as u8, 0.0, 2)));
+        v.take(3, &Msg::Event(ev(2, EventKind::Replanned, NONE, 6, 0.61, 2)));
+        let (lines, buf) = render(&v);
+        let text = lines.join("\n");
+        for want in [
+            "out (retired)",
+            "robot_out        r1 out (retired), plan v2",
+            "replanned        plan v2 in force: 6 welds moved, 0.61 s (planner 0.25 s)",
+        ] {
+            assert!(text.contains(want), "{want:?} not on screen:\n{text}");
+        }
+        let y = lines.iter().position(|l| l.contains("out (retired)")).unwrap();
+        let x = lines[y].find("r1").unwrap();
+        assert_eq!(buf[(x as u16, y as u16)].style().fg, Some(Color::Red), "{text}");
+        assert!(lines[y + 1].contains("waiting"), "r2 is not out:\n{text}");
+        let t = v.text();
+        assert!(t.contains("r1       out (retired)    3/18"), "{t}");
+        let j = v.json();
+        assert_eq!(j["robots"][0]["out"], "retired");
+        assert_eq!(j["robots"][0]["state"], "moving", "the coordinator's state, unchanged");
+        assert_eq!(j["robots"][1]["out"], serde_json::Value::Null);
+        let last = j["last_events"].as_array().unwrap();
+        assert!(last[1].as_str().unwrap().contains("plan v2 in force"), "{j}");
+        // Another coordinator session: its robots out are its own.
+        let mut next = status(1, 0.42, 0.40, [0.030, 0.05], 0);
+        next.session = 10;
+        v.take(4, &Msg::Status(next.sealed()));
+        assert_eq!(v.state_name(0), "moving");
     }
 
     #[test]

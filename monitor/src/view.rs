@@ -6,7 +6,8 @@ use std::collections::VecDeque;
 use std::fmt::Write;
 
 use weldcell_proto::status::{
-    ENDED, EventKind, EventSample, INTERRUPTED, NONE, RobotState, StatusSample,
+    ENDED, EventKind, EventSample, INTERRUPTED, NONE, OutReason, ReplanFailure, RobotState,
+    StatusSample,
 };
 
 use crate::source::Msg;
@@ -44,6 +45,9 @@ pub struct View {
     pub max_violation_delay_ns: u64,
     /// Samples that failed their checks.
     pub corrupt: u64,
+    /// Per robot index, why it is out of the cell, from its `robot_out` event (a robot out
+    /// stays out for the rest of the run: the coordinator froze it).
+    pub out: Vec<Option<OutReason>>,
     session: u64,
 }
 
@@ -61,6 +65,10 @@ impl View {
                     return;
                 }
                 if s.session != self.session {
+                    if self.session != 0 {
+                        // Another coordinator: its robots out are its own to announce.
+                        self.out.clear();
+                    }
                     self.session = s.session;
                 }
                 self.status = Some(*s);
@@ -85,6 +93,13 @@ impl View {
                     self.missed_events += e.seq - self.last_event_seq - 1;
                 }
                 self.last_event_seq = e.seq;
+                if e.event_kind() == Some(EventKind::RobotOut) {
+                    let r = e.robot as usize;
+                    if self.out.len() <= r {
+                        self.out.resize(r + 1, None);
+                    }
+                    self.out[r] = Some(OutReason::from_u8(e.other));
+                }
                 if e.event_kind() == Some(EventKind::Violation) {
                     self.violation_events += 1;
                     self.max_violation_delay_ns =
@@ -102,6 +117,24 @@ impl View {
     /// The run ended (the coordinator said so).
     pub fn ended(&self) -> bool {
         self.status.is_some_and(|s| s.flags & ENDED != 0)
+    }
+
+    /// Why robot `r` is out of the cell, if it is (its `robot_out` event was received).
+    pub fn out_reason(&self, r: usize) -> Option<OutReason> {
+        self.out.get(r).copied().flatten()
+    }
+
+    /// Robot `r`'s state as shown: "out (lost)", "out (retired)" for a robot out of the
+    /// cell, else the state of the newest status.
+    pub fn state_name(&self, r: usize) -> String {
+        match self.out_reason(r) {
+            Some(why) => format!("out ({})", why.name()),
+            None => self
+                .status
+                .and_then(|s| s.robots.get(r).and_then(|x| RobotState::from_u8(x.state)))
+                .map_or("?", RobotState::name)
+                .to_string(),
+        }
     }
 
     /// A robot's id; 255 (none) in the `other` of a violation is the workpiece.
@@ -151,6 +184,21 @@ impl View {
                 let _ = write!(s, " {} weld {}", self.id(e.robot), e.count);
             }
             Some(EventKind::Deadlock | EventKind::End) => {}
+            Some(EventKind::RobotOut) => {
+                let why = OutReason::from_u8(e.other).name();
+                let _ = write!(s, " {} out ({why}), plan v{}", self.id(e.robot), e.count);
+            }
+            Some(EventKind::Replanned) => {
+                let _ = write!(
+                    s,
+                    " plan v{} in force: {} welds moved, {:.2} s (planner {:.2} s)",
+                    e.count, e.other, e.value, e.limit
+                );
+            }
+            Some(EventKind::ReplanFailed) => {
+                let why = ReplanFailure::from_u8(e.other).name();
+                let _ = write!(s, " no plan v{}: {why}", e.count);
+            }
             Some(EventKind::Operator) => {
                 // `other` holds the command; a retire names its robot.
                 let c = weldcell_proto::wire::OperatorCommand::from_wire(u32::from(e.other));
@@ -190,12 +238,12 @@ impl View {
         );
         let _ = writeln!(
             o,
-            "{:<8} {:<9} {:>7} {:<5} {:>5} {:>11}",
+            "{:<8} {:<13} {:>7} {:<5} {:>5} {:>11}",
             "robot", "state", "welds", "lease", "speed", "workpiece"
         );
         for r in 0..s.n_robots as usize {
             let x = &s.robots[r];
-            let state = RobotState::from_u8(x.state).map_or("?", RobotState::name);
+            let state = self.state_name(r);
             let lease = match x.lease {
                 0 => "go",
                 1 => "hold",
@@ -209,7 +257,7 @@ impl View {
             };
             let _ = writeln!(
                 o,
-                "{:<8} {:<9} {:>7} {:<5} {:>5.2} {:>11}",
+                "{:<8} {:<13} {:>7} {:<5} {:>5.2} {:>11}",
                 self.id(r as u8),
                 state,
                 format!("{}/{}", x.welds, x.tasks),
@@ -255,6 +303,7 @@ impl View {
                 serde_json::json!({
                     "id": self.id(r as u8),
                     "state": RobotState::from_u8(x.state).map_or("?", RobotState::name),
+                    "out": self.out_reason(r).map(OutReason::name),
                     "welds": x.welds, "tasks": x.tasks, "lease": x.lease, "speed": x.speed,
                     "workpiece_clearance_m": num(x.workpiece_clearance),
                     "progress_s": x.progress, "remaining_s": x.remaining,
