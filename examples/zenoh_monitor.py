@@ -27,9 +27,15 @@ WIRE_VERSION = 4
 STATUS_BYTES, EVENT_BYTES = 536, 72
 EVENTS = {1: "violation", 2: "violation_end", 3: "wait_start", 4: "wait_end",
           5: "agent_lost", 6: "agent_joined", 7: "deadlock", 8: "weld_done",
-          9: "weld_interrupted", 10: "end", 11: "untrusted", 12: "operator"}
+          9: "weld_interrupted", 10: "end", 11: "untrusted", 12: "operator",
+          13: "robot_out", 14: "replanned", 15: "replan_failed"}
 # An operator event's `other` is its command: 1 pause, 2 resume, 3 stop, 16 + r retire robot r.
 OPERATOR = {1: "pause", 2: "resume", 3: "stop"}
+# A robot_out event's `other` is why the robot is out (count: the plan version from then on).
+OUT_REASONS = {1: "lost", 2: "retired"}
+# A replan_failed event's `other` is why (count: the plan version asked for).
+REPLAN_FAILURES = {1: "robot_unheard", 2: "planner_not_run", 3: "planner_failed",
+                   4: "plan_rejected", 5: "io"}
 STATES = ["idle", "moving", "at joint", "waiting", "held", "stopped", "lost", "done"]
 
 
@@ -77,6 +83,20 @@ def decode_event(b):
          "value_m": None if math.isnan(value) else value, "count": count}
     if e["event"] == "operator":
         e["command"] = operator_name(other)
+    elif e["event"] == "robot_out":
+        # robot: the robot; other: why; count: the plan version it leads to.
+        e.update(other=None, why=OUT_REASONS.get(other, "other"), version=count)
+        e["text"] = f"r{robot + 1} out ({e['why']}), plan v{count}"
+    elif e["event"] == "replanned":
+        # other: welds moved (at most 254); value: robot out -> plan in force (s); limit: the
+        # planner process (s); count: the new plan version.
+        e.update(robot=None, other=None, value_m=None, version=count, moved=other,
+                 took_s=value, planner_s=limit)
+        e["text"] = (f"plan v{count} in force: {other} welds moved, {value:.2} s "
+                     f"(planner {limit:.2} s)")
+    elif e["event"] == "replan_failed":
+        e.update(robot=None, other=None, why=REPLAN_FAILURES.get(other, "other"), version=count)
+        e["text"] = f"no plan v{count}: {e['why']}"
     return e
 
 
@@ -104,7 +124,8 @@ def main():
     conf.insert_json5("connect/endpoints", json.dumps([a.connect]))
     ended = threading.Event()
     lock = threading.Lock()
-    seen = {"status": 0, "events": 0, "violations": 0, "bad": 0, "last": None}
+    seen = {"status": 0, "events": 0, "violations": 0, "bad": 0, "last": None, "replans": 0}
+    out = {}  # robot index -> why it is out of the cell (from its robot_out event)
     last_print = [0.0]
 
     def on_status(sample):
@@ -121,8 +142,11 @@ def main():
         now = time.monotonic()
         if now - last_print[0] >= a.every or s["ended"]:
             last_print[0] = now
-            states = " ".join(f"r{k + 1}:{r['state']} {r['welds']}/{r['tasks']}"
-                              for k, r in enumerate(s["robots"]))
+            with lock:
+                shown = [f"out ({out[k]})" if k in out else r["state"]
+                         for k, r in enumerate(s["robots"])]
+            states = " ".join(f"r{k + 1}:{st} {r['welds']}/{r['tasks']}"
+                              for k, (st, r) in enumerate(zip(shown, s["robots"])))
             print(f"t={s['t']:7.2f} s  clearance {s['robot_clearance_m']:.3f} m "
                   f"(d_safe {s['d_safe_m']:.3f}, margin {s['margin_m']:.3f})  "
                   f"violations {s['violations']} waits {s['waits']}  {states}", flush=True)
@@ -140,8 +164,12 @@ def main():
         with lock:
             seen["events"] += 1
             seen["violations"] += e["event"] == "violation"
+            seen["replans"] += e["event"] == "replanned"
+            if e["event"] == "robot_out":
+                out[e["robot"]] = e["why"]
         print(f"event #{e['seq']} {e['event']} robot {e['robot']} t={e['t']:.2f} s"
               + (f" {e['command']}" if "command" in e else "")
+              + (f" {e['text']}" if "text" in e else "")
               + (f" {e['value_m']:.3f} m" if e["value_m"] is not None else ""), flush=True)
         if e["event"] == "end":
             ended.set()
@@ -152,13 +180,16 @@ def main():
         ended.wait(a.seconds)
     with lock:
         last = seen["last"]
-        out = {"status_samples": seen["status"], "events_seen": seen["events"],
-               "violation_events_seen": seen["violations"], "rejected": seen["bad"],
-               "ended": ended.is_set(),
-               "last_status": last}
+        summary = {"status_samples": seen["status"], "events_seen": seen["events"],
+                   "violation_events_seen": seen["violations"], "rejected": seen["bad"],
+                   "replans_seen": seen["replans"],
+                   "robots_out": {f"r{k + 1}": why for k, why in sorted(out.items())},
+                   "ended": ended.is_set(),
+                   "last_status": last}
     if a.summary:
-        print(json.dumps(out))
-    return 0 if ended.is_set() and out["status_samples"] > 0 and out["rejected"] == 0 else 1
+        print(json.dumps(summary))
+    ok = ended.is_set() and summary["status_samples"] > 0 and summary["rejected"] == 0
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
