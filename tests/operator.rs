@@ -7,8 +7,9 @@
 //! - Stop (over Zenoh) stops every robot and ends the cell: every process exits, `weldcell run`
 //!   with status 3, the summary says so, no shared memory is left.
 //! - Retire takes one robot out mid-run: it stops where it stands, frozen, and the other
-//!   robot gets its remaining welds (a replan, `why = "retired"`); the run ends normally. A
-//!   robot the cell does not have is refused before anything is sent (exit 2).
+//!   robot gets its remaining welds (a replan, `why = "retired"`); the run ends normally. The
+//!   robot out and the replan are live events too: a monitor shows r1 out, the recording has
+//!   both. A robot the cell does not have is refused before anything is sent (exit 2).
 //! - Without TLS a Zenoh sender has no identity: its commands are refused, logged and counted
 //!   unless the cell was started with `--allow-unauthenticated-control`, and a `--listen` on an
 //!   address other hosts reach is refused before anything starts.
@@ -234,8 +235,9 @@ fn zenoh_commands_without_tls_are_refused_and_counted() {
 
 /// `weldcell retire r1` mid-run: r1 is frozen where it stands (a `robot_out` record, why
 /// "retired"), one replan gives its remaining welds to r2, which does every weld of its new
-/// plan; the run ends normally with no violation. `retire r9` names the robot and the cell,
-/// exit 2.
+/// plan; the run ends normally with no violation. A live monitor shows r1 out and the replan,
+/// and the recording has both events with the log's robot, reason and version. `retire r9`
+/// names the robot and the cell, exit 2.
 #[test]
 fn retire_takes_one_robot_out_and_the_other_takes_over_its_welds() {
     let _s = serial();
@@ -247,11 +249,26 @@ fn retire_takes_one_robot_out_and_the_other_takes_over_its_welds() {
 
     let tmp = tempfile::tempdir().unwrap();
     let prefix = format!("wcopt{}_", std::process::id());
-    let run = start_run(tmp.path(), &["--prefix", &prefix]);
+    let mcap = tmp.path().join("run.mcap");
+    let run = start_run(tmp.path(), &["--prefix", &prefix, "--record", mcap.to_str().unwrap()]);
     wait_welds(tmp.path(), 4);
     let out = operator("retire", &["r1", "--prefix", &prefix, "--timeout", "20"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stdout).starts_with("retire r1: applied"));
+    // The live view: a monitor waiting for the replan sees r1 out and the new plan in force.
+    let live = Command::new(BIN)
+        .args(["monitor", "--once", "--json", "--until", "replanned", "--timeout", "20"])
+        .args(["--prefix", &prefix])
+        .output()
+        .unwrap();
+    assert!(live.status.success(), "{}", String::from_utf8_lossy(&live.stderr));
+    let snap: serde_json::Value = serde_json::from_slice(&live.stdout).unwrap();
+    assert_eq!(snap["robots"][0]["out"], "retired", "{snap}");
+    assert_eq!(snap["robots"][1]["out"], serde_json::Value::Null, "{snap}");
+    let lines: Vec<&str> =
+        snap["last_events"].as_array().unwrap().iter().filter_map(|l| l.as_str()).collect();
+    assert!(lines.iter().any(|l| l.contains("r1 out (retired), plan v2")), "{lines:?}");
+    assert!(lines.iter().any(|l| l.contains("plan v2 in force")), "{lines:?}");
     let out = run.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
@@ -288,6 +305,48 @@ fn retire_takes_one_robot_out_and_the_other_takes_over_its_welds() {
     assert!(r2_planned > 0 && r2_after >= r2_planned, "{r2_after} of {r2_planned}: {summary}");
     assert_eq!(replans[0]["welds"]["r1"].as_u64(), Some(0), "{summary}");
     assert!(matches!(ev.last().unwrap().event, LogEvent::End { failed: false, .. }));
+    // The recording: every logged event is on the event channel, the robot out and the
+    // replan too, with the robot, why and the version, in the log's order.
+    let recorded = recorded_events(&mcap);
+    assert_eq!(recorded.len(), ev.len(), "every logged event recorded: {recorded:?}");
+    let of = |kind: &str| {
+        let found: Vec<&serde_json::Value> =
+            recorded.iter().filter(|e| e["event"] == kind).collect();
+        assert_eq!(found.len(), 1, "one {kind}: {recorded:?}");
+        found[0].clone()
+    };
+    let out_ev = of("robot_out");
+    assert_eq!(
+        (&out_ev["robot"], &out_ev["why"], &out_ev["version"]),
+        (&"r1".into(), &"retired".into(), &2.into()),
+        "{out_ev}"
+    );
+    let re = of("replanned");
+    assert_eq!(re["version"], 2, "{re}");
+    assert_eq!(re["robot"], serde_json::Value::Null, "{re}");
+    // The live sample's times are the summary's, to the bit.
+    assert!(re["took_s"].as_f64().unwrap() > 0.0, "{re}");
+    assert_eq!(re["took_s"], replans[0]["took_s"], "{re} against {summary}");
+    assert_eq!(re["planner_s"], replans[0]["planner_s"], "{re} against {summary}");
+    let moved = replans[0]["welds_moved"].as_u64().unwrap();
+    assert_eq!(re["moved"].as_u64(), Some(moved.min(254)), "{re} against {summary}");
+    let seq = |kind: &str| ev.iter().find(|e| e.event.name() == kind).unwrap().seq;
+    assert_eq!(out_ev["seq"].as_u64(), Some(seq("robot_out")));
+    assert_eq!(re["seq"].as_u64(), Some(seq("replanned")));
+    assert!(!recorded.iter().any(|e| e["event"] == "replan_failed"), "{recorded:?}");
+}
+
+/// The `/weldcell/events` messages of an MCAP recording, in sequence order.
+fn recorded_events(path: &Path) -> Vec<serde_json::Value> {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut out: Vec<serde_json::Value> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == "/weldcell/events")
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect();
+    out.sort_by_key(|e| e["seq"].as_u64());
+    out
 }
 
 /// Under `--on-loss hold` a retired robot is stopped and frozen all the same (a `robot_out`
