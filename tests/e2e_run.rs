@@ -295,14 +295,18 @@ fn a_crashed_agent_is_logged_lost_and_the_cell_ends_safely() {
 /// Under `weldcell run` (its default `--on-loss replan`), an agent that dies past half its
 /// work (`--inject r1=crash-at=0.5`) does not end the cell: r1 is frozen, the rest is
 /// replanned, r2 finishes, and `run` exits 0 with the replan and the welds not done in its
-/// summary and a warning naming the failed agent; no shared memory is left.
+/// summary and a warning naming the failed agent; no shared memory is left. The recording
+/// (`--record`) has the robot out (r1, lost, version 2) and the replan (version 2) as events.
 #[test]
 fn under_run_a_dead_agent_is_replanned_around_and_the_cell_finishes() {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
     let prefix = format!("wcreplan{}_", std::process::id());
+    let mcap = dir.path().join("run.mcap");
     let out = Command::new(ROGUE)
         .args(["run", "--time-scale", "3", "--prefix", &prefix, "--inject", "r1=crash-at=0.5"])
+        .arg("--record")
+        .arg(&mcap)
         .arg("--dir")
         .arg(dir.path())
         .env("WELDCELL_CACHE", dir.path().join("cache"))
@@ -321,6 +325,29 @@ fn under_run_a_dead_agent_is_replanned_around_and_the_cell_finishes() {
     assert_eq!(welds + not_done, 31, "every joint welded or reported not done: {summary}");
     assert!(dir.path().join("plan-v2.json").exists());
     assert!(shm_files(&prefix).is_empty(), "left in /dev/shm: {:?}", shm_files(&prefix));
+    let bytes = std::fs::read(&mcap).unwrap();
+    let recorded: Vec<serde_json::Value> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == "/weldcell/events")
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect();
+    let of = |kind: &str| -> Vec<&serde_json::Value> {
+        recorded.iter().filter(|e| e["event"] == kind).collect()
+    };
+    let outs = of("robot_out");
+    assert_eq!(outs.len(), 1, "{recorded:?}");
+    assert_eq!(
+        (&outs[0]["robot"], &outs[0]["why"]),
+        (&"r1".into(), &"lost".into()),
+        "{recorded:?}"
+    );
+    assert_eq!(outs[0]["version"], 2, "{recorded:?}");
+    let replanned = of("replanned");
+    assert_eq!(replanned.len(), 1, "{recorded:?}");
+    assert_eq!(replanned[0]["version"], 2, "{recorded:?}");
+    assert!(replanned[0]["seq"].as_u64() > outs[0]["seq"].as_u64(), "{recorded:?}");
+    assert!(of("replan_failed").is_empty(), "{recorded:?}");
 }
 
 /// The production binary cannot be told to misbehave: `weldcell` refuses every fault-injection
