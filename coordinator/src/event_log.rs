@@ -214,3 +214,41 @@ pub fn recover(cell: &Cell, log: &std::path::Path) -> Result<Recovered, Coordina
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_robot_out_and_a_replan_go_out_in_the_fields_their_kinds_document() {
+        let s = robot_out_sample(1, "lost", 2);
+        assert_eq!(
+            (s.event_kind(), s.robot, s.other, s.count),
+            (Some(EventKind::RobotOut), 1, 1, 2)
+        );
+        assert_eq!(robot_out_sample(0, "retired", 3).other, OutReason::Retired as u8);
+        assert_eq!(robot_out_sample(0, "melted", 3).other, OutReason::Other as u8);
+        let r = ReplanRecord {
+            version: 2,
+            reason: "r1 lost at 3.00 s".into(),
+            at: 3.0,
+            took_s: 0.6,
+            planner_s: 0.4,
+            compute_s: 0.2,
+            moved: 300,
+            welds: Vec::new(),
+        };
+        let s = replanned_sample(&r);
+        assert_eq!(
+            (s.event_kind(), s.robot, s.other, s.count),
+            (Some(EventKind::Replanned), NONE, 254, 2)
+        );
+        assert_eq!((s.value, s.limit), (0.6, 0.4));
+        let s = replan_failed_sample(3, ReplanFailure::PlanRejected);
+        assert_eq!(
+            (s.event_kind(), s.robot, s.other, s.count),
+            (Some(EventKind::ReplanFailed), NONE, 4, 3)
+        );
+        assert!(s.value.is_nan() && s.limit.is_nan());
+    }
+}
