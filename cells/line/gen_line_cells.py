@@ -4,7 +4,7 @@
 Python 3 standard library only (the box meshing and the exact mesh distance are the default
 cell's, imported from ../default/gen_default_cell.py). World frame: z up, millimetres.
 Run:  python3 cells/line/gen_line_cells.py
-Writes cells/three-robot/ (cell.toml, workpiece.stl, joints.csv; the
+Writes cells/three-robot/ and cells/four-robot/ (cell.toml, workpiece.stl, joints.csv; the
 URDF is the default cell's, copied). Exits non-zero if any check fails.
 """
 import math
@@ -29,6 +29,12 @@ CELL_SPECS = {
         ("r1", -600.0, -1200.0, math.pi / 2),
         ("r2", 600.0, -1200.0, math.pi / 2),
         ("r3", 0.0, 1200.0, -math.pi / 2),
+    ]),
+    "four-robot": (1250.0, (-750.0, -250.0, 250.0, 750.0), [
+        ("r1", -700.0, -1200.0, math.pi / 2),
+        ("r2", 700.0, -1200.0, math.pi / 2),
+        ("r3", -700.0, 1200.0, -math.pi / 2),
+        ("r4", 700.0, 1200.0, -math.pi / 2),
     ]),
 }
 

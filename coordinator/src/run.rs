@@ -192,7 +192,8 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
     let clock = || start.elapsed().as_secs_f64() * args.time_scale;
     let mut last_state = vec![MotionState::Idle; robots.len()];
     let mut welds = vec![0u32; robots.len()];
-    let mut last_progress = (Instant::now(), -1.0f64);
+    // When some robot last advanced on its plan, and each robot's progress at its last pose.
+    let mut last_progress = (Instant::now(), vec![-1.0f64; robots.len()]);
     let mut counters = Counters { corrupt: 0, poses: 0, done: vec![false; robots.len()] };
     let mut finished_at: Option<f64> = None;
     let mut interrupted = false;
@@ -350,9 +351,10 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
             }
             events |= !judged.events.is_empty();
             outbox.apply(judged, core.violations, None)?;
-            if p.progress > last_progress.1 + 1e-9 {
-                last_progress = (Instant::now(), p.progress);
+            if p.progress > last_progress.1[k] + 1e-9 {
+                last_progress.0 = Instant::now();
             }
+            last_progress.1[k] = p.progress;
         }
         // Operator commands, from either transport, each applied once.
         let mut ops = Vec::new();

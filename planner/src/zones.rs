@@ -144,11 +144,23 @@ fn pair_zones(cell: &Cell, robots: [usize; 2], lines: [&Timeline; 2]) -> Result<
             "each blocks the other's path (no order of the two passes)".to_string()
         }
     })?;
-    // The first robot of a state the path passes: robot 0 when the path, once robot 1 is at
-    // the state's column, has robot 0 beyond it.
-    let first_at = |(i, j): (usize, usize)| -> usize {
-        let at_col = schedule.path.iter().find(|&&(_, b)| b >= j).map_or(n0, |&(a, _)| a);
-        usize::from(at_col <= i)
+    // The sides: a fastest monotone path that keeps out of every box (outside the boxes every
+    // state is free, so a path's time is its number of steps) passes each box wholly on one
+    // side, so its sides are one order for the pair. Where no path keeps out of the boxes
+    // (a box holds where both start or end), the fastest schedule's side at a state of it.
+    let avoiding = box_free_path([n0, n1], &boxes);
+    let first_at = |lo: [usize; 2], hi: [usize; 2], (i, j): (usize, usize)| -> usize {
+        match &avoiding {
+            Some(path) => {
+                // Robot 0 first when, as robot 1 reaches the box, robot 0 is past it.
+                let at = path.iter().find(|&&(_, b)| b >= lo[1]).map_or(n0, |&(a, _)| a);
+                usize::from(at <= hi[0])
+            }
+            None => {
+                let at = schedule.path.iter().find(|&&(_, b)| b >= j).map_or(n0, |&(a, _)| a);
+                usize::from(at <= i)
+            }
+        }
     };
     let n = [n0, n1];
     Ok(boxes
@@ -178,13 +190,62 @@ fn pair_zones(cell: &Cell, robots: [usize; 2], lines: [&Timeline; 2]) -> Result<
                     });
                 holds_outside && passes_after
             });
-            let mut first = first_at(seed);
+            let mut first = first_at(lo, hi, seed);
             if !may_first[first] && may_first[1 - first] {
                 first = 1 - first;
             }
             Box2 { robots, lo, hi, first, may_first }
         })
         .collect())
+}
+
+/// A fastest monotone path from `(0, 0)` to the end of an `n[0] × n[1]` grid through no
+/// state of `boxes` (each step one sample of one robot or both), or `None`.
+fn box_free_path(n: [usize; 2], boxes: &[Found]) -> Option<Vec<(usize, usize)>> {
+    let [n0, n1] = n;
+    let mut inside = vec![false; n0 * n1];
+    for (lo, hi, _) in boxes {
+        for i in lo[0]..=hi[0] {
+            inside[i * n1 + lo[1]..=i * n1 + hi[1]].fill(true);
+        }
+    }
+    if inside[0] || inside[n0 * n1 - 1] {
+        return None;
+    }
+    // Steps to the end from every state, backwards.
+    let mut togo = vec![u32::MAX; n0 * n1];
+    togo[n0 * n1 - 1] = 0;
+    for i in (0..n0).rev() {
+        for j in (0..n1).rev() {
+            let k = i * n1 + j;
+            if inside[k] || k == n0 * n1 - 1 {
+                continue;
+            }
+            let mut best = u32::MAX;
+            for (a, b) in [(i + 1, j + 1), (i + 1, j), (i, j + 1)] {
+                if a < n0 && b < n1 && togo[a * n1 + b] != u32::MAX {
+                    best = best.min(togo[a * n1 + b] + 1);
+                }
+            }
+            togo[k] = best;
+        }
+    }
+    if togo[0] == u32::MAX {
+        return None;
+    }
+    // Forwards: both robots where that stays fastest, else the robot with more left.
+    let mut path = vec![(0, 0)];
+    let (mut i, mut j) = (0usize, 0usize);
+    while (i, j) != (n0 - 1, n1 - 1) {
+        let here = togo[i * n1 + j];
+        let single =
+            if n0 - i >= n1 - j { [(i + 1, j), (i, j + 1)] } else { [(i, j + 1), (i + 1, j)] };
+        (i, j) = [(i + 1, j + 1), single[0], single[1]].into_iter().find(|&(a, b)| {
+            a < n0 && b < n1 && togo[a * n1 + b] != u32::MAX && togo[a * n1 + b] + 1 == here
+        })?;
+        path.push((i, j));
+    }
+    Some(path)
 }
 
 /// The gates of the zones, each as its `first` says.
@@ -250,45 +311,86 @@ pub fn zone_gates(cell: &Cell, file: &Plan) -> Result<Vec<Gate>, ZoneError> {
         }
     }
     let n = cell.robots.len();
-    // The schedules' sides; a zone of each ring found turned round, while that helps.
+    // The schedules' sides; a zone of each ring found turned round (once), while that helps.
+    let mut turned = vec![false; zones.len()];
     let mut ring = None;
     for _ in 0..=zones.len() {
         let gates = gates_of(&zones, &lines, ahead);
-        match check_order(&gates, n) {
+        let e = match check_order(&gates, n) {
             Ok(()) => return Ok(gates),
-            Err(e) => {
-                let flip = e.gates.iter().find_map(|g| {
-                    zones.iter().position(|z| {
-                        z.robots[1 - z.first] == g.robot
-                            && z.robots[z.first] == g.other
-                            && z.may_first[1 - z.first]
-                    })
-                });
-                ring = Some(e);
-                match flip {
-                    Some(zi) => {
-                        let z = &mut zones[zi];
-                        z.first = 1 - z.first;
-                        z.may_first[z.first] = true;
-                        // Not back again: this zone keeps its new order.
-                        z.may_first[1 - z.first] = false;
-                    }
-                    None => break,
+            Err(e) => e,
+        };
+        let flip = e.gates.iter().find_map(|g| {
+            (0..zones.len()).find(|&zi| {
+                let z = &zones[zi];
+                !turned[zi]
+                    && z.robots[1 - z.first] == g.robot
+                    && z.robots[z.first] == g.other
+                    && z.may_first[1 - z.first]
+            })
+        });
+        ring = Some(e);
+        let Some(zi) = flip else { break };
+        turned[zi] = true;
+        zones[zi].first = 1 - zones[zi].first;
+    }
+    // Then one priority for every zone (where the other robot may not go first): robots with
+    // more work first, then other orders; any single priority is one order wherever it fits.
+    let mut by_work: Vec<usize> = (0..lines.len()).collect();
+    by_work.sort_by(|&a, &b| lines[b].1.total().total_cmp(&lines[a].1.total()));
+    for priority in priorities(&by_work) {
+        let rank = |r: usize| {
+            let k = lines.iter().position(|(x, _)| *x == r).unwrap_or(usize::MAX);
+            priority.iter().position(|&p| p == k).unwrap_or(usize::MAX)
+        };
+        for z in &mut zones {
+            let earlier = usize::from(rank(z.robots[1]) < rank(z.robots[0]));
+            z.first = if z.may_first[earlier] || !z.may_first[1 - earlier] {
+                earlier
+            } else {
+                1 - earlier
+            };
+        }
+        let gates = gates_of(&zones, &lines, ahead);
+        if check_order(&gates, n).is_ok() {
+            return Ok(gates);
+        }
+    }
+    Err(ring.expect("a ring was found").into())
+}
+
+/// Orders of the robots to try as priorities, `first` first: every permutation of up to five
+/// robots, else `first`'s rotations and their reverses.
+fn priorities(first: &[usize]) -> Vec<Vec<usize>> {
+    let n = first.len();
+    let mut out = vec![first.to_vec()];
+    if n <= 5 {
+        // Heap's algorithm.
+        let mut a = first.to_vec();
+        let mut c = vec![0usize; n];
+        let mut i = 0;
+        while i < n {
+            if c[i] < i {
+                if i % 2 == 0 {
+                    a.swap(0, i)
+                } else {
+                    a.swap(c[i], i)
                 }
+                out.push(a.clone());
+                c[i] += 1;
+                i = 0;
+            } else {
+                c[i] = 0;
+                i += 1;
             }
         }
-    }
-    // The plan's robot order decides every zone it can.
-    let rank = |r: usize| lines.iter().position(|(x, _)| *x == r).unwrap_or(usize::MAX);
-    for z in &mut zones {
-        let earlier = usize::from(rank(z.robots[1]) < rank(z.robots[0]));
-        if z.may_first[earlier] || !z.may_first[1 - earlier] {
-            z.first = earlier;
+    } else {
+        for k in 0..n {
+            let mut r: Vec<usize> = first[k..].iter().chain(&first[..k]).copied().collect();
+            out.push(r.clone());
+            r.reverse();
+            out.push(r);
         }
     }
-    let gates = gates_of(&zones, &lines, ahead);
-    match check_order(&gates, n) {
-        Ok(()) => Ok(gates),
-        Err(e) => Err(ring.unwrap_or(e).into()),
-    }
+    out
 }

@@ -91,8 +91,29 @@ type Relocation = ((f64, f64), usize, usize, f64, f64);
 
 /// The allocation variants of `cell`'s joints over all its robots (see the module doc).
 pub(super) fn allocate(cell: &Cell, costs: &CostModel) -> Result<Vec<Vec<usize>>, PlanError> {
-    let can = reachable(cell, costs)?;
+    let mut can = reachable(cell, costs)?;
     let n = cell.robots.len().min(costs.robots.len());
+    // A joint whose approach or weld pose comes within the hold margin of another robot
+    // standing at its home goes to a robot that welds it clear of every home, where one does:
+    // the others stand at home before and after their work, and one robot parked in another's
+    // path at both ends of its work leaves no order through the zone.
+    let cfg = weldcell_safety::Config::for_cell(cell);
+    let clear_of_homes = |j: usize, r: usize| {
+        let Ok(reach) = &cell.reach[j][r] else { return false };
+        (0..n).filter(|&o| o != r).all(|o| {
+            let home = cell.robots[o].home;
+            [reach.approach, reach.weld.q].iter().all(|q| {
+                cell.robot_clearance(r, q, o, &home).robot.distance
+                    >= cfg.margin(0.0, 0.0) + cfg.hysteresis
+            })
+        })
+    };
+    for (j, row) in can.iter_mut().enumerate() {
+        let clear: Vec<bool> = (0..n).map(|r| row[r] && clear_of_homes(j, r)).collect();
+        if clear.iter().any(|&c| c) {
+            *row = clear;
+        }
+    }
     let home_time = |r: usize, j: usize| {
         costs.robots[r].edge(Node::Home, Node::Joint(j)).map_or(f64::INFINITY, |e| e.time)
     };
@@ -264,7 +285,9 @@ fn run_variant(
                 match planned_gates(cell, &plan_file(cell, costs, &cp)) {
                     Ok(g) => cp.gates = g,
                     Err(e) => {
-                        last = Some(Failed::NoOrder(e.to_string()));
+                        last = Some(Failed::NoOrder(format!(
+                            "state with no order through the conflicts: {e}"
+                        )));
                         continue;
                     }
                 }

@@ -183,9 +183,14 @@ fn many_summary(s: &mut String, cell: &Cell, plan: &CellPlan) {
                 .collect();
             let _ = writeln!(
                 s,
-                "predicted under the coordinator's safety core ({} candidates simulated, {} planned waits (gates) from the pairs' coordination diagrams{}): {}; violations {}{}",
+                "predicted under the coordinator's safety core ({} candidates simulated, {} planned waits (gates) from {}{}): {}; violations {}{}",
                 plan.simulated,
                 plan.gates.len(),
+                if plan.tours.len() > 2 {
+                    "the zones of every pair, one robot at a time"
+                } else {
+                    "the pairs' coordination diagrams"
+                },
                 match weldcell_safety::gates::check_order(&plan.gates, cell.robots.len()) {
                     Ok(()) => String::new(),
                     Err(ring) => format!(
