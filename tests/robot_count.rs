@@ -1,5 +1,6 @@
 //! Cells of another robot count than two, through the binary: one robot plans alone and runs
-//! its plan; the three-robot cell runs end to end; more robots than the limit are refused.
+//! its plan; the three- and four-robot cells run end to end; more robots than the limit are
+//! refused.
 
 use std::path::Path;
 use std::process::Command;
@@ -80,8 +81,20 @@ fn a_one_robot_cell_plans_and_runs_alone() {
 /// robot's welds.
 #[test]
 fn the_three_robot_cell_runs_end_to_end_with_every_weld_and_no_violation() {
+    runs_end_to_end("three-robot", 3, 56);
+}
+
+/// The four-robot cell (two robots on each side of the part) as the three-robot one.
+#[test]
+fn the_four_robot_cell_runs_end_to_end_with_every_weld_and_no_violation() {
+    runs_end_to_end("four-robot", 4, 72);
+}
+
+/// `weldcell run` on the shipped cell `name`: exit 0, every one of `joints` welds done by the
+/// `robots` robots, none interrupted, no violation, no agent lost.
+fn runs_end_to_end(name: &str, robots: usize, joints: u64) {
     let dir = tempfile::tempdir().unwrap();
-    let cell = Path::new(env!("CARGO_MANIFEST_DIR")).join("cells/three-robot/cell.toml");
+    let cell = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("cells/{name}/cell.toml"));
     let o = Command::new(BIN)
         .current_dir(dir.path())
         .args(["run", "--cache"])
@@ -96,11 +109,15 @@ fn the_three_robot_cell_runs_end_to_end_with_every_weld_and_no_violation() {
             .unwrap();
     let welds: Vec<u64> =
         summary["welds"].as_array().unwrap().iter().map(|w| w.as_u64().unwrap()).collect();
-    assert_eq!(welds.len(), 3, "{summary}");
-    assert_eq!(welds.iter().sum::<u64>(), 56, "{summary}");
+    assert_eq!(welds.len(), robots, "{summary}");
+    assert_eq!(welds.iter().sum::<u64>(), joints, "{summary}");
     assert_eq!(summary["violations"], 0, "{summary}");
     assert_eq!(summary["welds_interrupted"], 0, "{summary}");
     assert_eq!(summary["agents_lost"], 0, "{summary}");
+    println!(
+        "{name}: cell time {} s, planned {} s",
+        summary["cell_time_s"], summary["predicted_cell_time_s"]
+    );
 }
 
 /// More robots than the status sample has slots: `plan` names the limit, exits 2 and writes no
