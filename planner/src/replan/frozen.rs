@@ -40,7 +40,23 @@ pub(super) struct TooClose {
 
 impl std::fmt::Display for TooClose {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{:.3} m from frozen {} (needs {:.3} m)", self.d, self.id, self.need)
+        // Millimetres, with as many decimals as it takes to tell the two apart (a clearance
+        // short by 0.3 mm must not read as the one needed).
+        let mut digits = 0;
+        while digits < 3
+            && format!("{:.*}", digits, self.d * 1e3) == format!("{:.*}", digits, self.need * 1e3)
+        {
+            digits += 1;
+        }
+        write!(
+            f,
+            "{:.*} mm from frozen {} (needs {:.*} mm)",
+            digits,
+            self.d * 1e3,
+            self.id,
+            digits,
+            self.need * 1e3
+        )
     }
 }
 
@@ -124,5 +140,18 @@ impl Obstacles {
         let x = cell.reach[j][r].as_ref().ok()?;
         self.along(cell, r, &[x.approach, x.weld.q])
             .map(|c| format!("its approach or weld configuration comes {c}"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::TooClose;
+
+    #[test]
+    fn a_clearance_just_short_never_reads_as_the_one_needed() {
+        let t = |d: f64, need: f64| TooClose { id: "r1".into(), d, need }.to_string();
+        assert_eq!(t(0.0281, 0.204), "28 mm from frozen r1 (needs 204 mm)");
+        assert_eq!(t(0.20374, 0.204), "203.7 mm from frozen r1 (needs 204.0 mm)");
+        assert_eq!(t(0.203996, 0.204), "203.996 mm from frozen r1 (needs 204.000 mm)");
     }
 }
