@@ -62,3 +62,6 @@ mod s11_lost_during_replan;
 
 #[path = "faults/s12_stale_plan.rs"]
 mod s12_stale_plan;
+
+#[path = "faults/s13_rejoin_after_replan.rs"]
+mod s13_rejoin_after_replan;
