@@ -33,6 +33,9 @@ mod s2b_cpu_load;
 #[path = "faults/s3_coordinator_killed.rs"]
 mod s3_coordinator_killed;
 
+#[path = "faults/s3c_coordinator_killed_three_robots.rs"]
+mod s3c_coordinator_killed_three_robots;
+
 #[path = "faults/s3b_coordinator_frozen.rs"]
 mod s3b_coordinator_frozen;
 
