@@ -368,6 +368,9 @@ pub struct CoordinatorArgs {
     /// The planner's move-store directory for a replan (as `plan --cache`).
     #[arg(long, value_name = "DIR")]
     pub cache: Option<PathBuf>,
+    /// The seed the plan's moves were made with, for a replan (as `plan --seed`).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
 }
 
 /// What the coordinator does when a robot is lost.

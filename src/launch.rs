@@ -212,6 +212,10 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         if let Some(c) = &args.cache {
             coord_cmd.arg("--cache").arg(c);
         }
+        // A replan reuses the moves the plan was made with: the same seed.
+        if let Some(s) = args.seed {
+            coord_cmd.arg("--seed").arg(s.to_string());
+        }
     }
     let coord = coord_cmd
         .args(["--plan"])

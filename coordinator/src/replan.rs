@@ -40,6 +40,8 @@ pub struct ReplanSetup {
     pub dir: PathBuf,
     /// The planner's move-store directory.
     pub cache: Option<PathBuf>,
+    /// The seed the plan's moves were made with (`replan --seed`).
+    pub seed: u64,
 }
 
 /// One replan of the run, for the summary.
@@ -269,6 +271,7 @@ impl Replanner {
                 if let Some(c) = &self.setup.cache {
                     cmd.arg("--cache").arg(c);
                 }
+                cmd.arg("--seed").arg(self.setup.seed.to_string());
                 // Its report (JSON) beside the plan: the timing and the welds moved.
                 let report = dir.join(format!("plan-v{}.report.json", p.version));
                 let stdout = match std::fs::File::create(&report) {

@@ -173,6 +173,7 @@ pub fn coordinator(a: CoordinatorArgs) -> Outcome {
                 .filter(|p| !p.as_os_str().is_empty())
                 .map_or_else(|| ".".into(), |p| p.to_path_buf()),
             cache: a.cache.clone(),
+            seed: a.seed,
         }),
     };
     let args = weldcell_coordinator::run::CoordArgs {
