@@ -96,7 +96,9 @@ pub struct Moved {
 pub struct ReplanTiming {
     /// The cost model: the store read, moves planned on demand.
     pub cost_model_s: f64,
-    /// Allocation and sequencing (the frozen-robot checks included).
+    /// Allocation and sequencing (the frozen-robot checks included): the step's wall time
+    /// less the moves planned on demand (counted in the cost model's time; summed over the
+    /// threads that planned them, so never below 0 here).
     pub sequencing_s: f64,
     /// The simulation under the core (and the gates, if needed).
     pub simulation_s: f64,
@@ -359,7 +361,9 @@ pub fn replan(
     }
     let on_demand = engine.timing().moves_s + engine.timing().grid_s - before;
     cost_model_s += on_demand;
-    let sequencing_s = t2.elapsed().as_secs_f64() - on_demand;
+    // The moves planned on demand are timed per thread and summed: on several cores their sum
+    // can exceed this step's wall time, of which sequencing then had none worth counting.
+    let sequencing_s = (t2.elapsed().as_secs_f64() - on_demand).max(0.0);
 
     // The plan file of each working robot's order.
     let build = |model: &CostModel, orders: &[Vec<usize>]| -> Result<Plan, ReplanError> {
