@@ -134,3 +134,33 @@ fn a_retired_robot_is_stopped_at_once_and_stays_out_once_frozen() {
     }
     assert!(core.is_frozen(0) && core.view(0).retired);
 }
+
+/// A retired robot never passes what others wait for: the gates waiting for it open at once
+/// (under `--on-loss hold` no replan replaces them), while the margin from where it stands
+/// still holds the others off it.
+#[test]
+fn gates_waiting_for_a_retired_robot_open() {
+    use weldcell_safety::{Gate, OperatorCommand};
+    let c = cell();
+    let mut core = Core::new(Config::for_cell(c), 2);
+    core.set_gates(vec![Gate { robot: 1, at: 0.0, other: 0, until: 5.0 }]);
+    joined(&mut core);
+    let home = [c.robots[0].home, c.robots[1].home];
+    let mut seq = 0;
+    let mut step = |core: &mut Core, t: f64| {
+        seq += 1;
+        let mut out =
+            core.step(c, Event::Pose { robot: 0, pose: pose(10, seq, home[0], 10.0, 0.0) }, t);
+        let second =
+            core.step(c, Event::Pose { robot: 1, pose: pose(20, seq, home[1], 10.0, 0.0) }, t);
+        out.leases.extend(second.leases);
+        out.events.extend(second.events);
+        out
+    };
+    let out = step(&mut core, 0.002);
+    assert_eq!(lease_of(&core, &out, 1), Some(Lease::Hold), "robot 1 waits for robot 0");
+    core.step(c, Event::Operator { command: OperatorCommand::Retire(0), seq: 3 }, 0.003);
+    let out = step(&mut core, 0.004);
+    assert_eq!(lease_of(&core, &out, 0), Some(Lease::Stop));
+    assert!(matches!(lease_of(&core, &out, 1), Some(Lease::Go { .. })), "{out:?}");
+}

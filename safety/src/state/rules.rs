@@ -169,7 +169,16 @@ impl Core {
                         }
                     }
                     OperatorCommand::Retire(r) => match self.robots.get_mut(r) {
-                        Some(s) => s.retired = true,
+                        Some(s) => {
+                            s.retired = true;
+                            // It will not pass what others wait for: those gates open (the
+                            // margin from where it stands still holds them off it).
+                            for (g, gate) in self.gates.iter().enumerate() {
+                                if gate.other == r {
+                                    self.gate_done[g] = true;
+                                }
+                            }
+                        }
                         // No such robot: nothing to apply, nothing to acknowledge.
                         None => return out,
                     },
