@@ -18,10 +18,13 @@
 //!   it — where it stands still once held — until the first robot's progress is past the box.
 //!   Every state any interleaving can then reach is outside every box, so the robots never
 //!   meet under the margin where the plan did not say who goes first.
-//! - **Who goes first** is the side of the box the pair's fastest schedule passes on. Should
-//!   the zones of all pairs then wait on each other in a ring ([`check_order`]: the gates'
-//!   precedence graph has a cycle), a zone of the ring is turned round, and after that the
-//!   robots' order in the plan decides every zone (earlier first), where the order fits.
+//! - **Who goes first** is the side a fastest path of the pair that keeps out of every box
+//!   passes the box on (outside the boxes every state is free, so the path's time is its
+//!   number of steps, and its sides are one order for the pair); where no path keeps out, the
+//!   side of the pair's fastest schedule. Should the zones of all pairs then wait on each
+//!   other in a ring ([`check_order`]: the gates' precedence graph has a cycle), a zone of the
+//!   ring is turned round (each zone once), and after that one priority decides every zone
+//!   (robots with more work first, then other orders) where the other robot may go first.
 //!   Only gates in one order leave here: in every state of progress the unfinished robot whose
 //!   next event comes first in that order may move (the proof is in [`check_order`], the
 //!   enumeration in the tests).
@@ -63,7 +66,7 @@ struct Box2 {
     robots: [usize; 2],
     lo: [usize; 2],
     hi: [usize; 2],
-    /// Which robot passes first (0 or 1), from the pair's fastest schedule.
+    /// Which robot passes first (0 or 1).
     first: usize,
     /// Whether each robot may go first (the other can hold outside the box).
     may_first: [bool; 2],
@@ -73,8 +76,8 @@ struct Box2 {
 /// state of it.
 type Found = ([usize; 2], [usize; 2], (usize, usize));
 
-/// The zones of the pair `robots` following `lines`, with the side the fastest schedule
-/// passes each on.
+/// The zones of the pair `robots` following `lines`, each with the side a path of the pair
+/// passes it on.
 fn pair_zones(cell: &Cell, robots: [usize; 2], lines: [&Timeline; 2]) -> Result<Vec<Box2>, String> {
     let d = Diagram::new(cell, robots, lines);
     let [n0, n1] = d.n;
@@ -135,32 +138,33 @@ fn pair_zones(cell: &Cell, robots: [usize; 2], lines: [&Timeline; 2]) -> Result<
             }
         }
     }
-    let schedule = d.schedule().ok_or_else(|| {
-        if d.blocked(0, 0) {
-            "they are too close where both start".to_string()
-        } else if d.blocked(n0 - 1, n1 - 1) {
-            "they are too close where both end".to_string()
-        } else {
-            "each blocks the other's path (no order of the two passes)".to_string()
-        }
-    })?;
     // The sides: a fastest monotone path that keeps out of every box (outside the boxes every
     // state is free, so a path's time is its number of steps) passes each box wholly on one
     // side, so its sides are one order for the pair. Where no path keeps out of the boxes
     // (a box holds where both start or end), the fastest schedule's side at a state of it.
-    let avoiding = box_free_path([n0, n1], &boxes);
+    let (sides, kept_out) = match box_free_path([n0, n1], &boxes) {
+        Some(path) => (path, true),
+        None => (
+            d.schedule()
+                .ok_or_else(|| {
+                    if d.blocked(0, 0) {
+                        "they are too close where both start".to_string()
+                    } else if d.blocked(n0 - 1, n1 - 1) {
+                        "they are too close where both end".to_string()
+                    } else {
+                        "each blocks the other's path (no order of the two passes)".to_string()
+                    }
+                })?
+                .path,
+            false,
+        ),
+    };
+    // Robot 0 first when, as the path brings robot 1 to the box's first sample, robot 0 is
+    // past the box (a path through the box: past the state the box was found from).
     let first_at = |lo: [usize; 2], hi: [usize; 2], (i, j): (usize, usize)| -> usize {
-        match &avoiding {
-            Some(path) => {
-                // Robot 0 first when, as robot 1 reaches the box, robot 0 is past it.
-                let at = path.iter().find(|&&(_, b)| b >= lo[1]).map_or(n0, |&(a, _)| a);
-                usize::from(at <= hi[0])
-            }
-            None => {
-                let at = schedule.path.iter().find(|&&(_, b)| b >= j).map_or(n0, |&(a, _)| a);
-                usize::from(at <= i)
-            }
-        }
+        let (col, past) = if kept_out { (lo[1], hi[0]) } else { (j, i) };
+        let at = sides.iter().find(|&&(_, b)| b >= col).map_or(n0, |&(a, _)| a);
+        usize::from(at <= past)
     };
     let n = [n0, n1];
     Ok(boxes

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{cell, joined, lease_of, lerp, pose, t_with_clearance, weld_q};
+use common::{both_at_home, cell, joined, lease_of, lerp, pose, t_with_clearance, weld_q};
 use weldcell_safety::{Config, Core, Event, Lease};
 
 /// Robot 1 stands `t` of the way from home to its weld on joint 19, robot 0 welds joint 3:
@@ -98,17 +98,10 @@ fn a_retired_robot_is_stopped_at_once_and_stays_out_once_frozen() {
     let c = cell();
     let mut core = Core::new(Config::for_cell(c), 2);
     joined(&mut core);
-    let home = [c.robots[0].home, c.robots[1].home];
     let mut seq = 0;
     let mut step = |core: &mut Core, t: f64| {
         seq += 1;
-        let mut out =
-            core.step(c, Event::Pose { robot: 0, pose: pose(10, seq, home[0], 10.0, 0.0) }, t);
-        let second =
-            core.step(c, Event::Pose { robot: 1, pose: pose(20, seq, home[1], 10.0, 0.0) }, t);
-        out.leases.extend(second.leases);
-        out.events.extend(second.events);
-        out
+        both_at_home(core, seq, t)
     };
     let out = step(&mut core, 0.002);
     assert!(matches!(lease_of(&core, &out, 0), Some(Lease::Go { .. })), "{out:?}");
@@ -125,7 +118,7 @@ fn a_retired_robot_is_stopped_at_once_and_stays_out_once_frozen() {
     let out = step(&mut core, 0.006);
     assert_eq!(lease_of(&core, &out, 0), Some(Lease::Stop));
     assert!(matches!(lease_of(&core, &out, 1), Some(Lease::Go { .. })), "{out:?}");
-    core.freeze(c, 0, home[0], core.speed(0), 0.007);
+    core.freeze(c, 0, c.robots[0].home, core.speed(0), 0.007);
     for k in 0..3 {
         let out = step(&mut core, 0.008 + 0.002 * k as f64);
         assert!(!out.events.iter().any(|e| matches!(e, CellEvent::AgentJoined { .. })), "{out:?}");
@@ -145,17 +138,10 @@ fn gates_waiting_for_a_retired_robot_open() {
     let mut core = Core::new(Config::for_cell(c), 2);
     core.set_gates(vec![Gate { robot: 1, at: 0.0, other: 0, until: 5.0 }]);
     joined(&mut core);
-    let home = [c.robots[0].home, c.robots[1].home];
     let mut seq = 0;
     let mut step = |core: &mut Core, t: f64| {
         seq += 1;
-        let mut out =
-            core.step(c, Event::Pose { robot: 0, pose: pose(10, seq, home[0], 10.0, 0.0) }, t);
-        let second =
-            core.step(c, Event::Pose { robot: 1, pose: pose(20, seq, home[1], 10.0, 0.0) }, t);
-        out.leases.extend(second.leases);
-        out.events.extend(second.events);
-        out
+        both_at_home(core, seq, t)
     };
     let out = step(&mut core, 0.002);
     assert_eq!(lease_of(&core, &out, 1), Some(Lease::Hold), "robot 1 waits for robot 0");

@@ -364,6 +364,20 @@ pub fn tasks(plan: &Path) -> HashMap<String, u32> {
         .collect()
 }
 
+/// The highest weld count `robot` reported in `events` (0 for none).
+pub fn last_welds(events: &[LogRecord], robot: &str) -> u32 {
+    events
+        .iter()
+        .filter_map(|x| match &x.event {
+            weldcell_proto::event_log::LogEvent::WeldDone { robot: r, welds, .. } if r == robot => {
+                Some(*welds)
+            }
+            _ => None,
+        })
+        .max()
+        .unwrap_or(0)
+}
+
 pub fn now_ns() -> u64 {
     weldcell_proto::status::wall_ns()
 }

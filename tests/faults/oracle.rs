@@ -274,6 +274,20 @@ pub fn plan_tasks(plan: &Path, robot: &str) -> Vec<serde_json::Value> {
     rp["tasks"].as_array().unwrap().clone()
 }
 
+/// `robot`'s tasks over every plan it followed, in order (a joint of a later plan that an
+/// earlier one already had is not added again).
+pub fn tasks_over(plans: &[&Path], robot: &str) -> Vec<serde_json::Value> {
+    let mut all: Vec<serde_json::Value> = Vec::new();
+    for p in plans {
+        for t in plan_tasks(p, robot) {
+            if !all.iter().any(|x| x["joint"] == t["joint"]) {
+                all.push(t);
+            }
+        }
+    }
+    all
+}
+
 /// The joints of `tasks` whose weld pose `robot`'s true trace dwelt at for the whole weld
 /// time, and the number of visits cut short; a weld pose visited twice fails (see
 /// [`check_dwells`]).

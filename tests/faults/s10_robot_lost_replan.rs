@@ -82,13 +82,7 @@ pub fn check_takeover(c: Cell) -> tempfile::TempDir {
     // I3: each robot's welds from the joint angles, over every plan it followed.
     let v2 = dir.path().join("plan-v2.json");
     let (r1_full, r1_cut) = dwelt(&traces[0], &plan_tasks(&plan, "r1"), "r1");
-    let mut r2_tasks = plan_tasks(&plan, "r2");
-    for t in plan_tasks(&v2, "r2") {
-        if !r2_tasks.iter().any(|x| x["joint"] == t["joint"]) {
-            r2_tasks.push(t);
-        }
-    }
-    let (r2_full, _) = dwelt(&traces[1], &r2_tasks, "r2");
+    let (r2_full, _) = dwelt(&traces[1], &tasks_over(&[&plan, &v2], "r2"), "r2");
     assert_eq!(r1_cut, 0, "r1 died in an air move: no weld cut");
     let welds: Vec<u64> =
         summary["welds"].as_array().unwrap().iter().map(|w| w.as_u64().unwrap()).collect();

@@ -121,17 +121,11 @@ fn s11_a_second_robot_lost_during_the_replan_ends_that_run_and_nobody_moves_on_a
 
     // I3: each robot's welds from the joint angles, over every plan it followed.
     let v3 = dir.path().join("plan-v3.json");
-    let tasks = |robot: &str| {
-        let mut t = plan_tasks(&plan, robot);
-        if matches!(ending, Ending::Replanned(_)) {
-            for x in plan_tasks(&v3, robot) {
-                if !t.iter().any(|y| y["joint"] == x["joint"]) {
-                    t.push(x);
-                }
-            }
-        }
-        t
+    let followed: Vec<&std::path::Path> = match ending {
+        Ending::Replanned(_) => vec![&plan, &v3],
+        Ending::Failed(_) => vec![&plan],
     };
+    let tasks = |robot: &str| tasks_over(&followed, robot);
     let (r1_full, _) = dwelt(&traces[0], &tasks("r1"), "r1");
     let (r2_full, _) = dwelt(&traces[1], &tasks("r2"), "r2");
     let (r3_full, _) = dwelt(&traces[2], &tasks("r3"), "r3");

@@ -80,13 +80,7 @@ fn s13_an_agent_restarted_for_a_robot_replanned_around_joins_idle_and_the_cell_f
     let v2 = dir.path().join("plan-v2.json");
     assert!(plan_tasks(&v2, "r1").is_empty(), "the plan in force hands r1 welds");
     let (r1_full, _) = dwelt(&traces[0], &plan_tasks(&plan, "r1"), "r1");
-    let mut r2_tasks = plan_tasks(&plan, "r2");
-    for t in plan_tasks(&v2, "r2") {
-        if !r2_tasks.iter().any(|x| x["joint"] == t["joint"]) {
-            r2_tasks.push(t);
-        }
-    }
-    let (r2_full, _) = dwelt(&traces[1], &r2_tasks, "r2");
+    let (r2_full, _) = dwelt(&traces[1], &tasks_over(&[&plan, &v2], "r2"), "r2");
     let a: HashSet<&String> = r1_full.iter().collect();
     let b: HashSet<&String> = r2_full.iter().collect();
     assert!(a.is_disjoint(&b), "a joint welded twice: {:?}", a.intersection(&b));

@@ -47,17 +47,7 @@ fn s3_without_a_coordinator_every_robot_stops_within_its_lease_and_a_restart_fin
     );
     let t_restart = now_ns();
     let before = c.events();
-    let welds_before = |r: &str| {
-        before
-            .iter()
-            .filter_map(|x| match &x.event {
-                LogEvent::WeldDone { robot, welds, .. } if robot == r => Some(*welds),
-                _ => None,
-            })
-            .max()
-            .unwrap_or(0)
-    };
-    let (w1, w2) = (welds_before("r1"), welds_before("r2"));
+    let (w1, w2) = (last_welds(&before, "r1"), last_welds(&before, "r2"));
     c.start_coordinator(&[]);
     c.wait_for("the end", |e| e.iter().any(|x| matches!(x.event, LogEvent::End { .. })));
     let events = c.events();

@@ -41,17 +41,7 @@ fn s3c_in_a_three_robot_cell_no_coordinator_stops_every_robot_and_a_restart_fini
     c.wait_standing(&robots, t_dead, 300_000_000, "a robot kept moving without a coordinator");
     let t_restart = now_ns();
     let before = c.events();
-    let welds_before = |r: &str| {
-        before
-            .iter()
-            .filter_map(|x| match &x.event {
-                LogEvent::WeldDone { robot, welds, .. } if robot == r => Some(*welds),
-                _ => None,
-            })
-            .max()
-            .unwrap_or(0)
-    };
-    let prior: Vec<u32> = robots.iter().map(|r| welds_before(r)).collect();
+    let prior: Vec<u32> = robots.iter().map(|r| last_welds(&before, r)).collect();
     c.start_coordinator(&[]);
     c.wait_for("the end", |e| e.iter().any(|x| matches!(x.event, LogEvent::End { .. })));
     let events = c.events();

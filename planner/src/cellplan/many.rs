@@ -315,44 +315,20 @@ fn run_variant(
 }
 
 /// The planned waits of plan file `file`: with two robots the pair's coordination diagram's
-/// ([`pair_gates`]), with three and more every pair's conflicts as zones in one order
-/// ([`crate::zones::zone_gates`]).
+/// ([`crate::coordination::coordinate`]: its fastest schedule's waits), with three and more
+/// every pair's conflicts as zones in one order ([`crate::zones::zone_gates`]).
 pub fn planned_gates(
     cell: &Cell,
     file: &weldcell_proto::Plan,
 ) -> Result<Vec<weldcell_safety::Gate>, crate::zones::ZoneError> {
     if file.robots.len() <= 2 {
-        return Ok(pair_gates(cell, file));
+        return Ok(crate::coordination::coordinate(cell, file).map_or_else(Vec::new, |c| c.gates));
     }
     crate::zones::zone_gates(cell, file)
 }
 
 /// Sequencings per variant and seed at most, each with another seed, while none is safe.
 pub const MANY_TRIES: usize = 3;
-
-/// The gates of plan file `file` of two robots: the pair's coordination diagram's
-/// ([`crate::coordination::coordinate`]), gates of one robot at the same point merged (held
-/// until the last opens). With three robots and more, those of [`planned_gates`] (none
-/// where it finds no order).
-pub fn pair_gates(cell: &Cell, file: &weldcell_proto::Plan) -> Vec<weldcell_safety::Gate> {
-    if file.robots.len() > 2 {
-        return planned_gates(cell, file).unwrap_or_default();
-    }
-    let mut gates = Vec::new();
-    for a in 0..file.robots.len() {
-        for b in a + 1..file.robots.len() {
-            let pair = weldcell_proto::Plan {
-                robots: vec![file.robots[a].clone(), file.robots[b].clone()],
-                ..file.clone()
-            };
-            if let Some(c) = crate::coordination::coordinate(cell, &pair) {
-                gates.extend(c.gates);
-            }
-        }
-    }
-    crate::coordination::merge_gates(&mut gates);
-    gates
-}
 
 /// Sequences and checks every allocation variant (see the module doc) and keeps the fastest
 /// safe plan.

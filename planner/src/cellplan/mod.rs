@@ -57,7 +57,7 @@ use crate::tsp::Params;
 use sequencing::{DEADLOCK, coordinate, quick, score, sequence};
 
 pub use lazy::{LAZY_ROUNDS, SPLIT_ROUNDS, plan_lazily};
-pub use many::{MAX_PLANNED_ROBOTS, pair_gates, planned_gates};
+pub use many::{MAX_PLANNED_ROBOTS, planned_gates};
 pub use output::{plan_file, summary};
 
 /// Why a cell cannot be planned.

@@ -36,8 +36,8 @@
 //! remaining joints are sequenced from its node to home on the cost model's moves (the move
 //! store makes the moves of the plan in force cheap; moves not known are planned). The plan is
 //! simulated under the coordinator's core with the frozen robots frozen: with two or more
-//! working robots that fails under the reactive rules alone, again with the gates of every
-//! pair of working robots' coordination diagrams ([`crate::cellplan::pair_gates`]). Only if
+//! working robots that fails under the reactive rules alone, again with the working robots'
+//! planned waits ([`crate::cellplan::planned_gates`]). Only if
 //! that plan is not safe are other candidates made and simulated the same way, in batches
 //! until one holds a safe plan (`candidates`): other orders per robot and another
 //! allocation; head starts (one working robot goes first, the others held at their starts

@@ -47,6 +47,20 @@ pub fn lease_of(core: &Core, out: &weldcell_safety::Output, r: usize) -> Option<
     })
 }
 
+/// Both robots report a pose at home with sequence number `seq` at `now`: the leases and
+/// events of both steps.
+pub fn both_at_home(core: &mut Core, seq: u64, now: f64) -> weldcell_safety::Output {
+    let c = cell();
+    let home = |r: usize| c.robots[r].home;
+    let mut out =
+        core.step(c, Event::Pose { robot: 0, pose: pose(10, seq, home(0), 10.0, 0.0) }, now);
+    let second =
+        core.step(c, Event::Pose { robot: 1, pose: pose(20, seq, home(1), 10.0, 0.0) }, now);
+    out.leases.extend(second.leases);
+    out.events.extend(second.events);
+    out
+}
+
 pub fn joined(core: &mut Core) {
     let c = cell();
     core.step(c, Event::Joined { robot: 0, session: 10 }, 0.0);
