@@ -128,6 +128,8 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> Result<AgentReport, Ag
     let mut last_true = true_clock();
     let mut last = last_true * skew + jump.get();
     let mut done_since: Option<f64> = None;
+    // When the coordinator last spoke to this agent (a lease admitted).
+    let mut heard = f64::NEG_INFINITY;
     let mut end_seen = false;
     // Whether a lease decided on one of our poses came back yet (before, the coordinator is
     // not there or has not taken the robot); late round trips not yet followed by an answer,
@@ -182,6 +184,7 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> Result<AgentReport, Ag
             if filter.admit(&l, now).is_err() {
                 continue;
             }
+            heard = now;
             let mut l = l;
             match handover.lease(l.plan_version) {
                 // For an older plan than the one followed: refused.
@@ -424,12 +427,13 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> Result<AgentReport, Ag
         }
         // Keep reporting (Done included: the other robot's safety depends on knowing where this
         // one is) until the coordinator ends the cell with End — a Stop only makes the robot
-        // stand (it is sent to a robot judged lost, which must come back) — or, once done, for
-        // at most 60 s of wall time without a coordinator saying so.
+        // stand (it is sent to a robot judged lost, which must come back) — or, once done,
+        // until 60 s of wall time pass with no lease from a coordinator (a robot done early
+        // stands and reports for as long as the others work).
         if state == MotionState::Done {
             done_since.get_or_insert(now);
         }
-        if end_seen || done_since.is_some_and(|since| now - since > 60.0 * args.time_scale) {
+        if end_seen || left_alone(done_since, heard, now, args.time_scale) {
             if let Some(p) = &args.latency {
                 // One round trip (ns) per line; a late one (not back within the pose period,
                 // at the time waited) as `late NS`.
@@ -464,9 +468,33 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> Result<AgentReport, Ag
     }
 }
 
+/// Wall time (s) a robot done with its work waits for a coordinator that says nothing.
+const DONE_ALONE_S: f64 = 60.0;
+
+/// Whether a robot done since cell time `done_since` leaves without End: once
+/// [`DONE_ALONE_S`] of wall time (cell time / `time_scale`) has passed both since it was done
+/// and since a coordinator last spoke to it (`heard`), at cell time `now`.
+fn left_alone(done_since: Option<f64>, heard: f64, now: f64, time_scale: f64) -> bool {
+    done_since.is_some_and(|since| now - since.max(heard) > DONE_ALONE_S * time_scale)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_robot_done_early_stays_while_the_coordinator_speaks() {
+        // Done at 10 s, leases until 200 s: still there at 250 s, gone after 260 s.
+        assert!(!left_alone(Some(10.0), 200.0, 250.0, 1.0));
+        assert!(left_alone(Some(10.0), 200.0, 260.5, 1.0));
+        // No coordinator ever: 60 s after done.
+        assert!(!left_alone(Some(10.0), f64::NEG_INFINITY, 69.0, 1.0));
+        assert!(left_alone(Some(10.0), f64::NEG_INFINITY, 70.5, 1.0));
+        // Cell time runs twice as fast: 120 s of cell time.
+        assert!(!left_alone(Some(10.0), 0.0, 129.0, 2.0));
+        // Not done: never.
+        assert!(!left_alone(None, f64::NEG_INFINITY, 1e6, 1.0));
+    }
 
     #[test]
     fn a_resumed_go_rises_linearly_to_full_speed() {
