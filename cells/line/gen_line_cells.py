@@ -6,6 +6,9 @@ cell's, imported from ../default/gen_default_cell.py). World frame: z up, millim
 Run:  python3 cells/line/gen_line_cells.py
 Writes cells/three-robot/ and cells/four-robot/ (cell.toml, workpiece.stl, joints.csv; the
 URDF is the default cell's, copied). Exits non-zero if any check fails.
+Also:  python3 cells/line/gen_line_cells.py --out DIR six-robot eight-robot
+writes the larger benchmark cells (not shipped: 104 and 136 joints, three and four robots on
+each side) to DIR/six-robot/ and DIR/eight-robot/.
 """
 import math
 import os
@@ -35,6 +38,18 @@ CELL_SPECS = {
         ("r2", 700.0, -1200.0, math.pi / 2),
         ("r3", -700.0, 1200.0, -math.pi / 2),
         ("r4", 700.0, 1200.0, -math.pi / 2),
+    ]),
+}
+
+# Benchmark cells, written only when named: robots facing each other along a longer pan.
+BENCH_SPECS = {
+    "six-robot": (1750.0, (-1250.0, -750.0, -250.0, 250.0, 750.0, 1250.0), [
+        ("r%d" % (i + 1 + 3 * s), x, (2 * s - 1) * 1200.0, (1 - 2 * s) * math.pi / 2)
+        for s in (0, 1) for i, x in enumerate((-1200.0, 0.0, 1200.0))
+    ]),
+    "eight-robot": (2250.0, (-1750.0, -1250.0, -750.0, -250.0, 250.0, 750.0, 1250.0, 1750.0), [
+        ("r%d" % (i + 1 + 4 * s), x, (2 * s - 1) * 1200.0, (1 - 2 * s) * math.pi / 2)
+        for s in (0, 1) for i, x in enumerate((-1650.0, -550.0, 550.0, 1650.0))
     ]),
 }
 
@@ -70,8 +85,8 @@ def joints(half, ribs):
     return [(i,) + j for i, j in enumerate(J, start=1)]
 
 
-def write_cell(name, half, ribs, robots):
-    out = os.path.join(CELLS, name)
+def write_cell(name, half, ribs, robots, root=CELLS):
+    out = os.path.join(root, name)
     os.makedirs(out, exist_ok=True)
     tris = []
     for bname, xr, yr, zr in boxes(half, ribs):
@@ -113,8 +128,17 @@ def write_cell(name, half, ribs, robots):
 
 
 def main():
-    for name, (half, ribs, robots) in CELL_SPECS.items():
-        write_cell(name, half, ribs, robots)
+    args = sys.argv[1:]
+    root = CELLS
+    if args[:1] == ["--out"]:
+        g.check(len(args) >= 2, "--out needs a directory")
+        root, args = args[1], args[2:]
+    specs = dict(CELL_SPECS, **BENCH_SPECS)
+    for name in args:
+        g.check(name in specs, "unknown cell '%s' (known: %s)" % (name, ", ".join(specs)))
+    for name in args or list(CELL_SPECS):
+        half, ribs, robots = specs[name]
+        write_cell(name, half, ribs, robots, root)
     print("all checks passed")
 
 

@@ -264,7 +264,7 @@ pub fn replay(
                         dwells[k].iter().find(|(a, e)| done[k] > *a + 1e-9 && done[k] < *e)
                     {
                         done[k] = (done[k] + dt).min(end);
-                    } else if done[k] > 0.0 {
+                    } else {
                         wait_time[k] += dt;
                     }
                 }

@@ -19,7 +19,11 @@ fn params(seed: u64) -> PlanParams {
 /// moves and those planned on demand).
 fn planned(mode: CostMode, seed: u64) -> (CostModel, weldcell_planner::cellplan::CellPlan) {
     match mode {
-        CostMode::Exhaustive => (costs().clone(), plan(cell(), costs(), &params(seed)).unwrap()),
+        CostMode::Exhaustive => {
+            let mut m = costs().clone();
+            let cp = plan(cell(), &mut m, &params(seed)).unwrap();
+            (m, cp)
+        }
         CostMode::Lazy => {
             let p = CostParams { mode, ..common::params() };
             let mut e = weldcell_planner::costs::CostEngine::with_grid(cell(), grid(), &p);

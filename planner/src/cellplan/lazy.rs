@@ -54,6 +54,7 @@ pub fn plan_lazily(
         };
         let missing = model.take_missing();
         match result {
+            Ok(cp) if n != 2 => return super::many::rebalance(cell, model, cp, &mut extend),
             Ok(cp) => return Ok(cp),
             Err(e) if missing.is_empty() || plan_round >= LAZY_ROUNDS => return Err(e),
             Err(_) => extend(model, &missing)?,

@@ -27,6 +27,11 @@
 //! with another seed, up to [`MANY_TRIES`] times. When no variant is safe, the error names the
 //! two robots and the joints where the last candidate failed, or the robots whose conflicts no
 //! order passes.
+//!
+//! # Rebalancing with the waits
+//! The descent sees travel, not the zones' waits. [`rebalance`] then moves one joint at a time
+//! from the robot that finishes last (simulated) to one that finishes first, each move
+//! simulated with its own zones, while the simulated cell time falls.
 
 use weldcell_model::Cell;
 use weldcell_proto::plan::TimeModel;
@@ -233,7 +238,7 @@ pub(super) fn spread(t: &[f64]) -> f64 {
 /// An unsafe candidate: its prediction and its orders, or why its robots have no order
 /// through their conflicts.
 enum Failed {
-    Simulated(Prediction, Vec<Vec<usize>>),
+    Simulated(Box<Prediction>, Vec<Vec<usize>>),
     NoOrder(String),
 }
 
@@ -271,40 +276,25 @@ fn run_variant(
         }
         cands.retain(|orders| (0..n).all(|r| costs.complete(r, &orders[r])));
         for orders in &cands {
-            let mut cp = unsimulated(cell, costs, orders);
             if costs.time_model == TimeModel::Paper {
                 // Not executable (see the two-robot planner): travel only.
+                let cp = unsimulated(cell, costs, orders);
                 if best.as_ref().is_none_or(|b| cp.cell_time < b.cell_time) {
                     best = Some(cp);
                 }
                 continue;
             }
-            // Three robots and more: every conflict a zone passed in one order (no ring of
-            // waits in any interleaving), simulated with those gates.
-            if n >= 3 {
-                match planned_gates(cell, &plan_file(cell, costs, &cp)) {
-                    Ok(g) => cp.gates = g,
-                    Err(e) => {
-                        last = Some(Failed::NoOrder(format!(
-                            "state with no order through the conflicts: {e}"
-                        )));
-                        continue;
+            match checked(cell, costs, orders) {
+                Ok(cp) => {
+                    simulated += 1;
+                    if best.as_ref().is_none_or(|b| cp.cell_time < b.cell_time) {
+                        best = Some(cp);
                     }
                 }
-            }
-            let pred = crate::simulate::simulate(cell, costs, &cp);
-            simulated += 1;
-            let ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
-            if !ok {
-                last = Some(Failed::Simulated(pred, orders.clone()));
-                continue;
-            }
-            cp.cell_time = pred.cell_time;
-            cp.balanced = spread(&pred.finish) < cell.process.balance_tolerance;
-            cp.waits_modelled = true;
-            cp.prediction = Some(pred);
-            if best.as_ref().is_none_or(|b| cp.cell_time < b.cell_time) {
-                best = Some(cp);
+                Err(f) => {
+                    simulated += usize::from(matches!(f, Failed::Simulated(..)));
+                    last = Some(f);
+                }
             }
         }
         if best.is_some() {
@@ -313,6 +303,110 @@ fn run_variant(
     }
     (best, last, simulated)
 }
+
+/// The plan of `orders` simulated under the coordinator's core (with three robots and more,
+/// with its zones' planned waits), or why it is not safe.
+fn checked(cell: &Cell, costs: &CostModel, orders: &[Vec<usize>]) -> Result<CellPlan, Failed> {
+    let mut cp = unsimulated(cell, costs, orders);
+    // Three robots and more: every conflict a zone passed in one order (no ring of waits in
+    // any interleaving), simulated with those gates.
+    if orders.len() >= 3 {
+        cp.gates = planned_gates(cell, &plan_file(cell, costs, &cp)).map_err(|e| {
+            Failed::NoOrder(format!("state with no order through the conflicts: {e}"))
+        })?;
+    }
+    let pred = crate::simulate::simulate(cell, costs, &cp);
+    if pred.deadlock || pred.violations > 0 || !pred.cell_time.is_finite() {
+        return Err(Failed::Simulated(Box::new(pred), orders.to_vec()));
+    }
+    cp.cell_time = pred.cell_time;
+    cp.balanced = spread(&pred.finish) < cell.process.balance_tolerance;
+    cp.waits_modelled = true;
+    cp.prediction = Some(pred);
+    Ok(cp)
+}
+
+/// Rounds of [`rebalance`] at most, and joint moves simulated per round.
+const REBALANCE_ROUNDS: usize = 12;
+const REBALANCE_TRIES: usize = 6;
+
+/// Waits included: while it shortens the simulated cell time, one joint of the robot that
+/// finishes last moves to one of the robots that finish first (both robots re-sequenced by
+/// the local search), tried in the order of the receiver's finish with the joint added;
+/// each try is simulated with its own zones. The tours' travel alone (the allocation's
+/// descent) does not see the waits the zones add. Moves a try needs and `costs` does not
+/// know are planned by `extend` (a lazy model's engine) first.
+pub(super) fn rebalance(
+    cell: &Cell,
+    costs: &mut CostModel,
+    mut best: CellPlan,
+    extend: &mut Extend<'_>,
+) -> Result<CellPlan, PlanError> {
+    if best.prediction.is_none() || best.tours.len() < 2 {
+        return Ok(best);
+    }
+    let can = reachable(cell, costs)?;
+    let n = best.tours.len();
+    for _ in 0..REBALANCE_ROUNDS {
+        let Some(pred) = &best.prediction else { break };
+        let finish = pred.finish.clone();
+        let Some(late) = (0..n).max_by(|&a, &b| finish[a].total_cmp(&finish[b])) else { break };
+        let mut early: Vec<usize> = (0..n).filter(|&r| r != late).collect();
+        early.sort_by(|&a, &b| finish[a].total_cmp(&finish[b]).then(a.cmp(&b)));
+        let mut tries: Vec<(f64, usize, usize)> = Vec::new();
+        for &j in &best.tours[late].order {
+            for &r in early.iter().take(3).filter(|&&r| can[j][r]) {
+                let mut more = best.tours[r].order.clone();
+                more.push(j);
+                let added = quick(&costs.robots[r], &more).1 - best.tours[r].time;
+                tries.push((finish[r] + added, j, r));
+            }
+        }
+        tries.sort_by(|a, b| a.0.total_cmp(&b.0).then((a.1, a.2).cmp(&(b.1, b.2))));
+        let mut better = None;
+        for &(_, j, r) in tries.iter().take(REBALANCE_TRIES) {
+            let mut orders: Vec<Vec<usize>> = best.tours.iter().map(|t| t.order.clone()).collect();
+            orders[late].retain(|&x| x != j);
+            orders[r].push(j);
+            for k in [late, r] {
+                orders[k] = quick(&costs.robots[k], &orders[k]).0;
+            }
+            if !(0..n).all(|k| costs.complete(k, &orders[k])) {
+                let missing = costs.take_missing();
+                if missing.is_empty() {
+                    continue;
+                }
+                extend(costs, &missing)?;
+                for k in [late, r] {
+                    orders[k] = quick(&costs.robots[k], &orders[k]).0;
+                }
+                if !(0..n).all(|k| costs.complete(k, &orders[k])) {
+                    costs.take_missing();
+                    continue;
+                }
+            }
+            best.simulated += 1;
+            if let Ok(cp) = checked(cell, costs, &orders)
+                && cp.cell_time < best.cell_time - 1e-6
+            {
+                better = Some(cp);
+                break;
+            }
+        }
+        let Some(mut cp) = better else { break };
+        cp.simulated = best.simulated;
+        cp.note = best.note.take();
+        best = cp;
+    }
+    Ok(best)
+}
+
+/// Plans moves a cost model does not know (a lazy model's engine), or nothing.
+pub(super) type Extend<'a> = dyn FnMut(
+        &mut CostModel,
+        &[(usize, crate::costs::Node, crate::costs::Node)],
+    ) -> Result<(), PlanError>
+    + 'a;
 
 /// The planned waits of plan file `file`: with two robots the pair's coordination diagram's
 /// ([`crate::coordination::coordinate`]: its fastest schedule's waits), with three and more

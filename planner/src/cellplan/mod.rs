@@ -195,14 +195,15 @@ fn tour_stats(cell: &Cell, rc: &RobotCosts, r: usize, order: &[usize]) -> RobotT
 
 /// Plans `cell` on `costs`: two robots by the dual-robot split (the module doc), one or
 /// three and more robots by the allocation over all of them (`many`).
-pub fn plan(cell: &Cell, costs: &CostModel, p: &PlanParams) -> Result<CellPlan, PlanError> {
+pub fn plan(cell: &Cell, costs: &mut CostModel, p: &PlanParams) -> Result<CellPlan, PlanError> {
     let n = cell.robots.len();
     if n == 0 || n > MAX_PLANNED_ROBOTS || costs.robots.len() != n {
         return Err(PlanError::Robots(n));
     }
     if n != 2 {
         let variants = many::allocate(cell, costs)?;
-        return many::plan_variants(cell, costs, &variants, p);
+        let cp = many::plan_variants(cell, costs, &variants, p)?;
+        return many::rebalance(cell, costs, cp, &mut |_, _| Ok(()));
     }
     // The conflict table of the two robots' segments: the waits inside every fitness below.
     let conf = Conflicts::new(cell, costs, [0, 1]);
