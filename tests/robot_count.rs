@@ -1,6 +1,6 @@
 //! Cells of another robot count than two, through the binary: one robot plans alone and runs
-//! its plan; the three- and four-robot cells run end to end; more robots than the limit are
-//! refused.
+//! its plan; the three-robot cell runs end to end with one agent remote over Zenoh, the
+//! four-robot cell with every agent local; more robots than the limit are refused.
 
 use std::path::Path;
 use std::process::Command;
@@ -76,34 +76,41 @@ fn a_one_robot_cell_plans_and_runs_alone() {
     assert!(out.contains("\"welds\":[18]") && out.contains("\"violations\":0"), "{out}");
 }
 
-/// The shipped three-robot cell: `weldcell run` plans it and runs every robot's agent; every
-/// weld is done, none interrupted, no violation, and the coordinator's summary counts each
-/// robot's welds.
+/// The shipped three-robot cell, local and remote mixed: `weldcell run` plans it and runs r1's
+/// and r2's agents over iceoryx2 and r3's over Zenoh (under its own iceoryx2 prefix, so Zenoh
+/// is its only way to the coordinator); every weld is done, none interrupted, no violation,
+/// and the coordinator's summary counts each robot's welds.
 #[test]
-fn the_three_robot_cell_runs_end_to_end_with_every_weld_and_no_violation() {
-    runs_end_to_end("three-robot", 3, 56);
+fn the_three_robot_cell_runs_end_to_end_local_and_remote_with_every_weld_and_no_violation() {
+    runs_end_to_end("three-robot", 3, 56, &["--remote", "r3"]);
 }
 
-/// The four-robot cell (two robots on each side of the part) as the three-robot one.
+/// The four-robot cell (two robots on each side of the part) as the three-robot one, every
+/// agent local.
 #[test]
 fn the_four_robot_cell_runs_end_to_end_with_every_weld_and_no_violation() {
-    runs_end_to_end("four-robot", 4, 72);
+    runs_end_to_end("four-robot", 4, 72, &[]);
 }
 
-/// `weldcell run` on the shipped cell `name`: exit 0, every one of `joints` welds done by the
-/// `robots` robots, none interrupted, no violation, no agent lost.
-fn runs_end_to_end(name: &str, robots: usize, joints: u64) {
+/// `weldcell run` on the shipped cell `name` with `extra` options: exit 0, every one of
+/// `joints` welds done by the `robots` robots, none interrupted, no violation, no agent lost.
+fn runs_end_to_end(name: &str, robots: usize, joints: u64, extra: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
     let cell = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("cells/{name}/cell.toml"));
     let o = Command::new(BIN)
         .current_dir(dir.path())
         .args(["run", "--cache"])
         .arg(dir.path().join("cache"))
+        .args(extra)
         .arg(&cell)
         .output()
         .unwrap();
     let out = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(o.status.code(), Some(0), "{out}\n{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{out}\n{err}");
+    if extra.contains(&"--remote") {
+        assert!(err.contains("over Zenoh"), "{err}");
+    }
     let summary: serde_json::Value =
         serde_json::from_str(out.lines().find(|l| l.starts_with('{')).expect("the summary line"))
             .unwrap();

@@ -9,25 +9,42 @@
 //! pass C, C waits for A), and gates of pairs taken one by one can wait on each other across
 //! the pairs. So here:
 //!
-//! - **Zones.** In each pair's coordination diagram ([`Diagram`]), every connected set of
-//!   states that are not free (under the hold margin, or blocked) is a conflict; conflicts
-//!   whose bounding boxes overlap are one zone, its box `[a_in, a_out] × [b_in, b_out]` in
-//!   the two robots' planned work.
+//! - **Fine zones first.** Each pair's coordination diagram ([`Diagram`]) is cut into tiles
+//!   of [`TILE`] × [`TILE`] samples (1 s × 1 s of work); the states of a tile that are not
+//!   free (under the hold margin, or blocked) are its zone, their bounding box in the two
+//!   robots' planned work. A state where a robot stands at home and that is not blocked is
+//!   left to the core (the robot at home stands; the other passes under speed and separation
+//!   monitoring), as a robot held from its first pose is below.
+//! - **Sides from one timed schedule** ([`schedule`]): the robots in a priority order, each
+//!   the fastest progress over time that keeps its state with every robot before it out of
+//!   every tile, each tile reaching down to where a held robot stands. A tile is passed first
+//!   by the robot the schedule brings to it first; the other holds before it. The gates' two
+//!   events then come in the schedule's time order, so they are in one order by
+//!   construction. The priorities tried: robots with more work first and the other orders
+//!   (every order up to five robots, rotations and reversals beyond), each changed to let a
+//!   robot whose home meets another's path leave first and come home after it; the schedule
+//!   that ends first wins. A robot stands before a tile only as long as the other is in it,
+//!   so robots follow each other closely through shared space.
+//! - **Whole conflicts otherwise.** Where no priority gives a schedule (a robot planned late
+//!   finds a robot planned earlier standing at home in its path for good), every connected
+//!   set of states that are not free is a conflict, and conflicts whose bounding boxes
+//!   overlap are one zone, its box `[a_in, a_out] × [b_in, b_out]`.
 //! - **One robot at a time.** A zone is passed by one robot first: the other holds before
 //!   its box, `ahead` (a lease, the latency and the stopping time, plus one sample) short of
 //!   it — where it stands still once held — until the first robot's progress is past the box.
 //!   Every state any interleaving can then reach is outside every box, so the robots never
 //!   meet under the margin where the plan did not say who goes first.
-//! - **Who goes first** is the side a fastest path of the pair that keeps out of every box
-//!   passes the box on (outside the boxes every state is free, so the path's time is its
-//!   number of steps, and its sides are one order for the pair); where no path keeps out, the
-//!   side of the pair's fastest schedule. Should the zones of all pairs then wait on each
-//!   other in a ring ([`check_order`]: the gates' precedence graph has a cycle), a zone of the
-//!   ring is turned round (each zone once), and after that one priority decides every zone
-//!   (robots with more work first, then other orders) where the other robot may go first.
-//!   Only gates in one order leave here: in every state of progress the unfinished robot whose
-//!   next event comes first in that order may move (the proof is in [`check_order`], the
-//!   enumeration in the tests).
+//! - **Who goes first** through a whole conflict is the side a fastest path of the pair that
+//!   keeps out of every box passes the box on (outside the boxes every state is free, so the
+//!   path's time is its number of steps, and its sides are one order for the pair); where no
+//!   path keeps out, the side of the pair's fastest schedule. Should the zones of all pairs
+//!   then wait on each other in a ring ([`check_order`]: the gates' precedence graph has a
+//!   cycle), a zone of the ring is turned round (each zone once), and after that one priority
+//!   decides every zone (robots with more work first, then other orders) where the other
+//!   robot may go first.
+//! - Only gates in one order leave here, either way: in every state of progress the
+//!   unfinished robot whose next event comes first in that order may move (the proof is in
+//!   [`check_order`], the enumeration in the tests).
 //! - A hold never cuts a weld: a gate inside a weld's dwell (or within `ahead` before it) is
 //!   moved to before the dwell — earlier, which only holds the robot farther from the zone.
 
@@ -37,6 +54,11 @@ use weldcell_safety::gates::{GateRing, check_order};
 use weldcell_safety::{Config, Gate, Timeline};
 
 use crate::coordination::{Diagram, STEP, Zone};
+
+mod schedule;
+
+/// The side of a tile of a pair's coordination diagram, in samples of each robot's work.
+const TILE: usize = 50;
 
 /// Why a plan of three robots and more gets no planned waits.
 #[derive(Debug, thiserror::Error)]
@@ -76,10 +98,35 @@ struct Box2 {
 /// state of it.
 type Found = ([usize; 2], [usize; 2], (usize, usize));
 
+/// The exclusive states of each tile of [`TILE`] × [`TILE`] samples of `d`, as a box bounding
+/// them. A state where a robot stands at home (its first or last sample) and that is not
+/// blocked is left out: the robot at home stands, and the other passes it under the core's
+/// speed and separation monitoring.
+fn tiles(d: &Diagram) -> Vec<Found> {
+    let [n0, n1] = d.n;
+    let t1 = n1.div_ceil(TILE);
+    let mut found: Vec<Option<Found>> = vec![None; n0.div_ceil(TILE) * t1];
+    for i in 0..n0 {
+        for j in 0..n1 {
+            let home = i == 0 || i + 1 == n0 || j == 0 || j + 1 == n1;
+            if d.zone(i, j) == Zone::Free || (home && !d.blocked(i, j)) {
+                continue;
+            }
+            match &mut found[(i / TILE) * t1 + j / TILE] {
+                Some((lo, hi, _)) => {
+                    *lo = [lo[0].min(i), lo[1].min(j)];
+                    *hi = [hi[0].max(i), hi[1].max(j)];
+                }
+                f => *f = Some(([i, j], [i, j], (i, j))),
+            }
+        }
+    }
+    found.into_iter().flatten().collect()
+}
+
 /// The zones of the pair `robots` following `lines`, each with the side a path of the pair
 /// passes it on.
-fn pair_zones(cell: &Cell, robots: [usize; 2], lines: [&Timeline; 2]) -> Result<Vec<Box2>, String> {
-    let d = Diagram::new(cell, robots, lines);
+fn pair_zones(d: &Diagram, robots: [usize; 2]) -> Result<Vec<Box2>, String> {
     let [n0, n1] = d.n;
     // States only one robot may be in: under the hold margin (where the core would hold one
     // of them) or blocked. Outside every such box the core's reactive rules never hold a
@@ -252,6 +299,20 @@ fn box_free_path(n: [usize; 2], boxes: &[Found]) -> Option<Vec<(usize, usize)>> 
     Some(path)
 }
 
+/// Where a robot following `line` holds for a box that starts at its sample `lo`: `ahead`
+/// before it, and before a weld's dwell that the hold would fall in (or within `ahead`
+/// before).
+fn hold_at(line: &Timeline, lo: usize, ahead: f64) -> f64 {
+    let mut at = (lo as f64 * STEP - ahead).max(0.0);
+    // Latest first: a gate moved before one dwell may then meet an earlier one.
+    for (start, end) in line.weld_dwells().into_iter().rev() {
+        if at < end && at + ahead > start {
+            at = at.min((start - ahead).max(0.0));
+        }
+    }
+    at
+}
+
 /// The gates of the zones, each as its `first` says.
 fn gates_of(zones: &[Box2], lines: &[(usize, Timeline)], ahead: f64) -> Vec<Gate> {
     let line = |r: usize| &lines.iter().find(|(x, _)| *x == r).expect("a timeline per robot").1;
@@ -260,13 +321,7 @@ fn gates_of(zones: &[Box2], lines: &[(usize, Timeline)], ahead: f64) -> Vec<Gate
         .map(|z| {
             let (k, o) = (z.first, 1 - z.first);
             let (robot, other) = (z.robots[o], z.robots[k]);
-            let mut at = (z.lo[o] as f64 * STEP - ahead).max(0.0);
-            // Latest first: a gate moved before one dwell may then meet an earlier one.
-            for (start, end) in line(robot).weld_dwells().into_iter().rev() {
-                if at < end && at + ahead > start {
-                    at = at.min((start - ahead).max(0.0));
-                }
-            }
+            let at = hold_at(line(robot), z.lo[o], ahead);
             let until = ((z.hi[k] + 1) as f64 * STEP).min(line(other).total());
             Gate { robot, at, other, until }
         })
@@ -300,21 +355,34 @@ pub fn zone_gates(cell: &Cell, file: &Plan) -> Result<Vec<Gate>, ZoneError> {
             .ok_or_else(|| ZoneError::UnknownRobot(rp.robot.clone()))?;
         lines.push((r, Timeline::new(cell, r, rp, file.time_model)));
     }
+    let n = cell.robots.len();
     let mut zones = Vec::new();
+    let mut fine = Vec::new();
+    let mut no_order = None;
     for a in 0..lines.len() {
         for b in a + 1..lines.len() {
             let robots = [lines[a].0, lines[b].0];
-            let z = pair_zones(cell, robots, [&lines[a].1, &lines[b].1]).map_err(|why| {
-                ZoneError::NoOrder {
-                    a: cell.robots[robots[0]].id.clone(),
-                    b: cell.robots[robots[1]].id.clone(),
-                    why,
+            let d = Diagram::new(cell, robots, [&lines[a].1, &lines[b].1]);
+            fine.push(([a, b], tiles(&d)));
+            match pair_zones(&d, robots) {
+                Ok(z) => zones.extend(z),
+                Err(why) => {
+                    no_order.get_or_insert(ZoneError::NoOrder {
+                        a: cell.robots[robots[0]].id.clone(),
+                        b: cell.robots[robots[1]].id.clone(),
+                        why,
+                    });
                 }
-            })?;
-            zones.extend(z);
+            }
         }
     }
-    let n = cell.robots.len();
+    // Fine zones with sides from one timed schedule of every robot, where one exists.
+    if let Some(g) = scheduled_gates(&fine, &lines, ahead, n) {
+        return Ok(g);
+    }
+    if let Some(e) = no_order {
+        return Err(e);
+    }
     // The schedules' sides; a zone of each ring found turned round (once), while that helps.
     let mut turned = vec![false; zones.len()];
     let mut ring = None;
@@ -361,6 +429,119 @@ pub fn zone_gates(cell: &Cell, file: &Plan) -> Result<Vec<Gate>, ZoneError> {
         }
     }
     Err(ring.expect("a ring was found").into())
+}
+
+/// Gates for the tiles `fine` (per pair of `lines` indices) with sides from one timed schedule
+/// of every robot ([`schedule`]), the robots planned in each of a few priority orders; the
+/// gates of the schedule that ends first, or `None` when no order gives one.
+fn scheduled_gates(
+    fine: &[([usize; 2], Vec<Found>)],
+    lines: &[(usize, Timeline)],
+    ahead: f64,
+    n: usize,
+) -> Option<Vec<Gate>> {
+    let m = lines.len();
+    let samples: Vec<usize> =
+        lines.iter().map(|(_, l)| (l.total() / STEP).ceil() as usize + 1).collect();
+    // Each tile reaching down, for each robot, to just past where it would stand held
+    // before it (a robot held from its first sample stands there).
+    let held = |k: usize, lo: usize| {
+        (((hold_at(&lines[k].1, lo, ahead) / STEP).floor() as usize) + 1).min(lo)
+    };
+    let mut by_work: Vec<usize> = (0..m).collect();
+    by_work.sort_by(|&a, &b| lines[b].1.total().total_cmp(&lines[a].1.total()).then(a.cmp(&b)));
+    // A robot whose home meets another's path too closely must leave its start before the
+    // other comes (planned first), and must not come home before the other has passed (planned
+    // after): each priority tried is made to keep these where they do not form a ring.
+    let mut before = vec![vec![false; m]; m];
+    for ([a, b], tiles) in fine {
+        for (lo, hi, _) in tiles {
+            for (k, o, x) in [(*a, *b, 0), (*b, *a, 1)] {
+                if lo[x] == 0 {
+                    before[k][o] = true;
+                }
+                if hi[x] + 1 == samples[k] {
+                    before[o][k] = true;
+                }
+            }
+        }
+    }
+    let mut orders: Vec<Vec<usize>> = Vec::new();
+    for p in priorities(&by_work) {
+        let o = keeping(&p, &before);
+        if !orders.contains(&o) {
+            orders.push(o);
+        }
+    }
+    let mut best: Option<(usize, Vec<Gate>)> = None;
+    'order: for order in &orders {
+        let mut sched: Vec<Option<Vec<usize>>> = vec![None; m];
+        for &k in order {
+            let planned: Vec<usize> = (0..m).filter(|&h| sched[h].is_some()).collect();
+            let schedules: Vec<Vec<usize>> =
+                planned.iter().map(|&h| sched[h].clone().unwrap_or_default()).collect();
+            let mut obstacles = Vec::new();
+            for ([a, b], tiles) in fine {
+                let (h, mine, theirs) = match (*a == k, *b == k) {
+                    (true, _) => (*b, 0, 1),
+                    (_, true) => (*a, 1, 0),
+                    _ => continue,
+                };
+                let Some(other) = planned.iter().position(|&x| x == h) else { continue };
+                for (lo, hi, _) in tiles {
+                    obstacles.push(schedule::Obstacle {
+                        other,
+                        mine: [held(k, lo[mine]), hi[mine]],
+                        theirs: [held(h, lo[theirs]), hi[theirs]],
+                    });
+                }
+            }
+            match schedule::fastest(samples[k], &obstacles, &schedules) {
+                Some(s) => sched[k] = Some(s),
+                None => continue 'order,
+            }
+        }
+        let sched: Vec<Vec<usize>> = sched.into_iter().map(Option::unwrap_or_default).collect();
+        let end = sched.iter().map(Vec::len).max().unwrap_or(0);
+        if best.as_ref().is_some_and(|(e, _)| *e <= end) {
+            continue;
+        }
+        // First through a tile: the robot the schedule brings to it first.
+        let mut zones = Vec::new();
+        for ([a, b], tiles) in fine {
+            for (lo, hi, _) in tiles {
+                let reach_a =
+                    sched[*a].iter().position(|&p| p >= held(*a, lo[0])).unwrap_or(usize::MAX);
+                let b_past = reach_a != usize::MAX && schedule::at(&sched[*b], reach_a) > hi[1];
+                zones.push(Box2 {
+                    robots: [lines[*a].0, lines[*b].0],
+                    lo: *lo,
+                    hi: *hi,
+                    first: usize::from(b_past),
+                    may_first: [true, true],
+                });
+            }
+        }
+        let gates = gates_of(&zones, lines, ahead);
+        if check_order(&gates, n).is_ok() {
+            best = Some((end, gates));
+        }
+    }
+    best.map(|(_, g)| g)
+}
+
+/// `order` changed as little as it takes to put every robot after those `before` says come
+/// first: repeatedly the earliest robot of `order` whose predecessors are all placed (where
+/// none is, a ring: the earliest robot left).
+fn keeping(order: &[usize], before: &[Vec<bool>]) -> Vec<usize> {
+    let mut out = Vec::with_capacity(order.len());
+    let mut left: Vec<usize> = order.to_vec();
+    while !left.is_empty() {
+        let free =
+            left.iter().position(|&k| left.iter().all(|&o| o == k || !before[o][k])).unwrap_or(0);
+        out.push(left.remove(free));
+    }
+    out
 }
 
 /// Orders of the robots to try as priorities, `first` first: every permutation of up to five
