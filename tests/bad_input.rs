@@ -91,6 +91,17 @@ fn missing_mesh_file() {
 }
 
 #[test]
+fn missing_urdf_names_every_robot_that_needs_it() {
+    let c = CellCopy::new();
+    std::fs::remove_file(c.path("irb2400.urdf")).unwrap();
+    c.rejects(&[
+        "2 problems with robots",
+        "robots[0].urdf (robot 'r1')",
+        "robots[1].urdf (robot 'r2')",
+    ]);
+}
+
+#[test]
 fn unreadable_joint_file() {
     // CI runs as root, which reads any file: a directory in the file's place is unreadable to all.
     let c = CellCopy::new();

@@ -120,7 +120,12 @@ impl Cell {
                 ));
                 continue;
             }
-            let loaded = files.read(&r.urdf).and_then(|urdf| {
+            // A file that cannot be read names the robot that needs it (robots may share one).
+            let urdf = files.read(&r.urdf).map_err(|mut e| {
+                e.location.get_or_insert_with(|| format!("robots[{i}].urdf (robot '{}')", r.id));
+                e
+            });
+            let loaded = urdf.and_then(|urdf| {
                 hash_into(&r.urdf, &urdf, true);
                 Robot::from_raw(&cell_file, &files, i, r, &raw.tools)
             });

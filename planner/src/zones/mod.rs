@@ -10,12 +10,12 @@
 //! the pairs. So here:
 //!
 //! - **Fine zones first.** Each pair's coordination diagram ([`Diagram`]) is cut into tiles
-//!   of [`TILE`] × [`TILE`] samples (1 s × 1 s of work); the states of a tile that are not
+//!   of `TILE` × `TILE` samples (1 s × 1 s of work); the states of a tile that are not
 //!   free (under the hold margin, or blocked) are its zone, their bounding box in the two
 //!   robots' planned work. A state where a robot stands at home and that is not blocked is
 //!   left to the core (the robot at home stands; the other passes under speed and separation
 //!   monitoring), as a robot held from its first pose is below.
-//! - **Sides from one timed schedule** ([`schedule`]): the robots in a priority order, each
+//! - **Sides from one timed schedule** (`schedule.rs`): the robots in a priority order, each
 //!   the fastest progress over time that keeps its state with every robot before it out of
 //!   every tile, each tile reaching down to where a held robot stands. A tile is passed first
 //!   by the robot the schedule brings to it first; the other holds before it. The gates' two
