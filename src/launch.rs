@@ -413,12 +413,11 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         {
             // The coordinator wrote no summary: one from its event log, marked as such.
             let text = std::fs::read_to_string(&log).unwrap_or_default();
-            let predicted_cell_time = std::fs::read(&plan)
+            let plan_json = std::fs::read(&plan)
                 .ok()
                 .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
-                .and_then(|v| v["predicted_cell_time"].as_f64())
-                .unwrap_or(f64::NAN);
-            let s = crate::log_summary::from_log(&text, &args.robots, predicted_cell_time, why);
+                .unwrap_or_default();
+            let s = crate::log_summary::from_log(&text, &args.robots, &plan_json, why);
             match std::fs::write(&summary, &s) {
                 Ok(()) => {
                     println!("{s}");

@@ -11,7 +11,8 @@ use weldcell_proto::event_log::{LogEvent, parse_log};
 /// The summary of the log `text` of a cell whose robots are `robots` (in the plan's order), as
 /// JSON; `failure` says what happened to the coordinator. Lines that do not parse are left out
 /// (a line the coordinator was writing when it died) and counted.
-pub fn from_log(text: &str, robots: &[String], predicted_cell_time: f64, failure: &str) -> String {
+pub fn from_log(text: &str, robots: &[String], plan: &serde_json::Value, failure: &str) -> String {
+    let predicted_cell_time = plan["predicted_cell_time"].as_f64().unwrap_or(f64::NAN);
     // `parse_log` skips a last line without its newline (being written when the coordinator
     // died); a damaged line elsewhere is left out here and counted.
     let (records, unreadable) = match parse_log(text) {
@@ -31,6 +32,8 @@ pub fn from_log(text: &str, robots: &[String], predicted_cell_time: f64, failure
     let (mut violations, mut waits, mut interrupted, mut lost) = (0u64, 0u64, 0u64, 0u64);
     let mut last_t = 0.0f64;
     let mut ended = false;
+    let mut out: BTreeMap<&str, &str> = BTreeMap::new();
+    let mut replanned = false;
     for r in &records {
         last_t = last_t.max(r.event.t());
         match &r.event {
@@ -51,9 +54,35 @@ pub fn from_log(text: &str, robots: &[String], predicted_cell_time: f64, failure
             LogEvent::WeldInterrupted { .. } => interrupted += 1,
             LogEvent::AgentLost { .. } => lost += 1,
             LogEvent::End { .. } => ended = true,
+            LogEvent::RobotOut { robot, why, .. } => {
+                out.insert(robot.as_str(), why.as_str());
+            }
+            LogEvent::Replanned { .. } => replanned = true,
             _ => {}
         }
     }
+    // Every task of the plan after its robot's last weld (the plan file is the first plan:
+    // after a replan the log's replan records say what moved, and nothing is listed here).
+    let not_done: Option<Vec<serde_json::Value>> = (!replanned).then(|| {
+        let no_tasks = Vec::new();
+        let empty = Vec::new();
+        plan["robots"]
+            .as_array()
+            .unwrap_or(&empty)
+            .iter()
+            .flat_map(|rp| {
+                let robot = rp["robot"].as_str().unwrap_or("");
+                let done = welds.get(robot).copied().unwrap_or(0) as usize;
+                let why = out
+                    .get(robot)
+                    .map_or("the run ended first".to_string(), |w| format!("{robot} {w}"));
+                let tasks = rp["tasks"].as_array().unwrap_or(&no_tasks);
+                tasks.iter().skip(done).map(move |t| {
+                    serde_json::json!({ "joint": t["joint"].clone(), "reason": why.clone() })
+                })
+            })
+            .collect()
+    });
     serde_json::json!({
         "written_by": "weldcell run, from the event log, after a coordinator failure",
         "coordinator_failure": failure,
@@ -67,6 +96,7 @@ pub fn from_log(text: &str, robots: &[String], predicted_cell_time: f64, failure
         "welds_interrupted": interrupted,
         "violations": violations,
         "agents_lost": lost,
+        "welds_not_done": not_done,
     })
     .to_string()
 }
@@ -91,8 +121,22 @@ mod tests {
             r#"{"event":"weld_done","t":3.0,"robot":"r2","we"#,
         );
         let robots = ["r1".to_string(), "r2".to_string()];
+        let plan = serde_json::json!({
+            "predicted_cell_time": 20.0,
+            "robots": [
+                { "robot": "r1", "tasks": [{ "joint": "1" }, { "joint": "2" }, { "joint": "3" }] },
+                { "robot": "r2", "tasks": [{ "joint": "4" }] },
+            ],
+        });
         let v: serde_json::Value =
-            serde_json::from_str(&from_log(log, &robots, 20.0, "signal 9")).unwrap();
+            serde_json::from_str(&from_log(log, &robots, &plan, "signal 9")).unwrap();
+        assert_eq!(v["predicted_cell_time_s"], 20.0);
+        // r1's third weld is the one not done.
+        assert_eq!(
+            v["welds_not_done"],
+            serde_json::json!([{ "joint": "3", "reason": "the run ended first" }]),
+            "{v}"
+        );
         assert_eq!(v["welds"], serde_json::json!([2, 1]), "{v}");
         assert_eq!(v["waits"], 1);
         assert_eq!(v["events"], 4);

@@ -393,4 +393,20 @@ fn retire_without_replans_freezes_the_robot_and_the_other_goes_on() {
     assert!(!ev.iter().any(|e| matches!(e.event, LogEvent::Violation { .. })), "{stderr}");
     let summary = summary(tmp.path());
     assert_eq!(summary["violations"], 0, "{summary}");
+    // r1's welds after its last are listed as not done, for the retire; any other (the run
+    // stalled before r2 was done) for the run's end.
+    let plan: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(tmp.path().join("plan.json")).unwrap()).unwrap();
+    let r1 = plan["robots"].as_array().unwrap().iter().find(|rp| rp["robot"] == "r1").unwrap();
+    let r1_tasks = r1["tasks"].as_array().unwrap().len() as u64;
+    let not_done = summary["welds_not_done"].as_array().unwrap();
+    let retired = not_done.iter().filter(|w| w["reason"] == "r1 retired").count() as u64;
+    assert!(retired > 0, "{summary}");
+    assert_eq!(summary["welds"][0].as_u64().unwrap() + retired, r1_tasks, "{summary}");
+    assert!(
+        not_done
+            .iter()
+            .all(|w| w["reason"] == "r1 retired" || w["reason"] == "the run ended first"),
+        "{summary}"
+    );
 }

@@ -186,6 +186,8 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
         None => None,
     };
     let mut left_out: Vec<(String, String)> = Vec::new();
+    // Robots out with no replan (`--on-loss hold`): their welds stay undone.
+    let mut held_out: Vec<(usize, &'static str)> = Vec::new();
     // The plan version of each robot's last pose.
     let mut versions = vec![plan.version; robots.len()];
     let start = Instant::now();
@@ -420,6 +422,9 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
                 },
                 crate::event_log::robot_out_sample(o.robot, o.why, o.version),
             )?;
+            if replanner.is_none() {
+                held_out.push((o.robot, o.why));
+            }
             events = true;
         }
         if let Some(rp) = replanner.as_mut() {
@@ -594,6 +599,10 @@ pub fn run(cell: &Cell, plan: &Plan, args: &CoordArgs) -> Result<RunSummary, Coo
     let _ = outbox.status(&core, &counters, &tasks, now, flags, true);
     if let Some(f) = failure {
         return Err(f);
+    }
+    for (r, why) in held_out {
+        let done = robots.iter().position(|&x| x == r).map_or(0, |k| welds[k]);
+        left_out.extend(crate::summary::undone(plan, &cell.robots[r].id, done, why));
     }
     Ok(RunSummary {
         welds,

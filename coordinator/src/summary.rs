@@ -66,7 +66,8 @@ pub struct RunSummary {
     /// The replans of the run, in order.
     pub replans: Vec<crate::replan::ReplanRecord>,
     /// The joints the plan in force at the end leaves out, with the reasons (none before any
-    /// replan): with every robot that ended done, these are the welds not done.
+    /// replan), and under `--on-loss hold` a retired robot's tasks after its last weld (reason
+    /// "r1 retired"): with every other robot that ended done, these are the welds not done.
     pub left_out: Vec<(String, String)>,
 }
 
@@ -130,4 +131,20 @@ impl RunSummary {
         });
         v.to_string()
     }
+}
+
+/// The joints of `robot`'s tasks in `plan` after its first `done` welds, each with `why`: the
+/// welds of a robot out of the cell that no replan gave to another robot.
+pub(crate) fn undone(
+    plan: &weldcell_proto::Plan,
+    robot: &str,
+    done: u32,
+    why: &str,
+) -> Vec<(String, String)> {
+    plan.robots
+        .iter()
+        .filter(|rp| rp.robot == robot)
+        .flat_map(|rp| rp.tasks.iter().skip(done as usize))
+        .map(|t| (t.joint.clone(), format!("{robot} {why}")))
+        .collect()
 }
