@@ -448,6 +448,13 @@ fn scheduled_gates(
     let held = |k: usize, lo: usize| {
         (((hold_at(&lines[k].1, lo, ahead) / STEP).floor() as usize) + 1).min(lo)
     };
+    // Per pair and tile, once for every priority below: each robot's reach down.
+    let down: Vec<Vec<[usize; 2]>> = fine
+        .iter()
+        .map(|([a, b], tiles)| {
+            tiles.iter().map(|(lo, _, _)| [held(*a, lo[0]), held(*b, lo[1])]).collect()
+        })
+        .collect();
     let mut by_work: Vec<usize> = (0..m).collect();
     by_work.sort_by(|&a, &b| lines[b].1.total().total_cmp(&lines[a].1.total()).then(a.cmp(&b)));
     // A robot whose home meets another's path too closely must leave its start before the
@@ -481,18 +488,18 @@ fn scheduled_gates(
             let schedules: Vec<Vec<usize>> =
                 planned.iter().map(|&h| sched[h].clone().unwrap_or_default()).collect();
             let mut obstacles = Vec::new();
-            for ([a, b], tiles) in fine {
+            for (([a, b], tiles), down) in fine.iter().zip(&down) {
                 let (h, mine, theirs) = match (*a == k, *b == k) {
                     (true, _) => (*b, 0, 1),
                     (_, true) => (*a, 1, 0),
                     _ => continue,
                 };
                 let Some(other) = planned.iter().position(|&x| x == h) else { continue };
-                for (lo, hi, _) in tiles {
+                for ((_, hi, _), d) in tiles.iter().zip(down) {
                     obstacles.push(schedule::Obstacle {
                         other,
-                        mine: [held(k, lo[mine]), hi[mine]],
-                        theirs: [held(h, lo[theirs]), hi[theirs]],
+                        mine: [d[mine], hi[mine]],
+                        theirs: [d[theirs], hi[theirs]],
                     });
                 }
             }
@@ -508,10 +515,9 @@ fn scheduled_gates(
         }
         // First through a tile: the robot the schedule brings to it first.
         let mut zones = Vec::new();
-        for ([a, b], tiles) in fine {
-            for (lo, hi, _) in tiles {
-                let reach_a =
-                    sched[*a].iter().position(|&p| p >= held(*a, lo[0])).unwrap_or(usize::MAX);
+        for (([a, b], tiles), down) in fine.iter().zip(&down) {
+            for ((lo, hi, _), d) in tiles.iter().zip(down) {
+                let reach_a = sched[*a].iter().position(|&p| p >= d[0]).unwrap_or(usize::MAX);
                 let b_past = reach_a != usize::MAX && schedule::at(&sched[*b], reach_a) > hi[1];
                 zones.push(Box2 {
                     robots: [lines[*a].0, lines[*b].0],
