@@ -235,3 +235,106 @@ fn the_three_robot_cell_replans_with_one_lost() {
     eprintln!("replan: {}", String::from_utf8_lossy(&o.stdout));
     check_replan(&cell, &old, &req, &lost, &out);
 }
+
+/// The default cell, r2 lost while r1 stands at the end of a weld (a weld in progress burns
+/// to its end before the replan), at each of r1's welds in turn: r1's new part leaves the joint
+/// along its approach line reported at the joint, and every configuration it reports as an
+/// air move — a reversal dwell before the way out included — keeps the whole arm and gun,
+/// torch tip included, `d_ws` from the part, as the core judges an air move.
+#[test]
+fn a_robot_standing_at_a_finished_weld_leaves_it_at_the_joint() {
+    use weldcell_model::clearance::{WorkpieceParts, robot_workpiece};
+    use weldcell_proto::wire::MotionState;
+    let dir = tempfile::tempdir().unwrap();
+    let (cell, old, old_file) = plan(dir.path(), None);
+    let ix = weldcell_safety::gates::robot_indices(&cell, &old).unwrap();
+    let gates = weldcell_safety::gates::gates_of_plan(&cell, &old, &ix);
+    let cfg = Config { judge_workpiece: false, ..Config::for_cell(&cell) };
+    let (k1, k2) = (
+        old.robots.iter().position(|r| r.robot == "r1").unwrap(),
+        old.robots.iter().position(|r| r.robot == "r2").unwrap(),
+    );
+    let (r1, r2) = (ix[k1], ix[k2]);
+    let line = Timeline::new(&cell, r1, &old.robots[k1], old.time_model);
+    let ends: Vec<f64> = line.weld_dwells().iter().map(|&(_, e)| e).collect();
+    assert!(ends.len() >= 5, "r1 welds enough joints to try: {}", ends.len());
+    // r2's last pose by the time r1's progress first reaches each weld's end.
+    let mut r1_progress = 0.0;
+    let mut r2_at: Vec<Option<([f64; 6], f64)>> = vec![None; ends.len()];
+    replay(&cell, &old, &ix, &gates, cfg, SIM_DT, &mut |d| {
+        if d.robot == r1 {
+            r1_progress = d.pose.progress;
+        } else if d.robot == r2 {
+            for (i, &e) in ends.iter().enumerate() {
+                if r1_progress < e {
+                    r2_at[i] = Some((d.pose.q, d.pose.progress));
+                }
+            }
+        }
+    });
+    let d_ws = cell.process.d_ws;
+    let mut lead_ins = 0;
+    for (i, &e) in ends.iter().enumerate() {
+        let (q2, p2) = r2_at[i].unwrap_or((old.robots[k2].start, 0.0));
+        let now = |robot: &str, status, q, progress| RobotNow {
+            robot: robot.to_string(),
+            status,
+            q,
+            progress,
+            speed: 0.0,
+        };
+        let req = ReplanRequest {
+            cell_hash: cell.hash.clone(),
+            plan_version: old.version,
+            reason: format!("r2 lost while r1 stands at the end of weld {i}"),
+            robots: vec![
+                now("r1", Standing::Working, line.at(e).0, e),
+                now("r2", Standing::Lost, q2, p2),
+            ],
+        };
+        let out = dir.path().join(format!("at-weld-{i}.json"));
+        let o = replan(dir.path(), None, &old_file, &req, &out);
+        if o.status.code() == Some(2) {
+            // r1 may have nothing left it can reach clear of r2 where r2 stands.
+            continue;
+        }
+        assert_eq!(o.status.code(), Some(0), "{i}: {}", String::from_utf8_lossy(&o.stderr));
+        let new = Plan::decode(&std::fs::read(&out).unwrap(), &cell.hash).unwrap();
+        weldcell_safety::check_plan(&cell, &new).unwrap();
+        let rp = new.robots.iter().find(|r| r.robot == "r1").unwrap();
+        if rp.tasks.is_empty() && rp.end.is_empty() {
+            continue;
+        }
+        assert!(rp.lead_in >= 2, "{i}: r1 stands at a joint, its part begins with a lead-in");
+        lead_ins += 1;
+        // The same part without its lead-in would leave the joint as an air move: refused.
+        let mut bare = new.clone();
+        bare.robots.iter_mut().filter(|r| r.robot == "r1").for_each(|r| r.lead_in = 0);
+        let e = weldcell_safety::check_plan(&cell, &bare).unwrap_err().to_string();
+        assert!(e.contains("'r1'") && e.contains("an air move comes"), "{i}: {e}");
+        let nl = Timeline::new(&cell, r1, rp, new.time_model);
+        assert_eq!(nl.at(0.0).1, MotionState::AtJoint, "{i}: at the joint from the start");
+        let mut t = 0.0;
+        while t <= nl.total() {
+            let (q, state) = nl.at(t);
+            if state == MotionState::Moving {
+                let robot = &cell.robots[r1];
+                let d = robot_workpiece(
+                    robot,
+                    &robot.posed(&q),
+                    &cell.workpiece,
+                    WorkpieceParts::All,
+                    1.0,
+                )
+                .map_or(f64::INFINITY, |c| c.distance);
+                assert!(
+                    d >= d_ws,
+                    "{i}: at {t:.2} s into its new part, in the air {:.1} mm from the part",
+                    d * 1e3
+                );
+            }
+            t += 0.01;
+        }
+    }
+    assert!(lead_ins >= ends.len() / 2, "most weld ends replanned: {lead_ins} of {}", ends.len());
+}

@@ -44,7 +44,9 @@ pub const MAX_PLAN_STEP: f64 = 0.25;
 /// ends exactly at the approach configuration (the agents interpolate within a piece, never
 /// between pieces); and each robot's configurations, in the order it moves
 /// through them, change no joint by more than [`MAX_PLAN_STEP`] (whole turns of the last
-/// joint excepted when the gun is axisymmetric about the flange axis: an in-place spin). An error names the robot, the
+/// joint excepted when the gun is axisymmetric about the flange axis: an in-place spin); and
+/// every configuration reported as an air move keeps the whole arm and gun `d_ws` from the
+/// part. An error names the robot, the
 /// task and what is wrong: no robot moves on such a plan.
 pub fn check_plan(cell: &Cell, plan: &Plan) -> Result<(), PlanCheckError> {
     plan.validate()?;
@@ -177,8 +179,54 @@ pub fn check_plan(cell: &Cell, plan: &Plan) -> Result<(), PlanCheckError> {
             step(&p.q, &format!("end, waypoint {w}"))?;
         }
         check_lead_in(cell, r, rp)?;
+        check_air_clearance(cell, r, rp)?;
     }
     Ok(())
+}
+
+/// Every configuration robot `r` reports as in an air move on `rp` (as
+/// [`crate::timeline::pieces`] states them: each air move and the move home, a reversal dwell
+/// before one, all but a replan's lead-in) keeps the whole arm and gun, torch tip included,
+/// the cell's `d_ws` from the part: the core judges every air-move pose so,
+/// and a plan that breaks the rule by construction moves no robot.
+fn check_air_clearance(
+    cell: &Cell,
+    r: usize,
+    rp: &weldcell_proto::RobotPlan,
+) -> Result<(), PlanCheckError> {
+    use weldcell_model::clearance::{WorkpieceParts, robot_workpiece};
+    let robot = &cell.robots[r];
+    let d_ws = cell.process.d_ws;
+    let lead = rp.lead_in as usize;
+    // The first of a move's configurations that is reported in the air.
+    let from = |first_move: bool, len: usize| {
+        if first_move && lead >= 2 && len >= lead { lead - 1 } else { 0 }
+    };
+    let judge = |qs: &[weldcell_proto::Waypoint], skip: usize, at: &dyn Fn(usize) -> String| {
+        for (w, p) in qs.iter().enumerate().skip(skip) {
+            let posed = robot.posed(&p.q);
+            let d = robot_workpiece(robot, &posed, &cell.workpiece, WorkpieceParts::All, d_ws)
+                .map_or(f64::INFINITY, |c| c.distance);
+            if d < d_ws {
+                return Err(PlanCheckError::Refused {
+                    robot: rp.robot.clone(),
+                    at: at(w),
+                    what: format!(
+                        "an air move comes {:.1} mm from the part (at least {:.1} mm)",
+                        d * 1e3,
+                        d_ws * 1e3
+                    ),
+                });
+            }
+        }
+        Ok(())
+    };
+    for (k, t) in rp.tasks.iter().enumerate() {
+        let at = |w: usize| format!("task {k} (joint '{}'), waypoint {w}", t.joint);
+        judge(&t.path, from(k == 0, t.path.len()), &at)?;
+    }
+    let at = |w: usize| format!("end, waypoint {w}");
+    judge(&rp.end, from(rp.tasks.is_empty(), rp.end.len()), &at)
 }
 
 /// A part's `lead_in` (see [`weldcell_proto::RobotPlan::lead_in`]): at least two and at most

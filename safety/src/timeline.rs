@@ -152,10 +152,13 @@ pub fn pieces(cell: &Cell, r: usize, rp: &RobotPlan, tm: TimeModel) -> Vec<Piece
     for (k, t) in rp.tasks.iter().enumerate() {
         let first = t.path.first().map_or(rp.start, |w| w.q);
         if t.reversal_before {
+            // Before a lead-in the robot stands on a joint's approach line, its torch at the
+            // part: the dwell there is at the joint, as the lead-in that follows it is.
+            let at_joint = k == 0 && lead >= 2 && t.path.len() >= lead;
             out.push(Piece::Dwell {
                 q: first,
                 secs: p.reversal_time,
-                state: MotionState::Moving,
+                state: if at_joint { MotionState::AtJoint } else { MotionState::Moving },
                 weld: false,
             });
         }

@@ -149,7 +149,37 @@ pub(super) fn lead(
         out.extend(qs.iter().copied().skip_while(|x| same(x, &q)));
         subdivide(&out)
     };
+    // On the way back out of a joint (its lead-in), the samples `ahead` of it still to go:
+    // the rest of the lead-in (at the joint), then the rest of the part's first move.
+    let leaving = |ahead: Vec<Joints>| -> Result<Lead, String> {
+        let all: Vec<Joints> = match rp.tasks.first() {
+            Some(t) => t.path.iter().map(|w| w.q).collect(),
+            None => rp.end.iter().map(|w| w.q).collect(),
+        };
+        let lead_n = rp.lead_in as usize;
+        let ahead = if ahead.is_empty() { all[lead_n - 1..lead_n].to_vec() } else { ahead };
+        let mut line = rest(&ahead);
+        let at_joint = line.len();
+        line.extend(all[lead_n..].iter().copied());
+        let (node, first, place) = match rp.tasks.first() {
+            Some(_) => {
+                let j = joint(0)?;
+                (
+                    Node::Joint(j),
+                    Some(j),
+                    format!("leaving a joint before joint '{}'", cell.joints[j].id),
+                )
+            }
+            None => (Node::Home, None, "leaving a joint before its move home".to_string()),
+        };
+        Ok(Lead { path: line, node, first, place, at_joint })
+    };
+    let lead_n = rp.lead_in as usize;
     match place {
+        // The reversal dwell before a lead-in: standing at its start, on the approach line.
+        Place::Reversal(0) if lead_n >= 2 && rp.tasks[0].path.len() >= lead_n => {
+            leaving(rp.tasks[0].path[1..lead_n].iter().map(|w| w.q).collect())
+        }
         Place::Reversal(k) => {
             if let Some(l) = at_node(k)? {
                 return Ok(l);
@@ -202,31 +232,7 @@ pub(super) fn lead(
                 place: format!("at or leaving joint '{}' (welded)", cell.joints[j].id),
             })
         }
-        Place::LeadIn => {
-            // On the way back out of a joint: the rest of it (at the joint), then the rest of
-            // the first move.
-            let all: Vec<Joints> = match rp.tasks.first() {
-                Some(t) => t.path.iter().map(|w| w.q).collect(),
-                None => rp.end.iter().map(|w| w.q).collect(),
-            };
-            let lead_n = rp.lead_in as usize;
-            let ahead = ahead_on(&piece, t).unwrap_or_else(|| all[lead_n - 1..lead_n].to_vec());
-            let mut line = rest(&ahead);
-            let at_joint = line.len();
-            line.extend(all[lead_n..].iter().copied());
-            let (node, first, place) = match rp.tasks.first() {
-                Some(_) => {
-                    let j = joint(0)?;
-                    (
-                        Node::Joint(j),
-                        Some(j),
-                        format!("leaving a joint before joint '{}'", cell.joints[j].id),
-                    )
-                }
-                None => (Node::Home, None, "leaving a joint before its move home".to_string()),
-            };
-            Ok(Lead { path: line, node, first, place, at_joint })
-        }
+        Place::LeadIn => leaving(ahead_on(&piece, t).unwrap_or_default()),
         Place::End => {
             if t <= 1e-9
                 && let Some(l) = at_node(rp.tasks.len())?
