@@ -4,7 +4,12 @@
 //! `kuka_kr16_support/meshes/…`, named `package://kuka_kr16_support/…` as ROS packages do, on
 //! the default cell's workpiece and joints. `check` loads it (closed-form OPW from the URDF,
 //! a capsule fitted to each mesh, its overshoot printed); `plan` plans it and `run` runs it
-//! with 0 violations and every weld done.
+//! with 0 violations and every weld done. The same for Universal Robots' UR10 as its
+//! description expands (an offset wrist, so the numerical IK), on the default workpiece's
+//! floor joints.
+
+// The published URDFs' own decimals (6.2832, 1.570796325), not approximations of ours.
+#![allow(clippy::approx_constant)]
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -127,18 +132,25 @@ fn a_cell_of_stock_kuka_kr16_urdfs_checks_plans_and_runs() {
         "7 links × 2 robots: {check}"
     );
     assert!(check.contains("worst overshoot"), "{check}");
-    let plan = dir.path().join("plan.json");
+    plan_export_run(dir.path(), "k", &["r1_weld.src", "r1_weld.dat", "r2_weld.src", "r2_weld.dat"]);
+}
+
+/// `plan` of the cell in `dir`, `export program` (the vendor's format, from the URDF's robot
+/// name: the `programs` files), and `run` of the plan under its own prefix (`tag`: the tests
+/// of this file run at once): 0 violations, every weld done.
+fn plan_export_run(dir: &Path, tag: &str, programs: &[&str]) {
+    let plan = dir.join("plan.json");
     ok(&Command::new(BIN)
         .arg("plan")
-        .arg(dir.path())
+        .arg(dir)
         .arg("--out")
         .arg(&plan)
         .arg("--cache")
-        .arg(dir.path().join("cache"))
+        .arg(dir.join("cache"))
         .output()
         .unwrap());
-    // The vendor from the URDF's robot name picks KRL; the plan names its own cell.
-    let progs = dir.path().join("programs");
+    // The vendor from the URDF's robot name picks the format; the plan names its own cell.
+    let progs = dir.join("programs");
     let o = ok(&Command::new(BIN)
         .args(["export", "program"])
         .arg(&plan)
@@ -146,27 +158,123 @@ fn a_cell_of_stock_kuka_kr16_urdfs_checks_plans_and_runs() {
         .arg(&progs)
         .output()
         .unwrap());
-    for f in ["r1_weld.src", "r1_weld.dat", "r2_weld.src", "r2_weld.dat"] {
+    for f in programs {
         assert!(progs.join(f).is_file() && o.contains(f), "{f}: {o}");
     }
-    let run_dir = dir.path().join("run");
+    let run_dir = dir.join("run");
     ok(&Command::new(BIN)
         .arg("run")
-        .arg(dir.path())
+        .arg(dir)
         .arg("--plan")
         .arg(&plan)
-        .args(["--time-scale", "4", "--prefix", &format!("wck{}_", std::process::id()), "--dir"])
+        .args([
+            "--time-scale",
+            "4",
+            "--prefix",
+            &format!("wc{tag}{}_", std::process::id()),
+            "--dir",
+        ])
         .arg(&run_dir)
         .output()
         .unwrap());
     let s: serde_json::Value =
         serde_json::from_slice(&std::fs::read(run_dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["violations"], 0, "{s}");
-    let joints = std::fs::read_to_string(dir.path().join("joints.csv")).unwrap();
+    let joints = std::fs::read_to_string(dir.join("joints.csv")).unwrap();
     let n = joints
         .lines()
         .filter(|l| !l.trim().is_empty() && !l.starts_with('#') && !l.starts_with("id"))
         .count();
     let welds: u64 = s["welds"].as_array().unwrap().iter().map(|w| w.as_u64().unwrap()).sum();
     assert_eq!(welds as usize, n, "every weld done: {s}");
+}
+
+/// UR10 joints as `universal_robot`'s `ur10.urdf.xacro` expands: (name, origin xyz, origin
+/// rpy, axis, lower, upper, velocity).
+type UrJoint = (&'static str, [f64; 3], [f64; 3], [f64; 3], f64, f64, f64);
+const UR10: [UrJoint; 6] = [
+    ("shoulder_pan_joint", [0.0, 0.0, 0.1273], [0.0; 3], [0.0, 0.0, 1.0], -6.2832, 6.2832, 2.16),
+    (
+        "shoulder_lift_joint",
+        [0.0, 0.220941, 0.0],
+        [0.0, 1.570796325, 0.0],
+        [0.0, 1.0, 0.0],
+        -6.2832,
+        6.2832,
+        2.16,
+    ),
+    ("elbow_joint", [0.0, -0.1719, 0.612], [0.0; 3], [0.0, 1.0, 0.0], -3.1416, 3.1416, 3.15),
+    (
+        "wrist_1_joint",
+        [0.0, 0.0, 0.5723],
+        [0.0, 1.570796325, 0.0],
+        [0.0, 1.0, 0.0],
+        -6.2832,
+        6.2832,
+        3.2,
+    ),
+    ("wrist_2_joint", [0.0, 0.1149, 0.0], [0.0; 3], [0.0, 0.0, 1.0], -6.2832, 6.2832, 3.2),
+    ("wrist_3_joint", [0.0, 0.0, 0.1157], [0.0; 3], [0.0, 1.0, 0.0], -6.2832, 6.2832, 3.2),
+];
+/// A link's collision cylinder: link, origin xyz, rpy, radius, length (m).
+type Cylinder = (&'static str, [f64; 3], [f64; 3], f64, f64);
+/// Each UR10 link's collision cylinder.
+const UR10_CYLINDERS: [Cylinder; 7] = [
+    ("base_link", [0.0, 0.0, 0.04], [0.0; 3], 0.075, 0.08),
+    ("shoulder_link", [0.0; 3], [0.0; 3], 0.075, 0.15),
+    ("upper_arm_link", [0.0, 0.0, 0.306], [0.0; 3], 0.07, 0.5),
+    ("forearm_link", [0.0, 0.0, 0.286], [0.0; 3], 0.055, 0.46),
+    ("wrist_1_link", [0.0, 0.06, 0.0], [1.570796325, 0.0, 0.0], 0.045, 0.08),
+    ("wrist_2_link", [0.0, 0.0, 0.06], [0.0; 3], 0.045, 0.08),
+    ("wrist_3_link", [0.0, 0.06, 0.0], [1.570796325, 0.0, 0.0], 0.04, 0.03),
+];
+
+fn ur10_urdf() -> String {
+    let v = |a: &[f64; 3]| format!("{} {} {}", a[0], a[1], a[2]);
+    let mut s = String::from("<?xml version=\"1.0\" ?>\n<robot name=\"ur10\">\n");
+    for (l, xyz, rpy, r, len) in UR10_CYLINDERS {
+        writeln!(s, "<link name=\"{l}\"><collision><origin xyz=\"{}\" rpy=\"{}\"/><geometry><cylinder radius=\"{r}\" length=\"{len}\"/></geometry></collision></link>", v(&xyz), v(&rpy)).unwrap();
+    }
+    s.push_str("<link name=\"tool0\"/>\n");
+    for (i, (name, xyz, rpy, axis, lo, hi, vel)) in UR10.iter().enumerate() {
+        writeln!(s, "<joint name=\"{name}\" type=\"revolute\"><origin xyz=\"{}\" rpy=\"{}\"/><parent link=\"{}\"/><child link=\"{}\"/><axis xyz=\"{}\"/><limit effort=\"0\" lower=\"{lo}\" upper=\"{hi}\" velocity=\"{vel}\"/></joint>",
+            v(xyz), v(rpy), UR10_CYLINDERS[i].0, UR10_CYLINDERS[i + 1].0, v(axis)).unwrap();
+    }
+    s.push_str("<joint name=\"wrist_3_link-tool0_fixed_joint\" type=\"fixed\"><origin xyz=\"0 0.0922 0\" rpy=\"-1.570796325 0 0\"/><parent link=\"wrist_3_link\"/><child link=\"tool0\"/></joint>\n</robot>\n");
+    s
+}
+
+/// The default cell's workpiece and its floor joints (the top plate's), welded by two UR10s on
+/// pedestals 0.7 m high, 0.7 m either side of the part (a UR10 reaches 1.3 m).
+#[test]
+fn a_cell_of_ur10_arms_gets_the_numerical_ik_checks_plans_and_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("cells/default");
+    std::fs::copy(src.join("workpiece.stl"), dir.path().join("workpiece.stl")).unwrap();
+    let joints = std::fs::read_to_string(src.join("joints.csv")).unwrap();
+    let floor: String = joints
+        .lines()
+        .filter(|l| l.starts_with('#') || l.starts_with("id") || l.ends_with(",floor"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert!(floor.lines().filter(|l| l.ends_with(",floor")).count() >= 10, "{floor}");
+    std::fs::write(dir.path().join("joints.csv"), floor).unwrap();
+    std::fs::write(dir.path().join("ur10.urdf"), ur10_urdf()).unwrap();
+    // UR's zero is the arm stretched out level: a home folded back over the base, the gun
+    // pointing down.
+    let toml = std::fs::read_to_string(src.join("cell.toml"))
+        .unwrap()
+        .replace("urdf = \"irb2400.urdf\"", "urdf = \"ur10.urdf\"")
+        .replace("xyz = [0.0, -1.2, 0.0]", "xyz = [0.0, -0.7, 0.7]")
+        .replace("xyz = [0.0, 1.2, 0.0]", "xyz = [0.0, 0.7, 0.7]")
+        .replace(
+            "home_deg = [0.0, -20.0, 10.0, 0.0, 80.0, 0.0]",
+            "home_deg = [0.0, -150.0, 120.0, -60.0, -90.0, 0.0]",
+        );
+    assert!(toml.contains("ur10.urdf") && toml.contains("-0.7, 0.7") && toml.contains("-150.0"));
+    std::fs::write(dir.path().join("cell.toml"), toml).unwrap();
+    let check = ok(&Command::new(BIN).arg("check").arg(dir.path()).output().unwrap());
+    assert_eq!(check.matches("IK: numerical").count(), 2, "{check}");
+    assert!(check.contains("not OPW: joint 'wrist_2_joint'"), "{check}");
+    plan_export_run(dir.path(), "u", &["r1.script", "r2.script"]);
 }

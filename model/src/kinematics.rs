@@ -483,30 +483,40 @@ impl Opw {
         limits: &[JointLimit; DOF],
         reference: &Joints,
     ) -> Vec<Joints> {
-        let mut sols: Vec<(f64, Joints)> = Vec::new();
-        for q in self.inverse(flange) {
-            let mut cand = q;
-            let mut ok = true;
-            for i in 0..DOF {
-                match nearest_in_limits(q[i], reference[i], &limits[i]) {
-                    Some(v) => cand[i] = v,
-                    None => {
-                        ok = false;
-                        break;
-                    }
-                }
-            }
-            if ok {
-                let cost = joint_time(&cand, reference, limits);
-                if !sols.iter().any(|(_, s)| s.iter().zip(&cand).all(|(a, b)| (a - b).abs() < 1e-9))
-                {
-                    sols.push((cost, cand));
+        solutions_near(self.inverse(flange), limits, reference)
+    }
+}
+
+/// The solutions `raw` within `limits`, each joint moved by multiples of 2π to the
+/// representative nearest `reference`, distinct, sorted by distance to `reference` (max over
+/// joints of |Δq| / speed, i.e. the time a synchronous move would take).
+pub fn solutions_near(
+    raw: Vec<Joints>,
+    limits: &[JointLimit; DOF],
+    reference: &Joints,
+) -> Vec<Joints> {
+    let mut sols: Vec<(f64, Joints)> = Vec::new();
+    for q in raw {
+        let mut cand = q;
+        let mut ok = true;
+        for i in 0..DOF {
+            match nearest_in_limits(q[i], reference[i], &limits[i]) {
+                Some(v) => cand[i] = v,
+                None => {
+                    ok = false;
+                    break;
                 }
             }
         }
-        sols.sort_by(|a, b| a.0.total_cmp(&b.0));
-        sols.into_iter().map(|(_, q)| q).collect()
+        if ok {
+            let cost = joint_time(&cand, reference, limits);
+            if !sols.iter().any(|(_, s)| s.iter().zip(&cand).all(|(a, b)| (a - b).abs() < 1e-9)) {
+                sols.push((cost, cand));
+            }
+        }
     }
+    sols.sort_by(|a, b| a.0.total_cmp(&b.0));
+    sols.into_iter().map(|(_, q)| q).collect()
 }
 
 /// Time (s) of a synchronous joint move from `a` to `b`: the slowest joint decides.

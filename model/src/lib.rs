@@ -1,6 +1,7 @@
 //! The welding cell model shared by the planner, the coordinator and the agents: the cell
 //! description (`cell.toml`), robot kinematics from URDF with closed-form OPW inverse
-//! kinematics, the capsule collision model, the workpiece mesh, and f64 clearance queries.
+//! kinematics (numerical for other 6-axis arms), the capsule collision model, the workpiece
+//! mesh, and f64 clearance queries.
 //!
 //! Loading ([`Cell::load`]) validates everything and builds the model once; every error names
 //! the file and the field or line ([`CellError`]).
@@ -13,6 +14,7 @@ pub mod config;
 pub mod error;
 pub mod files;
 pub mod geometry;
+pub mod ik;
 pub mod joints;
 pub mod kinematics;
 pub mod mesh_io;

@@ -14,10 +14,11 @@ use std::path::Path;
 use nalgebra::{Isometry3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use crate::config::{RawRobot, RawTool, check_pose, finite3, positive};
-use crate::error::{CellError, ErrorKind};
+use crate::error::CellError;
 use crate::files::Files;
 use crate::geometry::{Capsule, P3, V3};
-use crate::kinematics::{Chain, DOF, Joints, Opw, joint_time};
+use crate::ik::Ik;
+use crate::kinematics::{Chain, DOF, Joints, joint_time, solutions_near};
 
 /// Number of torch rolls tried when placing the gun on a joint.
 pub const ROLL_STEPS: usize = 24;
@@ -65,8 +66,8 @@ pub struct Robot {
     pub base: Isometry3<f64>,
     /// Base link → flange.
     pub chain: Chain,
-    /// Closed-form IK, verified against `chain`.
-    pub ik: Opw,
+    /// Its IK: closed-form OPW verified against `chain`, else numerical on `chain`.
+    pub ik: Ik,
     /// The gun.
     pub tool: Tool,
     /// Home configuration (rad).
@@ -246,8 +247,7 @@ impl Robot {
         let urdf_path = files.display(&raw.urdf);
         let text = files.read_text(&raw.urdf)?;
         let (chain, mut capsules) = load_urdf(&urdf_path, &text, &raw.flange)?;
-        let ik = Opw::from_chain(&chain)
-            .map_err(|e| CellError::new(ErrorKind::Robot, &urdf_path, None, e.0))?;
+        let (ik, _) = Ik::for_chain(&chain);
         let home: Joints = std::array::from_fn(|i| raw.home_deg[i].to_radians());
         if !chain.within_limits(&home) {
             return Err(CellError::invalid(
@@ -387,7 +387,7 @@ impl Robot {
             let flange = self.base.inverse() * target * self.tool.tcp.inverse();
             let raw = self.ik.inverse(&flange);
             any_solution |= !raw.is_empty();
-            let sols = self.ik.solutions_within(&flange, &self.chain.limits, reference);
+            let sols = solutions_near(raw.clone(), &self.chain.limits, reference);
             if sols.is_empty() {
                 for q in &raw {
                     for (i, l) in self.chain.limits.iter().enumerate() {
@@ -437,8 +437,10 @@ impl Robot {
         let mut out = Vec::with_capacity(tcp_poses.len());
         let mut prev = *start;
         for (index, pose) in tcp_poses.iter().enumerate() {
-            let sols = self.ik_tcp(pose, &prev);
-            let Some(q) = sols.first() else { return Err(PathIkError::Unreachable { index }) };
+            let flange = self.base.inverse() * pose * self.tool.tcp.inverse();
+            let Some(q) = self.ik.nearest_within(&flange, &self.chain.limits, &prev) else {
+                return Err(PathIkError::Unreachable { index });
+            };
             if let Some((joint, jump)) = (0..DOF)
                 .map(|i| (i, (q[i] - prev[i]).abs()))
                 .max_by(|a, b| a.1.total_cmp(&b.1))
@@ -446,8 +448,8 @@ impl Robot {
             {
                 return Err(PathIkError::Flip { index, joint, jump });
             }
-            out.push(*q);
-            prev = *q;
+            out.push(q);
+            prev = q;
         }
         Ok(out)
     }

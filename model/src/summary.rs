@@ -44,19 +44,7 @@ pub fn summary(cell: &Cell) -> String {
             tcp.y,
             tcp.z
         );
-        let p = &r.ik.p;
-        let _ = writeln!(
-            s,
-            "    IK: closed-form OPW (a1 {:.4}, a2 {:.4}, b {:.4}, c1 {:.4}, c2 {:.4}, c3 {:.4}, c4 {:.4} m; joint signs {:?})",
-            p.a1,
-            p.a2,
-            p.b,
-            p.c1,
-            p.c2,
-            p.c3,
-            p.c4,
-            p.signs.map(|x| x as i8)
-        );
+        let _ = writeln!(s, "    IK: {}", r.ik.describe());
         for c in r.capsules.iter().filter(|c| c.fitted.is_some()) {
             let _ = writeln!(
                 s,

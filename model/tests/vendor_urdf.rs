@@ -4,7 +4,8 @@
 //! axes and limits, and the same arms with every link frame turned arbitrarily (rotated joint
 //! origins). Each loads, its OPW model reproduces the URDF's own forward kinematics, and the
 //! closed-form IK finds every configuration again. An arm whose wrist axes do not meet is
-//! refused with a reason.
+//! refused by the OPW model with a reason; Universal Robots' UR10 (an offset wrist) gets the
+//! numerical solver, whose solutions round-trip too.
 
 // The published URDFs' own decimals (3.14, 1.57079632679), not approximations of ours.
 #![allow(clippy::approx_constant)]
@@ -14,6 +15,7 @@ use std::fmt::Write;
 use std::path::Path;
 
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use weldcell_model::ik::{Ik, NUMERIC_TOLERANCE};
 use weldcell_model::kinematics::{Chain, DOF, Joints, Opw, wrap};
 use weldcell_model::robot::load_urdf;
 
@@ -91,6 +93,35 @@ const M10IA: [J; 6] = [
     ("joint_6", [0.100, 0.0, 0.0], [0.0; 3], [-1.0, 0.0, 0.0], -6.28, 6.28, 10.47),
 ];
 const M10IA_TOOL0: ([f64; 3], [f64; 3]) = ([0.0; 3], [3.1415926535, -1.570796327, 0.0]);
+
+/// Universal Robots' UR10 as `universal_robot`'s `ur10.urdf.xacro` expands (shoulder height
+/// 0.1273, shoulder offset 0.220941, elbow offset −0.1719, upper arm 0.612, forearm 0.5723,
+/// wrist lengths 0.1149, 0.1157, 0.0922 m): an offset wrist, no closed-form OPW model.
+const UR10: [J; 6] = [
+    ("shoulder_pan_joint", [0.0, 0.0, 0.1273], [0.0; 3], [0.0, 0.0, 1.0], -6.2832, 6.2832, 2.16),
+    (
+        "shoulder_lift_joint",
+        [0.0, 0.220941, 0.0],
+        [0.0, 1.570796325, 0.0],
+        [0.0, 1.0, 0.0],
+        -6.2832,
+        6.2832,
+        2.16,
+    ),
+    ("elbow_joint", [0.0, -0.1719, 0.612], [0.0; 3], [0.0, 1.0, 0.0], -3.1416, 3.1416, 3.15),
+    (
+        "wrist_1_joint",
+        [0.0, 0.0, 0.5723],
+        [0.0, 1.570796325, 0.0],
+        [0.0, 1.0, 0.0],
+        -6.2832,
+        6.2832,
+        3.2,
+    ),
+    ("wrist_2_joint", [0.0, 0.1149, 0.0], [0.0; 3], [0.0, 0.0, 1.0], -6.2832, 6.2832, 3.2),
+    ("wrist_3_joint", [0.0, 0.0, 0.1157], [0.0; 3], [0.0, 1.0, 0.0], -6.2832, 6.2832, 3.2),
+];
+const UR10_TOOL0: ([f64; 3], [f64; 3]) = ([0.0, 0.0922, 0.0], [-1.570796325, 0.0, 0.0]);
 
 /// A URDF of the chain base_link → link_1 … link_6 → tool0, each link with a small capsule.
 fn urdf(joints: &[Owned], tool0: ([f64; 3], [f64; 3])) -> String {
@@ -286,4 +317,41 @@ fn an_arm_whose_wrist_axes_do_not_meet_is_refused_naming_the_joint() {
     let c = chain_of(&urdf(&js, KR16_2_TOOL0));
     let e = Opw::from_chain(&c).unwrap_err().0;
     assert!(e.contains("joint_a5") && e.contains("ortho-parallel-wrist"), "{e}");
+}
+
+/// The UR10 loads with the numerical solver (its wrist axes do not meet) and, over
+/// configurations across its range: every solution it returns puts the flange on the pose
+/// (within the solver's tolerance), the configuration itself is found again from a start near
+/// it, and the solver finds several branches of one pose (a UR arm has up to eight).
+#[test]
+fn ur10_as_published_loads_with_the_numerical_solver_and_its_ik_round_trips() {
+    let c = chain_of(&urdf(&owned(&UR10), UR10_TOOL0));
+    let (ik, why) = Ik::for_chain(&c);
+    assert!(matches!(ik, Ik::Numeric(_)), "the UR10 is no OPW arm");
+    assert!(why.is_some_and(|w| w.contains("ortho-parallel-wrist")));
+    assert!(ik.describe().starts_with("numerical"), "{}", ik.describe());
+    let (mut found, mut branches) = (0, 0);
+    let qs = configurations(&c, 200);
+    for q in &qs {
+        let pose = c.flange(q);
+        let sols = ik.inverse(&pose);
+        for s in &sols {
+            let back = c.flange(s);
+            let d = (back.translation.vector - pose.translation.vector).norm();
+            let r = back.rotation.angle_to(&pose.rotation);
+            assert!(
+                d < 2.0 * NUMERIC_TOLERANCE && r < 2.0 * NUMERIC_TOLERANCE,
+                "{s:?} off by {d} m / {r} rad"
+            );
+        }
+        assert!(sols.len() <= 8, "at most 8 distinct solutions: {sols:?}");
+        branches += usize::from(sols.len() >= 4);
+        let near: Joints = std::array::from_fn(|i| q[i] + 0.05);
+        let back = ik.nearest_within(&pose, &c.limits, &near).expect("a solution near the start");
+        if back.iter().zip(q).all(|(a, b)| wrap(a - b).abs() < 1e-4) {
+            found += 1;
+        }
+    }
+    assert!(found >= qs.len() * 95 / 100, "found again from nearby: {found} of {}", qs.len());
+    assert!(branches >= qs.len() * 9 / 10, "four branches or more: {branches} of {}", qs.len());
 }
