@@ -1,6 +1,7 @@
 //! Robots as their vendors publish them: URDFs with the kinematics of ROS-Industrial's KUKA
 //! KR 16-2 (`kuka_experimental`, axes −z and −x) and FANUC M-10iA (`fanuc`, axes −y and −x,
-//! a flange frame rotated by rpy (π, −π/2, 0)), made here from their published joint origins,
+//! a flange frame rotated by rpy (π, −π/2, 0)) and ABB IRB 4600-60/2.05
+//! (`abb_irb4600_support`), made here from their published joint origins,
 //! axes and limits, and the same arms with every link frame turned arbitrarily (rotated joint
 //! origins). Each loads, its OPW model reproduces the URDF's own forward kinematics, and the
 //! closed-form IK finds every configuration again. An arm whose wrist axes do not meet is
@@ -93,6 +94,18 @@ const M10IA: [J; 6] = [
     ("joint_6", [0.100, 0.0, 0.0], [0.0; 3], [-1.0, 0.0, 0.0], -6.28, 6.28, 10.47),
 ];
 const M10IA_TOOL0: ([f64; 3], [f64; 3]) = ([0.0; 3], [3.1415926535, -1.570796327, 0.0]);
+
+/// ABB IRB 4600-60/2.05 as ROS-Industrial's `abb_irb4600_support` publishes it (axes z, y, y, x,
+/// y, x; `tool0` turned by rpy (0, π/2, 0)).
+const IRB4600: [J; 6] = [
+    ("joint_1", [0.0, 0.0, 0.0], [0.0; 3], [0.0, 0.0, 1.0], -3.14159, 3.14159, 3.1416),
+    ("joint_2", [0.175, 0.0, 0.495], [0.0; 3], [0.0, 1.0, 0.0], -1.5708, 2.61799, 3.1416),
+    ("joint_3", [0.0, 0.0, 0.9], [0.0; 3], [0.0, 1.0, 0.0], -3.14159, 1.309, 3.1416),
+    ("joint_4", [0.0, 0.0, 0.175], [0.0; 3], [1.0, 0.0, 0.0], -6.98132, 6.98132, 6.2832),
+    ("joint_5", [0.96, 0.0, 0.0], [0.0; 3], [0.0, 1.0, 0.0], -2.18166, 2.0944, 6.2832),
+    ("joint_6", [0.135, 0.0, 0.0], [0.0; 3], [1.0, 0.0, 0.0], -6.98132, 6.98132, 7.854),
+];
+const IRB4600_TOOL0: ([f64; 3], [f64; 3]) = ([0.0; 3], [0.0, 1.5708, 0.0]);
 
 /// Universal Robots' UR10 as `universal_robot`'s `ur10.urdf.xacro` expands (shoulder height
 /// 0.1273, shoulder offset 0.220941, elbow offset −0.1719, upper arm 0.612, forearm 0.5723,
@@ -354,4 +367,24 @@ fn ur10_as_published_loads_with_the_numerical_solver_and_its_ik_round_trips() {
     }
     assert!(found >= qs.len() * 95 / 100, "found again from nearby: {found} of {}", qs.len());
     assert!(branches >= qs.len() * 9 / 10, "four branches or more: {branches} of {}", qs.len());
+}
+
+#[test]
+fn abb_irb4600_as_published_loads_and_its_ik_round_trips() {
+    let c = chain_of(&urdf(&owned(&IRB4600), IRB4600_TOOL0));
+    let opw = Opw::from_chain(&c).unwrap();
+    let p = opw.p;
+    for (got, want) in [
+        (p.a1, 0.175),
+        (p.a2.abs(), 0.175),
+        (p.b, 0.0),
+        (p.c1, 0.495),
+        (p.c2, 0.9),
+        (p.c3, 0.96),
+        (p.c4, 0.135),
+    ] {
+        assert!((got - want).abs() < 1e-9, "{p:?}");
+    }
+    assert!(matches!(Ik::for_chain(&c).0, Ik::Opw(_)), "an OPW arm gets the closed form");
+    assert_ik_round_trips("IRB 4600", &c, &opw);
 }
