@@ -60,6 +60,9 @@ mod s8_forged_poses;
 #[path = "faults/s10_robot_lost_replan.rs"]
 mod s10_robot_lost_replan;
 
+#[path = "faults/s10b_lost_while_other_welds.rs"]
+mod s10b_lost_while_other_welds;
+
 #[path = "faults/s11_lost_during_replan.rs"]
 mod s11_lost_during_replan;
 
