@@ -164,9 +164,10 @@ fn urdf_without_a_chain_to_the_flange() {
 }
 
 /// A wrist whose last axis is offset from the others' crossing point: the closed-form IK does
-/// not hold, and loading says so rather than planning with wrong kinematics.
+/// not hold, so the robot gets the numerical IK (never the closed form on kinematics it does
+/// not fit), and `check` says so, naming where the OPW structure breaks.
 #[test]
-fn urdf_that_is_not_an_ortho_parallel_wrist_arm() {
+fn urdf_that_is_not_an_ortho_parallel_wrist_arm_gets_the_numerical_ik() {
     let c = CellCopy::new();
     let t = c.read("irb2400.urdf");
     let j6 = t.find("<joint name=\"joint_6\" type=\"revolute\">").unwrap();
@@ -178,12 +179,14 @@ fn urdf_that_is_not_an_ortho_parallel_wrist_arm() {
         &t[at + origin.len()..]
     );
     c.write("irb2400.urdf", &edited);
-    c.rejects(&[
-        "irb2400.urdf",
-        "joint_6",
-        "does not pass through the wrist centre",
-        "ortho-parallel-wrist",
-    ]);
+    let (code, stdout, stderr) = c.run("check");
+    assert_eq!(code, 0, "check: {stderr}");
+    assert_eq!(stdout.matches("IK: numerical").count(), 2, "{stdout}");
+    assert!(
+        stdout.contains("not OPW: joint 'joint_6' does not pass through the wrist centre"),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("closed-form OPW"), "{stdout}");
 }
 
 #[test]
