@@ -347,32 +347,11 @@ fn plan_split(
     let assigned = |side: &[usize], r: usize| -> Vec<usize> {
         (0..side.len()).filter(|&j| side[j] == r).collect()
     };
-    let walk = |orders: [&[usize]; 2]| walk(conf, orders);
     let mut best: Option<CellPlan> = None;
     let mut last: Option<CellPlan> = None;
     let mut balanced_time: Option<f64> = None;
     let mut simulated = 0usize;
-    // A candidate's plan before any simulation: the tours, the cell time without waits, and
-    // the walk's estimate.
-    let unsimulated = |orders: &[Vec<usize>; 2]| -> (CellPlan, Option<Walk>) {
-        let tours: Vec<RobotTour> =
-            (0..2).map(|r| tour_stats(cell, rcs[r], r, &orders[r])).collect();
-        let w = walk([&orders[0], &orders[1]]);
-        let cp = CellPlan {
-            cell_time: tours.iter().map(|t| t.time).fold(0.0, f64::max),
-            balanced: (tours[0].time - tours[1].time).abs() < cell.process.balance_tolerance,
-            tours,
-            waits_modelled: false,
-            prediction: None,
-            note: None,
-            gates: Vec::new(),
-            coordination: None,
-            estimate: w.map(|w| (w.cell_time(), w.waits)),
-            conflicts: (0, 0, 0),
-            simulated: 0,
-        };
-        (cp, w)
-    };
+    let unsimulated = |orders: &[Vec<usize>; 2]| unsimulated_two(cell, costs, conf, orders);
     // One split variant, sequenced and checked: its best safe plan, the last unsafe one, and
     // how many simulations it ran. The variants are independent, so they run on threads of
     // their own (the machine's cores) and are reduced below in their order, exactly as one
@@ -435,56 +414,15 @@ fn plan_split(
                 }
                 continue;
             }
-            // Rank the candidates by the core's reactive rules alone (no gates: cheap), then
-            // plan gates for the best and simulate it exactly; the next one only if that
-            // one is unsafe.
-            let mut ranked: Vec<(f64, CellPlan, Option<crate::simulate::Prediction>)> = cands
-                .iter()
-                .map(|orders| {
-                    let (cp, estimate) = unsimulated(orders);
-                    let pred = crate::simulate::simulate(cell, costs, &cp);
-                    simulated += 1;
-                    let ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
-                    let key = if ok {
-                        pred.cell_time
-                    } else {
-                        DEADLOCK + estimate.map_or(DEADLOCK, |w| w.cell_time().min(DEADLOCK))
-                    };
-                    (key, cp, ok.then_some(pred))
-                })
-                .collect();
-            ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
-            for (_, mut cp, reactive) in ranked.into_iter().take(GATED_TRIES) {
-                let ungated = cp.clone();
-                if let Some(c) = crate::coordination::coordinate(cell, &plan_file(cell, costs, &cp))
-                {
-                    cp.gates = c.gates;
-                    cp.coordination = Some((c.blocked_share, c.cell_time));
-                }
-                let mut pred = crate::simulate::simulate(cell, costs, &cp);
-                simulated += 1;
-                let mut ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
-                // Gates are an optimisation: where the reactive rules alone are safe and
-                // faster, the plan carries none.
-                if let Some(r) = reactive
-                    && (!ok || r.cell_time < pred.cell_time)
-                {
-                    cp = ungated;
-                    pred = r;
-                    ok = true;
-                }
-                cp.cell_time = pred.cell_time;
-                cp.balanced =
-                    (pred.finish[0] - pred.finish[1]).abs() < cell.process.balance_tolerance;
-                cp.waits_modelled = true;
-                cp.prediction = Some(pred);
-                if ok {
-                    if variant_best.as_ref().is_none_or(|b| cp.cell_time < b.cell_time) {
-                        variant_best = Some(cp);
-                    }
-                    break;
-                }
-                last = Some(cp);
+            let (ok, unsafe_last, sims) = check_two(cell, costs, conf, &cands);
+            simulated += sims;
+            if unsafe_last.is_some() {
+                last = unsafe_last;
+            }
+            if let Some(cp) = ok
+                && variant_best.as_ref().is_none_or(|b| cp.cell_time < b.cell_time)
+            {
+                variant_best = Some(cp);
             }
             if variant_best.is_some() {
                 break;
@@ -550,6 +488,95 @@ fn plan_split(
             })
         }
     }
+}
+
+/// Checks two robots' candidate orders (every move known) under the coordinator's core: ranked
+/// by its reactive rules alone (no gates: cheap), then the best given the coordination
+/// diagram's gates and simulated exactly, the next one only if that one is unsafe
+/// ([`GATED_TRIES`] at most). The first safe plan, the last unsafe one, and the simulations
+/// run.
+pub(super) fn check_two(
+    cell: &Cell,
+    costs: &CostModel,
+    conf: &Conflicts,
+    cands: &[[Vec<usize>; 2]],
+) -> (Option<CellPlan>, Option<CellPlan>, usize) {
+    let mut simulated = 0usize;
+    let mut last: Option<CellPlan> = None;
+    let mut ranked: Vec<(f64, CellPlan, Option<crate::simulate::Prediction>)> = cands
+        .iter()
+        .map(|orders| {
+            let (cp, estimate) = unsimulated_two(cell, costs, conf, orders);
+            let pred = crate::simulate::simulate(cell, costs, &cp);
+            simulated += 1;
+            let ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
+            let key = if ok {
+                pred.cell_time
+            } else {
+                DEADLOCK + estimate.map_or(DEADLOCK, |w| w.cell_time().min(DEADLOCK))
+            };
+            (key, cp, ok.then_some(pred))
+        })
+        .collect();
+    ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (_, mut cp, reactive) in ranked.into_iter().take(GATED_TRIES) {
+        let ungated = cp.clone();
+        if let Some(c) = crate::coordination::coordinate(cell, &plan_file(cell, costs, &cp))
+        {
+            cp.gates = c.gates;
+            cp.coordination = Some((c.blocked_share, c.cell_time));
+        }
+        let mut pred = crate::simulate::simulate(cell, costs, &cp);
+        simulated += 1;
+        let mut ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
+        // Gates are an optimisation: where the reactive rules alone are safe and
+        // faster, the plan carries none.
+        if let Some(r) = reactive
+            && (!ok || r.cell_time < pred.cell_time)
+        {
+            cp = ungated;
+            pred = r;
+            ok = true;
+        }
+        cp.cell_time = pred.cell_time;
+        cp.balanced =
+            (pred.finish[0] - pred.finish[1]).abs() < cell.process.balance_tolerance;
+        cp.waits_modelled = true;
+        cp.prediction = Some(pred);
+        if ok {
+            return (Some(cp), last, simulated);
+        }
+        last = Some(cp);
+    }
+    (None, last, simulated)
+}
+
+/// A candidate's plan before any simulation: the tours, the cell time without waits, and the
+/// walk's estimate.
+fn unsimulated_two(
+    cell: &Cell,
+    costs: &CostModel,
+    conf: &Conflicts,
+    orders: &[Vec<usize>; 2],
+) -> (CellPlan, Option<Walk>) {
+    let rcs = [&costs.robots[0], &costs.robots[1]];
+    let tours: Vec<RobotTour> =
+        (0..2).map(|r| tour_stats(cell, rcs[r], r, &orders[r])).collect();
+    let w = walk(conf, [&orders[0], &orders[1]]);
+    let cp = CellPlan {
+        cell_time: tours.iter().map(|t| t.time).fold(0.0, f64::max),
+        balanced: (tours[0].time - tours[1].time).abs() < cell.process.balance_tolerance,
+        tours,
+        waits_modelled: false,
+        prediction: None,
+        note: None,
+        gates: Vec::new(),
+        coordination: None,
+        estimate: w.map(|w| (w.cell_time(), w.waits)),
+        conflicts: (0, 0, 0),
+        simulated: 0,
+    };
+    (cp, w)
 }
 
 /// `f` of every job, in the jobs' order, run on as many workers as cores (each taking the next
