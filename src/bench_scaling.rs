@@ -1,7 +1,9 @@
 //! `weldcell bench plan-scaling`: how planning grows with the cell. For each size and cost
 //! model, a synthetic cell of the default workpiece family (`weldcell_planner::synthetic`) is
 //! written to a scratch directory and planned by `weldcell plan --json` child processes:
-//! cold (an empty move store), warm (the same cell again) and after one joint is edited. The
+//! cold (an empty move store), warm (the same cell again) and after one joint is edited, in
+//! full and from the plan before the edit (`plan --from`), each on its own copy of the warm
+//! store. The
 //! table shows the cell's load (reach of every joint), the cost model, the sequencing (split,
 //! GC-PSO with the conflict table, the diagram, the simulation), the whole command, the
 //! child's peak memory and the planned cell time. A size that runs past `--timeout` is
@@ -27,11 +29,15 @@ fn plan_once(
     cache: &Path,
     mode: &str,
     timeout: Duration,
+    from: Option<&Path>,
 ) -> anyhow::Result<Row> {
     let t0 = Instant::now();
+    let from: Vec<&std::ffi::OsStr> =
+        from.map_or_else(Vec::new, |f| vec!["--from".as_ref(), f.as_os_str()]);
     let child = Command::new(exe)
         .arg("plan")
         .arg(cell)
+        .args(from)
         .arg("--json")
         .arg("--cost-model")
         .arg(mode)
@@ -82,6 +88,23 @@ struct Size {
     cold: Row,
     warm: Option<Row>,
     edit: Option<Row>,
+    /// The edit planned from the plan before it (`--from`).
+    edit_from: Option<Row>,
+}
+
+/// Copies directory `from` to `to` (files and subdirectories).
+fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(to)?;
+    for e in std::fs::read_dir(from)? {
+        let e = e?;
+        let target = to.join(e.file_name());
+        if e.file_type()?.is_dir() {
+            copy_dir(&e.path(), &target)?;
+        } else {
+            std::fs::copy(e.path(), target)?;
+        }
+    }
+    Ok(())
 }
 
 fn run_size(
@@ -98,13 +121,28 @@ fn run_size(
     let edited = weldcell_planner::synthetic::write_edited_cell(&base.join("edited"), n, seed)?;
     let cache = base.join("cache");
     let out = base.join("plan.json");
-    let cold = plan_once(exe, &cell, &out, &cache, mode, timeout)?;
+    let cold = plan_once(exe, &cell, &out, &cache, mode, timeout, None)?;
     if cold.json.is_none() {
-        return Ok(Size { joints: n, mode: mode.into(), cold, warm: None, edit: None });
+        let (warm, edit, edit_from) = (None, None, None);
+        return Ok(Size { joints: n, mode: mode.into(), cold, warm, edit, edit_from });
     }
-    let warm = plan_once(exe, &cell, &out, &cache, mode, timeout)?;
-    let edit = plan_once(exe, &edited, &out, &cache, mode, timeout)?;
-    Ok(Size { joints: n, mode: mode.into(), cold, warm: Some(warm), edit: Some(edit) })
+    let warm = plan_once(exe, &cell, &out, &cache, mode, timeout, None)?;
+    let before = base.join("plan-before.json");
+    std::fs::copy(&out, &before)?;
+    let cache_from = base.join("cache-from");
+    copy_dir(&cache, &cache_from)?;
+    let edit = plan_once(exe, &edited, &out, &cache, mode, timeout, None)?;
+    let out_from = base.join("plan-from.json");
+    let edit_from =
+        plan_once(exe, &edited, &out_from, &cache_from, mode, timeout, Some(before.as_path()))?;
+    Ok(Size {
+        joints: n,
+        mode: mode.into(),
+        cold,
+        warm: Some(warm),
+        edit: Some(edit),
+        edit_from: Some(edit_from),
+    })
 }
 
 /// Runs the benchmark over `sizes` (joints) and `modes` (`lazy`, `exhaustive`) with
@@ -134,13 +172,14 @@ pub fn plan_scaling(
     let _ = writeln!(
         s,
         "plan scaling: synthetic cells of the default workpiece family (seed {seed}), one run each\n\
-         cold: an empty move store; warm: the same cell again; edit: one joint moved, on the warm store\n"
+         cold: an empty move store; warm: the same cell again; edit: one joint moved, on the warm store,\n\
+         in full and from the plan before (`--from`)\n"
     );
     let _ = writeln!(
         s,
-        "| joints | cost model | load + reach (s) | moves planned | cost model (s): grid / moves / store write | sequencing (s) | cold plan (s) | peak memory (MB) | cell time (s) | warm plan (s) | edit: plan (s), moves planned | note |"
+        "| joints | cost model | load + reach (s) | moves planned | cost model (s): grid / moves / store write | sequencing (s) | cold plan (s) | peak memory (MB) | cell time (s) | warm plan (s) | edit: plan (s), moves planned, cell time (s) | edit --from: plan (s), moves planned, cell time (s) | note |"
     );
-    let _ = writeln!(s, "|---:|---|---:|---:|---|---:|---:|---:|---:|---:|---|---|");
+    let _ = writeln!(s, "|---:|---|---:|---:|---|---:|---:|---:|---:|---:|---|---|---|");
     let f = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |x| format!("{x:.2}"));
     for r in &rows {
         let j = |k: &str| r.cold.json.as_ref().and_then(|v| v[k].as_f64());
@@ -158,22 +197,32 @@ pub fn plan_scaling(
         };
         let load = planning.map(|p| (r.cold.wall_s - p).max(0.0));
         let warm = r.warm.as_ref().map(|w| w.wall_s);
-        let edit = r.edit.as_ref().map_or_else(
-            || "—".to_string(),
-            |e| {
-                let planned = e.json.as_ref().and_then(|v| v["moves_planned"].as_u64());
-                format!("{:.2}, {}", e.wall_s, planned.map_or("—".into(), |p| p.to_string()))
-            },
-        );
+        let edited = |e: &Option<Row>| {
+            e.as_ref().map_or_else(
+                || "—".to_string(),
+                |e| {
+                    let v = e.json.as_ref();
+                    let planned = v.and_then(|v| v["moves_planned"].as_u64());
+                    let time = v.and_then(|v| v["cell_time_s"].as_f64());
+                    format!(
+                        "{:.2}, {}, {}",
+                        e.wall_s,
+                        planned.map_or("—".into(), |p| p.to_string()),
+                        f(time)
+                    )
+                },
+            )
+        };
+        let (edit, edit_from) = (edited(&r.edit), edited(&r.edit_from));
         let mut note = r.cold.note.clone();
-        for x in [&r.warm, &r.edit].into_iter().flatten() {
+        for x in [&r.warm, &r.edit, &r.edit_from].into_iter().flatten() {
             if !x.note.is_empty() {
                 note = format!("{note} {}", x.note);
             }
         }
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {} | {} | {} | {} |",
             r.joints,
             r.mode,
             f(load),
@@ -185,6 +234,7 @@ pub fn plan_scaling(
             f(j("cell_time_s")),
             f(warm),
             edit,
+            edit_from,
             note.trim()
         );
     }

@@ -131,6 +131,12 @@ pub struct PlanArgs {
     /// the rest on demand) or `exhaustive` (every pair: n² moves, the reference).
     #[arg(long, default_value = "lazy")]
     pub cost_model: CostModeArg,
+    /// Start from this plan of an earlier version of the cell, after an edit of a few joints:
+    /// each robot keeps its joints (by id) in their order, every other joint goes where it
+    /// costs least, then local search and the safety simulation as always, but no GC-PSO.
+    /// The plan cache is not used. Where no safe plan comes of it, the cell is planned in full.
+    #[arg(long, value_name = "FILE")]
+    pub from: Option<PathBuf>,
     /// Print the summary as JSON instead of text.
     #[arg(long)]
     pub json: bool,

@@ -161,3 +161,105 @@ fn a_plan_finds_its_own_cell_and_says_which_one_it_needs() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--cell"));
 }
+
+/// `plan --from`: the default cell with joint '1' moved 20 mm along its plate and joint '31'
+/// removed, planned from the plan before the edit. Each robot keeps its joints (the split is
+/// the earlier plan's), '1' is placed anew and '31' reported gone; the plan is checked as
+/// every plan is (it decodes for the edited cell, passes `check_plan`, every joint once, no
+/// violation predicted), and the plan cache is not used. A file that is no plan, and `--from`
+/// with `--paths-only`, are refused with exit 2 and nothing written.
+#[test]
+fn a_plan_from_the_plan_before_an_edit_keeps_each_robots_joints_and_places_the_moved_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cells/default");
+    let cell_dir = dir.path().join("cell");
+    std::fs::create_dir(&cell_dir).unwrap();
+    for f in ["cell.toml", "irb2400.urdf", "workpiece.stl", "joints.csv"] {
+        std::fs::copy(src.join(f), cell_dir.join(f)).unwrap();
+    }
+    let before = dir.path().join("before.json");
+    ok(&Command::new(BIN)
+        .arg("plan")
+        .arg(&cell_dir)
+        .arg("--out")
+        .arg(&before)
+        .arg("--cache")
+        .arg(&cache)
+        .output()
+        .unwrap());
+    let old = Plan::decode(&std::fs::read(&before).unwrap(), &Cell::load(&cell_dir).unwrap().hash)
+        .unwrap();
+    let joints = std::fs::read_to_string(cell_dir.join("joints.csv")).unwrap();
+    let moved = joints.lines().find(|l| l.starts_with("1,")).unwrap().to_string();
+    assert!(moved.starts_with("1,-335.00,"), "{moved}");
+    let edited: String = joints
+        .lines()
+        .filter(|l| !l.starts_with("31,"))
+        .map(|l| if l == moved { l.replacen("1,-335.00,", "1,-315.00,", 1) } else { l.into() })
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(cell_dir.join("joints.csv"), edited).unwrap();
+    let cell = Cell::load(&cell_dir).unwrap();
+    let out = dir.path().join("after.json");
+    let o = Command::new(BIN)
+        .arg("plan")
+        .arg(&cell_dir)
+        .arg("--from")
+        .arg(&before)
+        .arg("--json")
+        .arg("--out")
+        .arg(&out)
+        .arg("--cache")
+        .arg(&cache)
+        .output()
+        .unwrap();
+    ok(&o);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["plan_cache"], "not used", "{v}");
+    assert_eq!(v["from"]["kept"], cell.joints.len() - 1, "{v}");
+    assert_eq!(v["from"]["placed"], serde_json::json!(["1"]), "{v}");
+    assert_eq!(v["from"]["gone"], serde_json::json!(["31"]), "{v}");
+    assert_eq!(v["violations"], 0, "{v}");
+    let new = Plan::decode(&std::fs::read(&out).unwrap(), &cell.hash).unwrap();
+    weldcell_safety::check_plan(&cell, &new).unwrap();
+    let mut all: Vec<&str> =
+        new.robots.iter().flat_map(|r| r.tasks.iter().map(|t| t.joint.as_str())).collect();
+    all.sort();
+    let mut want: Vec<&str> = cell.joints.iter().map(|j| j.id.as_str()).collect();
+    want.sort();
+    assert_eq!(all, want, "every joint once");
+    for (a, b) in old.robots.iter().zip(&new.robots) {
+        let set = |r: &weldcell_proto::RobotPlan| {
+            let mut s: Vec<String> =
+                r.tasks.iter().map(|t| t.joint.clone()).filter(|j| j != "1" && j != "31").collect();
+            s.sort();
+            s
+        };
+        assert_eq!(set(a), set(b), "{} keeps its joints", a.robot);
+    }
+
+    // Refused: no plan, and --from with --paths-only.
+    let junk = dir.path().join("junk.json");
+    std::fs::write(&junk, "not a plan").unwrap();
+    let out2 = dir.path().join("never.json");
+    for extra in [vec![], vec!["--paths-only"]] {
+        let from = if extra.is_empty() { &junk } else { &before };
+        let o = Command::new(BIN)
+            .arg("plan")
+            .arg(&cell_dir)
+            .arg("--from")
+            .arg(from)
+            .args(&extra)
+            .arg("--out")
+            .arg(&out2)
+            .arg("--cache")
+            .arg(&cache)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(if extra.is_empty() { "junk.json" } else { "--paths-only" }), "{err}");
+        assert!(!out2.exists(), "nothing written");
+    }
+}

@@ -1,11 +1,11 @@
 //! `weldcell check`, `plan` and `export`: the cell and its plan, offline.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
 use weldcell_model::Cell;
-use weldcell_planner::cellplan::{PlanParams, plan_file, summary};
+use weldcell_planner::cellplan::{PlanParams, Prior, plan_file, summary};
 use weldcell_planner::costs::CostParams;
 
 use super::{load, load_with_plan, refuse_fault};
@@ -30,6 +30,7 @@ pub fn plan(a: PlanArgs) -> Outcome {
         out,
         time_model,
         cost_model,
+        from,
         json,
         cache,
         fault,
@@ -41,6 +42,18 @@ pub fn plan(a: PlanArgs) -> Outcome {
         tracing::warn!("[plan] fault injected: crashing before answering");
         std::process::abort();
     }
+    if from.is_some() && paths_only {
+        return Err(crate::exit::bad("--from plans the cell; --paths-only plans no sequence"));
+    }
+    if from.is_some() && matches!(time_model, crate::cli::TimeModelArg::Paper) {
+        return Err(crate::exit::bad(
+            "--from checks its plan under the coordinator's core, which needs --time-model limits",
+        ));
+    }
+    let prior = match &from {
+        Some(f) => Some((f.clone(), read_prior(f)?)),
+        None => None,
+    };
     let c = load(cell)?;
     let mut p = weldcell_planner::costs::CostParams::default();
     p.aco.seed = seed;
@@ -49,7 +62,7 @@ pub fn plan(a: PlanArgs) -> Outcome {
     p.mode = cost_model.into();
     if !paths_only {
         let dir = cache.unwrap_or_else(weldcell_planner::costs::default_cache_dir);
-        return plan_cell(&c, &p, seed, &dir, &out, json);
+        return plan_cell(&c, &p, seed, &dir, &out, json, prior.as_ref());
     }
     let s = weldcell_planner::report::paths_only(&c, &p, export.as_deref()).bad_input()?;
     print!("{s}");
@@ -106,6 +119,7 @@ fn plan_cell(
     cache: &Path,
     out: &Path,
     json: bool,
+    from: Option<&(PathBuf, Prior)>,
 ) -> Outcome {
     let t0 = Instant::now();
     tracing::info!(
@@ -115,7 +129,9 @@ fn plan_cell(
     );
     let pp =
         PlanParams { pso: weldcell_planner::tsp::Params { seed, ..PlanParams::default().pso } };
-    let cached = crate::plan_cache::file(cell, p, &pp, cache);
+    // A plan from an earlier one depends on that one: the plan cache, keyed by the cell, is
+    // neither read nor written for it.
+    let cached = if from.is_some() { None } else { crate::plan_cache::file(cell, p, &pp, cache) };
     if let Some((f, (entry, plan))) =
         cached.as_deref().and_then(|f| crate::plan_cache::read(f, cell).map(|x| (f, x)))
     {
@@ -154,8 +170,25 @@ fn plan_cell(
         cache.display()
     );
     let t1 = Instant::now();
-    let cp =
-        weldcell_planner::cellplan::plan_lazily(cell, &mut engine, &mut costs, &pp).bad_input()?;
+    let (cp, from_report) = match from {
+        Some((path, prior)) => {
+            match weldcell_planner::cellplan::plan_from(cell, &mut engine, &mut costs, prior) {
+                Ok((cp, r)) => (cp, Some((path, r))),
+                Err(e) => {
+                    tracing::warn!("no safe plan from {}: {e}; planning in full", path.display());
+                    let cp =
+                        weldcell_planner::cellplan::plan_lazily(cell, &mut engine, &mut costs, &pp)
+                            .bad_input()?;
+                    (cp, None)
+                }
+            }
+        }
+        None => (
+            weldcell_planner::cellplan::plan_lazily(cell, &mut engine, &mut costs, &pp)
+                .bad_input()?,
+            None,
+        ),
+    };
     let sequencing_s = t1.elapsed().as_secs_f64();
     if let Err(e) = engine.save() {
         tracing::warn!("could not write the move store in {}: {e}", cache.display());
@@ -171,7 +204,18 @@ fn plan_cell(
     }
     file.write_atomic(out)?;
     let secs = t0.elapsed().as_secs_f64();
-    let text = summary(cell, &cp);
+    let mut text = summary(cell, &cp);
+    if let Some((path, r)) = &from_report {
+        text.push_str(&format!(
+            "from {}: {} joints kept with their robot and in their order, {} placed anew{}, {} no longer in the cell{}\n",
+            path.display(),
+            r.kept,
+            r.placed.len(),
+            if r.placed.is_empty() { String::new() } else { format!(" ({})", r.placed.join(", ")) },
+            r.gone.len(),
+            if r.gone.is_empty() { String::new() } else { format!(" ({})", r.gone.join(", ")) },
+        ));
+    }
     {
         let tours: Vec<serde_json::Value> = cp
             .tours
@@ -214,7 +258,13 @@ fn plan_cell(
             "moves_on_demand": timing.planned + timing.reused - first.planned - first.reused,
             "sequencing_s": sequencing_s,
             "peak_rss_mb": peak_rss_mb(),
-            "plan_cache": "miss",
+            "plan_cache": if from.is_some() { "not used" } else { "miss" },
+            "from": from_report.as_ref().map(|(path, r)| serde_json::json!({
+                "plan": path.display().to_string(),
+                "kept": r.kept,
+                "placed": r.placed,
+                "gone": r.gone,
+            })),
         });
         if let Some(f) = &cached {
             let plan = String::from_utf8_lossy(&file.encode()).into_owned();
@@ -230,6 +280,35 @@ fn plan_cell(
         println!("plan written to {} in {secs:.2} s", out.display());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Each robot's joints in order, by id, from the plan file at `path` (a plan of an earlier
+/// version of the cell: its hash is not the cell's now, and is not checked).
+fn read_prior(path: &Path) -> Result<Prior, Failure> {
+    let bad = |what: String| crate::exit::bad(format!("{}: {what}", path.display()));
+    let bytes = std::fs::read(path).map_err(|e| bad(format!("cannot read the plan: {e}")))?;
+    let v: serde_json::Value =
+        serde_json::from_slice(&bytes).map_err(|e| bad(format!("not a plan file: {e}")))?;
+    let robots = v["robots"].as_array().ok_or_else(|| bad("not a plan file: no robots".into()))?;
+    let mut orders = Vec::new();
+    let mut weld_q = std::collections::HashMap::new();
+    for (i, r) in robots.iter().enumerate() {
+        let id = r["robot"].as_str().ok_or_else(|| bad(format!("robots[{i}]: no robot id")))?;
+        let tasks = r["tasks"].as_array().ok_or_else(|| bad(format!("robots[{i}]: no tasks")))?;
+        let mut joints = Vec::with_capacity(tasks.len());
+        for (k, t) in tasks.iter().enumerate() {
+            let j = t["joint"]
+                .as_str()
+                .ok_or_else(|| bad(format!("robots[{i}].tasks[{k}]: no joint id")))?;
+            let q: Option<[f64; 6]> = serde_json::from_value(t["weld_q"].clone()).ok();
+            if let Some(q) = q.filter(|q| q.iter().all(|x| x.is_finite())) {
+                weld_q.insert(j.to_string(), q);
+            }
+            joints.push(j.to_string());
+        }
+        orders.push((id.to_string(), joints));
+    }
+    Ok(Prior { orders, weld_q })
 }
 
 /// The absolute path of `cell`'s `cell.toml`, when it was read from disk (the plan records it).

@@ -326,6 +326,19 @@ fn checked(cell: &Cell, costs: &CostModel, orders: &[Vec<usize>]) -> Result<Cell
     Ok(cp)
 }
 
+/// [`checked`], its failure in words: for a plan from an earlier one (`warm`).
+pub(super) fn check(
+    cell: &Cell,
+    costs: &CostModel,
+    orders: &[Vec<usize>],
+) -> Result<CellPlan, String> {
+    checked(cell, costs, orders).map_err(|e| match e {
+        Failed::Simulated(p, _) if p.deadlock => "deadlock".to_string(),
+        Failed::Simulated(p, _) => format!("{} violations", p.violations),
+        Failed::NoOrder(why) => why,
+    })
+}
+
 /// Rounds of [`rebalance`] at most, and joint moves simulated per round.
 const REBALANCE_ROUNDS: usize = 12;
 const REBALANCE_TRIES: usize = 6;

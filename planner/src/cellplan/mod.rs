@@ -47,6 +47,7 @@ mod many;
 pub(crate) use many::sweep;
 mod output;
 mod sequencing;
+mod warm;
 
 use weldcell_model::Cell;
 use weldcell_proto::plan::TimeModel;
@@ -59,6 +60,7 @@ use sequencing::{DEADLOCK, coordinate, quick, score, sequence};
 pub use lazy::{LAZY_ROUNDS, SPLIT_ROUNDS, plan_lazily};
 pub use many::{MAX_PLANNED_ROBOTS, planned_gates};
 pub use output::{plan_file, summary};
+pub use warm::{FromPrior, Prior, plan_from};
 
 /// Why a cell cannot be planned.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -521,8 +523,7 @@ pub(super) fn check_two(
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
     for (_, mut cp, reactive) in ranked.into_iter().take(GATED_TRIES) {
         let ungated = cp.clone();
-        if let Some(c) = crate::coordination::coordinate(cell, &plan_file(cell, costs, &cp))
-        {
+        if let Some(c) = crate::coordination::coordinate(cell, &plan_file(cell, costs, &cp)) {
             cp.gates = c.gates;
             cp.coordination = Some((c.blocked_share, c.cell_time));
         }
@@ -539,8 +540,7 @@ pub(super) fn check_two(
             ok = true;
         }
         cp.cell_time = pred.cell_time;
-        cp.balanced =
-            (pred.finish[0] - pred.finish[1]).abs() < cell.process.balance_tolerance;
+        cp.balanced = (pred.finish[0] - pred.finish[1]).abs() < cell.process.balance_tolerance;
         cp.waits_modelled = true;
         cp.prediction = Some(pred);
         if ok {
@@ -560,8 +560,7 @@ fn unsimulated_two(
     orders: &[Vec<usize>; 2],
 ) -> (CellPlan, Option<Walk>) {
     let rcs = [&costs.robots[0], &costs.robots[1]];
-    let tours: Vec<RobotTour> =
-        (0..2).map(|r| tour_stats(cell, rcs[r], r, &orders[r])).collect();
+    let tours: Vec<RobotTour> = (0..2).map(|r| tour_stats(cell, rcs[r], r, &orders[r])).collect();
     let w = walk(conf, [&orders[0], &orders[1]]);
     let cp = CellPlan {
         cell_time: tours.iter().map(|t| t.time).fold(0.0, f64::max),
