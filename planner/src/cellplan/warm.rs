@@ -48,7 +48,10 @@ pub struct FromPrior {
 }
 
 /// Plans `cell` on `model` (which `engine` built and extends) from `prior` (see the module
-/// doc): the safe plan of the two candidates with the shorter simulated cell time.
+/// doc): of the two candidates, the plan the full search's check would take (two robots:
+/// ranked by the simulated cell time under the core's reactive rules, the first safe one, with
+/// the coordination diagram's gates where they help; three and more: the faster safe one with
+/// its zones' gates).
 pub fn plan_from(
     cell: &Cell,
     engine: &mut CostEngine<'_>,
@@ -82,6 +85,11 @@ pub fn plan_from(
         }
         engine.extend(model, &missing).map_err(|e| PlanError::Costs(e.to_string()))?;
     }
+    if cands.is_empty() {
+        return Err(PlanError::Costs(format!(
+            "the moves of the orders from the earlier plan are not all planned after {ROUNDS} rounds"
+        )));
+    }
     let tries = cands.len();
     let best = if n == 2 {
         let conf = Conflicts::new(cell, model, [0, 1]);
@@ -95,7 +103,7 @@ pub fn plan_from(
                 Ok(cp)
             }
             None => Err(last.and_then(|c| c.prediction).map_or(
-                "no candidate with every move known".into(),
+                "deadlock (in the conflict walk)".into(),
                 |p| {
                     if p.deadlock {
                         "deadlock".to_string()
@@ -107,7 +115,7 @@ pub fn plan_from(
         }
     } else {
         let mut best: Option<CellPlan> = None;
-        let mut why = "no candidate with every move known".to_string();
+        let mut why = String::new();
         for c in &cands {
             match super::many::check(cell, model, c) {
                 Ok(cp) if best.as_ref().is_none_or(|b| cp.cell_time < b.cell_time) => {
@@ -117,7 +125,7 @@ pub fn plan_from(
                 Err(e) => why = e,
             }
         }
-        best.ok_or(why)
+        best.map(|cp| CellPlan { simulated: tries, ..cp }).ok_or(why)
     };
     match best {
         Ok(cp) => Ok((cp, report)),
