@@ -209,7 +209,7 @@ pub(super) fn allocate(cell: &Cell, costs: &CostModel) -> Result<Vec<Vec<usize>>
 }
 
 /// One candidate's plan before simulation.
-fn unsimulated(cell: &Cell, costs: &CostModel, orders: &[Vec<usize>]) -> CellPlan {
+pub(super) fn unsimulated(cell: &Cell, costs: &CostModel, orders: &[Vec<usize>]) -> CellPlan {
     let tours: Vec<RobotTour> =
         orders.iter().enumerate().map(|(r, o)| tour_stats(cell, &costs.robots[r], r, o)).collect();
     let times: Vec<f64> = tours.iter().map(|t| t.time).collect();

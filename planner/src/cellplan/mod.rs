@@ -225,17 +225,7 @@ fn split(cell: &Cell, costs: &CostModel, conf: &Conflicts) -> Result<Vec<Vec<usi
     let can = |r: usize, j: usize| rcs[r].edge(Node::Home, Node::Joint(j)).is_some();
     for j in 0..cell.joints.len() {
         if !(can(0, j) || can(1, j)) {
-            let r = (0..2).find(|&r| cell.reach[j][r].is_ok()).unwrap_or(0);
-            let reason = rcs[r]
-                .infeasible
-                .iter()
-                .find(|e| e.to == Node::Joint(j))
-                .map_or("not reachable".to_string(), |e| e.reason.clone());
-            return Err(PlanError::Disconnected {
-                joint: cell.joints[j].id.clone(),
-                robot: cell.robots[r].id.clone(),
-                reason,
-            });
+            return Err(disconnected(cell, costs, j));
         }
     }
     // Initial split by pose group: a shared joint's group goes to the robot nearer (in time
@@ -326,6 +316,22 @@ fn split(cell: &Cell, costs: &CostModel, conf: &Conflicts) -> Result<Vec<Vec<usi
         }
     }
     Ok(variants)
+}
+
+/// Joint `j`, which no robot has a move from home to: the first robot that reaches it and why
+/// no move connects it.
+fn disconnected(cell: &Cell, costs: &CostModel, j: usize) -> PlanError {
+    let r = (0..costs.robots.len()).find(|&r| cell.reach[j][r].is_ok()).unwrap_or(0);
+    let reason = costs.robots[r]
+        .infeasible
+        .iter()
+        .find(|e| e.to == Node::Joint(j))
+        .map_or("not reachable".to_string(), |e| e.reason.clone());
+    PlanError::Disconnected {
+        joint: cell.joints[j].id.clone(),
+        robot: cell.robots[r].id.clone(),
+        reason,
+    }
 }
 
 /// The walk of two robots' orders through `conf`, if every move of them is in it.
@@ -559,22 +565,9 @@ fn unsimulated_two(
     conf: &Conflicts,
     orders: &[Vec<usize>; 2],
 ) -> (CellPlan, Option<Walk>) {
-    let rcs = [&costs.robots[0], &costs.robots[1]];
-    let tours: Vec<RobotTour> = (0..2).map(|r| tour_stats(cell, rcs[r], r, &orders[r])).collect();
+    let mut cp = many::unsimulated(cell, costs, orders);
     let w = walk(conf, [&orders[0], &orders[1]]);
-    let cp = CellPlan {
-        cell_time: tours.iter().map(|t| t.time).fold(0.0, f64::max),
-        balanced: (tours[0].time - tours[1].time).abs() < cell.process.balance_tolerance,
-        tours,
-        waits_modelled: false,
-        prediction: None,
-        note: None,
-        gates: Vec::new(),
-        coordination: None,
-        estimate: w.map(|w| (w.cell_time(), w.waits)),
-        conflicts: (0, 0, 0),
-        simulated: 0,
-    };
+    cp.estimate = w.map(|w| (w.cell_time(), w.waits));
     (cp, w)
 }
 

@@ -195,17 +195,7 @@ fn seed(
             }
         }
         let Some((_, _, r, pos)) = best else {
-            let r = (0..n).find(|&r| cell.reach[j][r].is_ok()).unwrap_or(0);
-            let reason = model.robots[r]
-                .infeasible
-                .iter()
-                .find(|e| e.to == Node::Joint(j))
-                .map_or("not reachable".to_string(), |e| e.reason.clone());
-            return Err(PlanError::Disconnected {
-                joint: cell.joints[j].id.clone(),
-                robot: cell.robots[r].id.clone(),
-                reason,
-            });
+            return Err(super::disconnected(cell, model, j));
         };
         orders[r].insert(pos, j);
         report.placed.push(cell.joints[j].id.clone());
