@@ -60,7 +60,9 @@ impl Ik {
     ) -> Vec<Joints> {
         match self {
             Ik::Opw(o) => o.solutions_within(flange, limits, reference),
-            Ik::Numeric(n) => solutions_near(n.inverse(flange, Some(reference)), limits, reference),
+            Ik::Numeric(n) => {
+                solutions_near(&n.inverse(flange, Some(reference)), limits, reference)
+            }
         }
     }
 
@@ -76,7 +78,7 @@ impl Ik {
             Ik::Opw(o) => o.solutions_within(flange, limits, reference).into_iter().next(),
             Ik::Numeric(n) => n
                 .solve(flange, reference)
-                .and_then(|q| solutions_near(vec![q], limits, reference).into_iter().next())
+                .and_then(|q| solutions_near(&[q], limits, reference).into_iter().next())
                 .or_else(|| self.solutions_within(flange, limits, reference).into_iter().next()),
         }
     }
@@ -184,7 +186,9 @@ impl NumericIk {
     /// One solution from `start`, each joint wrapped to (−π, π], if the solver converges.
     pub fn solve(&self, flange: &Isometry3<f64>, start: &Joints) -> Option<Joints> {
         let mut q = *start;
-        let mut e = self.error(flange, &q);
+        let (mut e, mut p) = self.error(flange, &q);
+        // The Jacobian of the configuration the solver stands at (a refused step keeps it).
+        let mut j = self.jacobian(&q, &p);
         let mut lambda = 1e-3;
         for _ in 0..MAX_ITERATIONS {
             if e.fixed_rows::<3>(0).norm() < NUMERIC_TOLERANCE
@@ -192,7 +196,6 @@ impl NumericIk {
             {
                 return Some(std::array::from_fn(|i| wrap(q[i])));
             }
-            let j = self.jacobian(&q);
             let a = j * j.transpose() + Matrix6::identity() * (lambda * lambda);
             let y = a.cholesky().map(|c| c.solve(&e))?;
             let mut dq = j.transpose() * y;
@@ -201,9 +204,10 @@ impl NumericIk {
                 dq *= MAX_STEP / big;
             }
             let next: Joints = std::array::from_fn(|i| q[i] + dq[i]);
-            let ne = self.error(flange, &next);
+            let (ne, np) = self.error(flange, &next);
             if ne.norm() < e.norm() {
-                (q, e) = (next, ne);
+                (q, e, p) = (next, ne, np);
+                j = self.jacobian(&q, &p);
                 lambda = (lambda * 0.5).max(1e-9);
             } else {
                 lambda *= 10.0;
@@ -215,19 +219,20 @@ impl NumericIk {
         None
     }
 
-    /// Position and rotation error (base frame) of the flange at `q` from `target`.
-    fn error(&self, target: &Isometry3<f64>, q: &Joints) -> Vector6<f64> {
+    /// Position and rotation error (base frame) of the flange at `q` from `target`, and the
+    /// flange's position there.
+    fn error(&self, target: &Isometry3<f64>, q: &Joints) -> (Vector6<f64>, Vector3<f64>) {
         let f = self.chain.flange(q);
         let dp = target.translation.vector - f.translation.vector;
         let dr: UnitQuaternion<f64> = target.rotation * f.rotation.inverse();
         let w = dr.scaled_axis();
-        Vector6::new(dp.x, dp.y, dp.z, w.x, w.y, w.z)
+        (Vector6::new(dp.x, dp.y, dp.z, w.x, w.y, w.z), f.translation.vector)
     }
 
-    /// The geometric Jacobian of the flange at `q` (base frame; rows position then rotation).
-    fn jacobian(&self, q: &Joints) -> Matrix6<f64> {
+    /// The geometric Jacobian of the flange at `q`, the flange at `p` (base frame; rows
+    /// position then rotation).
+    fn jacobian(&self, q: &Joints, p: &Vector3<f64>) -> Matrix6<f64> {
         let frames = joint_frames(&self.chain, q);
-        let p = self.chain.flange(q).translation.vector;
         let mut j = Matrix6::zeros();
         for (i, (f, axis)) in frames.iter().zip(joint_axes(&self.chain)).enumerate().take(DOF) {
             let z = f.rotation * axis;

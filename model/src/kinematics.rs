@@ -483,7 +483,7 @@ impl Opw {
         limits: &[JointLimit; DOF],
         reference: &Joints,
     ) -> Vec<Joints> {
-        solutions_near(self.inverse(flange), limits, reference)
+        solutions_near(&self.inverse(flange), limits, reference)
     }
 }
 
@@ -491,12 +491,12 @@ impl Opw {
 /// representative nearest `reference`, distinct, sorted by distance to `reference` (max over
 /// joints of |Δq| / speed, i.e. the time a synchronous move would take).
 pub fn solutions_near(
-    raw: Vec<Joints>,
+    raw: &[Joints],
     limits: &[JointLimit; DOF],
     reference: &Joints,
 ) -> Vec<Joints> {
     let mut sols: Vec<(f64, Joints)> = Vec::new();
-    for q in raw {
+    for &q in raw {
         let mut cand = q;
         let mut ok = true;
         for i in 0..DOF {

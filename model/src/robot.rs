@@ -387,7 +387,7 @@ impl Robot {
             let flange = self.base.inverse() * target * self.tool.tcp.inverse();
             let raw = self.ik.inverse(&flange);
             any_solution |= !raw.is_empty();
-            let sols = solutions_near(raw.clone(), &self.chain.limits, reference);
+            let sols = solutions_near(&raw, &self.chain.limits, reference);
             if sols.is_empty() {
                 for q in &raw {
                     for (i, l) in self.chain.limits.iter().enumerate() {
