@@ -109,6 +109,17 @@ pub struct RobotPlan {
     pub lead_in: u32,
 }
 
+impl RobotPlan {
+    /// The lead-in of the part's first move, if it has one that fits it: [`RobotPlan::lead_in`]
+    /// when it is 2 or more and at most the first move's configurations (its first task's air
+    /// move, or its move home if it has no task).
+    pub fn first_lead_in(&self) -> Option<usize> {
+        let lead = self.lead_in as usize;
+        let first = self.tasks.first().map_or(self.end.len(), |t| t.path.len());
+        (lead >= 2 && first >= lead).then_some(lead)
+    }
+}
+
 fn is_zero(v: &u32) -> bool {
     *v == 0
 }

@@ -197,10 +197,11 @@ fn check_air_clearance(
     use weldcell_model::clearance::{WorkpieceParts, robot_workpiece};
     let robot = &cell.robots[r];
     let d_ws = cell.process.d_ws;
-    let lead = rp.lead_in as usize;
+    let lead = rp.first_lead_in();
     // The first of a move's configurations that is reported in the air.
-    let from = |first_move: bool, len: usize| {
-        if first_move && lead >= 2 && len >= lead { lead - 1 } else { 0 }
+    let from = |first_move: bool| match lead {
+        Some(lead) if first_move => lead - 1,
+        _ => 0,
     };
     let judge = |qs: &[weldcell_proto::Waypoint], skip: usize, at: &dyn Fn(usize) -> String| {
         for (w, p) in qs.iter().enumerate().skip(skip) {
@@ -223,10 +224,10 @@ fn check_air_clearance(
     };
     for (k, t) in rp.tasks.iter().enumerate() {
         let at = |w: usize| format!("task {k} (joint '{}'), waypoint {w}", t.joint);
-        judge(&t.path, from(k == 0, t.path.len()), &at)?;
+        judge(&t.path, from(k == 0), &at)?;
     }
     let at = |w: usize| format!("end, waypoint {w}");
-    judge(&rp.end, from(rp.tasks.is_empty(), rp.end.len()), &at)
+    judge(&rp.end, from(rp.tasks.is_empty()), &at)
 }
 
 /// A part's `lead_in` (see [`weldcell_proto::RobotPlan::lead_in`]): at least two and at most

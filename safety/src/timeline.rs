@@ -138,9 +138,9 @@ pub fn pieces(cell: &Cell, r: usize, rp: &RobotPlan, tm: TimeModel) -> Vec<Piece
     let mut out = Vec::new();
     // A replan's way back out of a joint (`lead_in`): the first move's leading configurations,
     // a piece at the joint of its own.
-    let lead = rp.lead_in as usize;
+    let lead = rp.first_lead_in();
     let first_move = |qs: Vec<Joints>, out: &mut Vec<Piece>| {
-        if lead >= 2 && qs.len() >= lead {
+        if let Some(lead) = lead {
             out.push(path(cell, r, qs[..lead].to_vec(), MotionState::AtJoint, tm));
             if qs.len() > lead {
                 out.push(path(cell, r, qs[lead - 1..].to_vec(), MotionState::Moving, tm));
@@ -154,7 +154,7 @@ pub fn pieces(cell: &Cell, r: usize, rp: &RobotPlan, tm: TimeModel) -> Vec<Piece
         if t.reversal_before {
             // Before a lead-in the robot stands on a joint's approach line, its torch at the
             // part: the dwell there is at the joint, as the lead-in that follows it is.
-            let at_joint = k == 0 && lead >= 2 && t.path.len() >= lead;
+            let at_joint = k == 0 && lead.is_some();
             out.push(Piece::Dwell {
                 q: first,
                 secs: p.reversal_time,

@@ -49,10 +49,10 @@ pub(super) fn locate(
     progress: f64,
 ) -> (Place, f64, Option<Piece>) {
     let mut places = Vec::new();
-    let lead = rp.lead_in as usize;
+    let lead = rp.first_lead_in();
     // The first move's places: its lead-in (if any), then the rest of it as `then`.
     let first_move = |len: usize, then: Place, places: &mut Vec<Place>| {
-        if lead >= 2 && len >= lead {
+        if let Some(lead) = lead {
             places.push(Place::LeadIn);
             if len > lead {
                 places.push(then);
@@ -174,10 +174,10 @@ pub(super) fn lead(
         };
         Ok(Lead { path: line, node, first, place, at_joint })
     };
-    let lead_n = rp.lead_in as usize;
     match place {
         // The reversal dwell before a lead-in: standing at its start, on the approach line.
-        Place::Reversal(0) if lead_n >= 2 && rp.tasks[0].path.len() >= lead_n => {
+        Place::Reversal(0) if rp.first_lead_in().is_some() => {
+            let lead_n = rp.lead_in as usize;
             leaving(rp.tasks[0].path[1..lead_n].iter().map(|w| w.q).collect())
         }
         Place::Reversal(k) => {
