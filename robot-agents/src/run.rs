@@ -327,7 +327,11 @@ pub fn run(cell: &Cell, plan: &Plan, args: &AgentArgs) -> Result<AgentReport, Ag
             (line.last().map_or(part.start, |p| p.at(p.duration())), MotionState::Done)
         };
         if let Some(tr) = trace.as_mut() {
-            tr.write(true_clock(), &q, state, welds)?;
+            // Stamped with the true time the pose was computed for (this tick's clock
+            // reading), not a later reading: work in the tick after it (a plan parsed, leases
+            // read) would otherwise shift the stamp, and a dwell measured from the stamps
+            // would come out shorter than the time the torch stood.
+            tr.write(now_true, &q, state, welds)?;
         }
         if let Some(f) = &state_file {
             f.write(&ArmState { piece, in_piece, done, welds, q })?;
