@@ -98,10 +98,34 @@ impl Diagram {
                 speed[k].push(held);
             }
         }
+        // How far each robot's capsules move along its samples: `travel[k][i]` is the sum,
+        // over the steps before sample `i`, of the largest move of a capsule's axis end in
+        // that step. Every point of a capsule's axis is a convex combination of its ends, so
+        // it moves no farther than the farther end; the robots' clearance therefore changes
+        // by at most `|travel[0][i] − travel[0][i']| + |travel[1][j] − travel[1][j']|`
+        // between two states (triangle inequality along the samples). Tighter than the speed
+        // bound times the time (the core's held speed estimate stays up while a robot stands
+        // or welds), and exact on the samples the diagram judges.
+        let travel: [Vec<f64>; 2] = std::array::from_fn(|k| {
+            let mut acc = 0.0;
+            let mut t = Vec::with_capacity(n[k]);
+            t.push(0.0);
+            for w in posed[k].windows(2) {
+                let step = w[0]
+                    .caps
+                    .iter()
+                    .zip(&w[1].caps)
+                    .map(|(x, y)| (x.a - y.a).norm().max((x.b - y.b).norm()))
+                    .fold(0.0, f64::max);
+                acc += step;
+                t.push(acc);
+            }
+            t
+        });
+        let moved = |k: usize, a: usize, b: usize| (travel[k][a] - travel[k][b]).abs();
         // Exact clearances only where they matter. A clearance changes at most by what both
-        // robots move (capsule points move at most at their speed bound), so the clearance at
-        // a block's centre less (more) the most both robots can move within the block is a
-        // lower (upper) bound for every state of it. Blocks from TOP × TOP states down to
+        // robots move (`travel`), so the clearance at a block's centre less (more) the most
+        // both robots move within the block is a lower (upper) bound for every state of it. Blocks from TOP × TOP states down to
         // BLOCK × BLOCK: a block whose lower bound clears the largest margin it could need is
         // free and stores that bound; any other block is split in four. In a BLOCK × BLOCK
         // block each state is bounded from the centre by its own offset: free where the lower
@@ -143,9 +167,8 @@ impl Diagram {
             let (ic, jc) = ((bi + ie - 1) / 2, (bj + je - 1) / 2);
             let (v0, v1) = (vmax(0, bi, ie), vmax(1, bj, je));
             let dc = pair(ic, jc);
-            let spread = (v0 * (ic - bi).max(ie - 1 - ic) as f64
-                + v1 * (jc - bj).max(je - 1 - jc) as f64)
-                * STEP;
+            let spread = moved(0, ic, bi).max(moved(0, ic, ie - 1))
+                + moved(1, jc, bj).max(moved(1, jc, je - 1));
             let free_at = cfg.margin(v0, v1) + cfg.hysteresis;
             // Checked as stored: rounding to f32 is monotone, so a stored bound in a zone puts
             // the stored exact value there too.
@@ -179,7 +202,7 @@ impl Diagram {
             let reach = cfg.latency.max(cfg.lease) + cfg.stop_time;
             for i in bi..ie {
                 for j in bj..je {
-                    let off = (v0 * i.abs_diff(ic) as f64 + v1 * j.abs_diff(jc) as f64) * STEP;
+                    let off = moved(0, i, ic) + moved(1, j, jc);
                     let (vi, vj) = (speed[0][i], speed[1][j]);
                     let (lo, hi) = (dc - off, dc + off);
                     let free_at = cfg.margin(vi, vj) + cfg.hysteresis;
