@@ -23,7 +23,7 @@
 mod engine;
 pub mod store;
 
-use std::collections::{BTreeSet, HashMap};
+use std::collections::BTreeSet;
 use std::path::PathBuf;
 use std::sync::{Mutex, OnceLock};
 
@@ -104,12 +104,61 @@ pub struct RobotCosts {
     index: OnceLock<Index>,
 }
 
-/// Where each known move is, built on first use (and again if the lists grew).
+/// Where each known move is, built on first use (and again if the lists grew): a dense
+/// table over node pairs (node 0 home, node 1 + j joint j), so that a lookup is an index,
+/// not a hash (the split's local search asks for every pair of its joints, many times).
 #[derive(Clone, Debug, Default)]
 struct Index {
     lens: (usize, usize),
-    edges: HashMap<(Node, Node), usize>,
-    infeasible: HashMap<(Node, Node), usize>,
+    /// Nodes per side of the tables.
+    dim: usize,
+    /// Per (from, to): the index of its move in `edges`, [`NONE`] if none.
+    edges: Vec<u32>,
+    /// Per (from, to): the index in `infeasible`, [`NONE`] if none.
+    infeasible: Vec<u32>,
+}
+
+/// No entry in an [`Index`] table.
+const NONE: u32 = u32::MAX;
+
+impl Index {
+    fn new(edges: &[Edge], infeasible: &[Infeasible]) -> Index {
+        let ends =
+            edges.iter().map(|e| (e.from, e.to)).chain(infeasible.iter().map(|e| (e.from, e.to)));
+        let dim = ends.map(|(a, b)| 1 + node_index(a).max(node_index(b))).max().unwrap_or(0);
+        let table = |pairs: &mut dyn Iterator<Item = (Node, Node)>| {
+            let mut t = vec![NONE; dim * dim];
+            // Of two entries for one pair, the later one (as a map built from the list).
+            for (i, (a, b)) in pairs.enumerate() {
+                t[node_index(a) * dim + node_index(b)] = i as u32;
+            }
+            t
+        };
+        Index {
+            lens: (edges.len(), infeasible.len()),
+            dim,
+            edges: table(&mut edges.iter().map(|e| (e.from, e.to))),
+            infeasible: table(&mut infeasible.iter().map(|e| (e.from, e.to))),
+        }
+    }
+
+    /// The entry of (a, b) in `table` (one of this index's).
+    fn get(&self, table: &[u32], a: Node, b: Node) -> Option<usize> {
+        let (a, b) = (node_index(a), node_index(b));
+        if a >= self.dim || b >= self.dim {
+            return None;
+        }
+        let i = table[a * self.dim + b];
+        (i != NONE).then_some(i as usize)
+    }
+}
+
+/// Node 0 is home, node 1 + j is joint j.
+fn node_index(n: Node) -> usize {
+    match n {
+        Node::Home => 0,
+        Node::Joint(j) => 1 + j,
+    }
 }
 
 impl RobotCosts {
@@ -146,23 +195,14 @@ impl RobotCosts {
     }
 
     fn index(&self) -> Option<&Index> {
-        let ix = self.index.get_or_init(|| Index {
-            lens: (self.edges.len(), self.infeasible.len()),
-            edges: self.edges.iter().enumerate().map(|(i, e)| ((e.from, e.to), i)).collect(),
-            infeasible: self
-                .infeasible
-                .iter()
-                .enumerate()
-                .map(|(i, e)| ((e.from, e.to), i))
-                .collect(),
-        });
+        let ix = self.index.get_or_init(|| Index::new(&self.edges, &self.infeasible));
         (ix.lens == (self.edges.len(), self.infeasible.len())).then_some(ix)
     }
 
     /// The move from `a` to `b`, if planned and feasible.
     pub fn edge(&self, a: Node, b: Node) -> Option<&Edge> {
         match self.index() {
-            Some(ix) => ix.edges.get(&(a, b)).map(|&i| &self.edges[i]),
+            Some(ix) => ix.get(&ix.edges, a, b).map(|i| &self.edges[i]),
             None => self.edges.iter().find(|e| e.from == a && e.to == b),
         }
     }
@@ -170,7 +210,7 @@ impl RobotCosts {
     /// Why the move from `a` to `b` cannot be made, if it was planned and failed.
     pub fn infeasible(&self, a: Node, b: Node) -> Option<&Infeasible> {
         match self.index() {
-            Some(ix) => ix.infeasible.get(&(a, b)).map(|&i| &self.infeasible[i]),
+            Some(ix) => ix.get(&ix.infeasible, a, b).map(|i| &self.infeasible[i]),
             None => self.infeasible.iter().find(|e| e.from == a && e.to == b),
         }
     }
