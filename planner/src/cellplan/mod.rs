@@ -275,13 +275,16 @@ fn split(cell: &Cell, costs: &CostModel, conf: &Conflicts) -> Result<Vec<Vec<usi
     loop {
         let slow = usize::from(t[1] > t[0]);
         let mut best: Option<(f64, usize, [f64; 2])> = None;
-        for j in 0..side.len() {
-            if side[j] != slow || !(can(0, j) && can(1, j)) {
-                continue;
-            }
+        // Each try is independent: judged on the cores, taken in joint order (the first of
+        // equal scores), as one after the other would.
+        let movable: Vec<usize> =
+            (0..side.len()).filter(|&j| side[j] == slow && can(0, j) && can(1, j)).collect();
+        let tries = in_parallel(&movable, |&j| {
             let mut s2 = side.clone();
             s2[j] = 1 - slow;
-            let (m, t2) = eval(&s2);
+            eval(&s2)
+        });
+        for (&j, (m, t2)) in movable.iter().zip(tries) {
             if m < score_now - 1e-9 && best.as_ref().is_none_or(|b| m < b.0) {
                 best = Some((m, j, t2));
             }

@@ -65,8 +65,14 @@ impl Neighbours {
             cand.extend(
                 (0..n).filter(|&j| j != i).map(|j| (c.cost(i, j) + c.cost(j, i), j as u32)),
             );
-            cand.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            list.extend(cand.iter().take(k).map(|&(_, j)| j));
+            // The k smallest first (a total order: the same set and order as a full sort).
+            let by = |a: &(f64, u32), b: &(f64, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+            if k < cand.len() {
+                cand.select_nth_unstable_by(k, by);
+                cand.truncate(k);
+            }
+            cand.sort_by(by);
+            list.extend(cand.iter().map(|&(_, j)| j));
         }
         Neighbours { k, list }
     }
