@@ -283,9 +283,7 @@ impl SpeedBound {
             std::mem::swap(&mut prev, &mut cur);
         }
         let w = (horizon / step).ceil() as usize + 1;
-        let v = (0..n)
-            .map(|i| raw[i.saturating_sub(1)..(i + w).min(n)].iter().copied().fold(0.0, f64::max))
-            .collect();
+        let v = window_max(&raw, w);
         SpeedBound { step, v }
     }
 
@@ -296,9 +294,61 @@ impl SpeedBound {
     }
 }
 
+/// The largest of `raw[i − 1 ..< i + w]` (0 if smaller) for every `i` (`w` ≥ 1): a
+/// sliding-window maximum (both ends only move forward) with the candidates in a deque of
+/// falling values, O(n) rather than O(n·w).
+fn window_max(raw: &[f64], w: usize) -> Vec<f64> {
+    let n = raw.len();
+    let mut v = Vec::with_capacity(n);
+    let mut window = std::collections::VecDeque::new();
+    let mut next = 0;
+    for i in 0..n {
+        let (start, end) = (i.saturating_sub(1), (i + w).min(n));
+        while next < end {
+            while window.back().is_some_and(|&b: &usize| raw[b] <= raw[next]) {
+                window.pop_back();
+            }
+            window.push_back(next);
+            next += 1;
+        }
+        while window.front().is_some_and(|&f| f < start) {
+            window.pop_front();
+        }
+        v.push(window.front().map_or(0.0, |&f| raw[f].max(0.0)));
+    }
+    v
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_window_maximum_is_the_largest_value_of_each_window() {
+        // Against the plain fold over each window, on rising, falling, flat and jagged runs.
+        let mut raw = Vec::new();
+        let mut x = 0.37f64;
+        for i in 0..400 {
+            x = (x * 3.9 * (1.0 - x)).clamp(0.0, 1.0);
+            raw.push(match i / 100 {
+                0 => i as f64,
+                1 => (200 - i) as f64,
+                2 => 5.0,
+                _ => x,
+            });
+        }
+        for w in [1, 2, 3, 7, 51, 500] {
+            let plain: Vec<f64> = (0..raw.len())
+                .map(|i| {
+                    raw[i.saturating_sub(1)..(i + w).min(raw.len())]
+                        .iter()
+                        .copied()
+                        .fold(0.0, f64::max)
+                })
+                .collect();
+            assert_eq!(window_max(&raw, w), plain, "window {w}");
+        }
+    }
 
     #[test]
     fn the_paper_times_a_step_by_tcp_distance_alone_and_the_limits_never_faster() {
