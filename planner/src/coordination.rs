@@ -30,8 +30,10 @@
 use weldcell_model::Cell;
 use weldcell_model::clearance::robot_robot;
 use weldcell_model::robot::PosedRobot;
+use weldcell_safety::Timeline;
 use weldcell_safety::{Config, Gate, MIN_SPEED, SPEED_MEMORY};
-use weldcell_safety::{SpeedBound, Timeline};
+
+use crate::speed_bounds::SpeedBounds;
 
 /// Sampling step of the diagram (s of planned work).
 pub const STEP: f64 = 0.02;
@@ -67,16 +69,32 @@ pub enum Zone {
 impl Diagram {
     /// Builds the diagram of robots `robots` (cell indices) following `lines`.
     pub fn new(cell: &Cell, robots: [usize; 2], lines: [&Timeline; 2]) -> Diagram {
-        Self::build(cell, robots, lines, false)
+        Self::build(cell, robots, lines, false, &SpeedBounds::default())
+    }
+
+    /// [`Diagram::new`], the timelines' speed bounds taken from (and added to) `bounds`.
+    pub fn with_bounds(
+        cell: &Cell,
+        robots: [usize; 2],
+        lines: [&Timeline; 2],
+        bounds: &SpeedBounds,
+    ) -> Diagram {
+        Self::build(cell, robots, lines, false, bounds)
     }
 
     /// The same diagram with every state's clearance computed exactly: the reference that
     /// [`Diagram::new`]'s bounds must match zone for zone (a test checks it).
     pub fn exhaustive(cell: &Cell, robots: [usize; 2], lines: [&Timeline; 2]) -> Diagram {
-        Self::build(cell, robots, lines, true)
+        Self::build(cell, robots, lines, true, &SpeedBounds::default())
     }
 
-    fn build(cell: &Cell, robots: [usize; 2], lines: [&Timeline; 2], exact: bool) -> Diagram {
+    fn build(
+        cell: &Cell,
+        robots: [usize; 2],
+        lines: [&Timeline; 2],
+        exact: bool,
+        bounds: &SpeedBounds,
+    ) -> Diagram {
         let cfg = Config::for_cell(cell);
         let total = [lines[0].total(), lines[1].total()];
         let n = [(total[0] / STEP).ceil() as usize + 1, (total[1] / STEP).ceil() as usize + 1];
@@ -85,7 +103,8 @@ impl Diagram {
         let mut links = Vec::new();
         for k in 0..2 {
             let r = robots[k];
-            let bound = SpeedBound::new(cell, r, lines[k], STEP / 10.0, STEP.max(0.1));
+            // Sampled as the core's (every 2 ms, 0.1 s of look-ahead): the simulation's bound.
+            let bound = bounds.get(cell, r, lines[k]);
             let mut held = 0.0f64;
             for i in 0..n[k] {
                 let p = (i as f64 * STEP).min(total[k]);
@@ -432,6 +451,15 @@ pub fn merge_gates(gates: &mut Vec<Gate>) {
 /// for a progress this one now holds before). `None` when the plan has not two robots, or no
 /// schedule passes its conflicts.
 pub fn coordinate(cell: &Cell, plan: &weldcell_proto::Plan) -> Option<Coordination> {
+    coordinate_with(cell, plan, &SpeedBounds::default())
+}
+
+/// [`coordinate`], the timelines' speed bounds taken from (and added to) `bounds`.
+pub fn coordinate_with(
+    cell: &Cell,
+    plan: &weldcell_proto::Plan,
+    bounds: &SpeedBounds,
+) -> Option<Coordination> {
     if plan.robots.len() != 2 {
         return None;
     }
@@ -445,7 +473,7 @@ pub fn coordinate(cell: &Cell, plan: &weldcell_proto::Plan) -> Option<Coordinati
         Timeline::new(cell, robots[0], &plan.robots[0], plan.time_model),
         Timeline::new(cell, robots[1], &plan.robots[1], plan.time_model),
     ];
-    let d = Diagram::new(cell, robots, [&lines[0], &lines[1]]);
+    let d = Diagram::with_bounds(cell, robots, [&lines[0], &lines[1]], bounds);
     let s = d.schedule()?;
     let cfg = Config::for_cell(cell);
     let ahead = cfg.latency.max(cfg.lease) + cfg.stop_time + STEP;

@@ -29,6 +29,7 @@ pub mod replan;
 pub mod report;
 pub mod search;
 pub mod simulate;
+pub mod speed_bounds;
 pub mod synthetic;
 pub mod tsp;
 pub mod zones;

@@ -24,6 +24,7 @@ use weldcell_safety::Timeline;
 
 use crate::cellplan::{CellPlan, plan_file};
 use crate::costs::CostModel;
+use crate::speed_bounds::SpeedBounds;
 
 /// Simulation step (s, cell time).
 pub const SIM_DT: f64 = 0.01;
@@ -73,10 +74,20 @@ pub struct Clash {
 /// it, so the clearance of the plan's paths to the part is the cost model's, not the
 /// simulation's, and [`Prediction::violations`] counts robot–robot violations.
 pub fn simulate(cell: &Cell, costs: &CostModel, plan: &CellPlan) -> Prediction {
+    simulate_with(cell, costs, plan, &SpeedBounds::default())
+}
+
+/// [`simulate`], the timelines' speed bounds taken from (and added to) `bounds`.
+pub fn simulate_with(
+    cell: &Cell,
+    costs: &CostModel,
+    plan: &CellPlan,
+    bounds: &SpeedBounds,
+) -> Prediction {
     let file = plan_file(cell, costs, plan);
     let robots: Vec<usize> = plan.tours.iter().map(|t| t.robot).collect();
     let cfg = Config { judge_workpiece: false, ..Config::for_cell(cell) };
-    replay(cell, &file, &robots, &plan.gates, cfg, SIM_DT, &mut |_| {})
+    replay_with(cell, &file, &robots, &plan.gates, cfg, SIM_DT, &mut |_| {}, bounds)
 }
 
 /// Simulates plan file `file` with its own gates as [`simulate`] does; a replan's frozen
@@ -114,6 +125,21 @@ pub fn replay(
     dt: f64,
     on_decision: &mut dyn FnMut(Decision),
 ) -> Prediction {
+    replay_with(cell, file, robots, gates, cfg, dt, on_decision, &SpeedBounds::default())
+}
+
+/// [`replay`], the timelines' speed bounds taken from (and added to) `bounds`.
+#[allow(clippy::too_many_arguments)]
+fn replay_with(
+    cell: &Cell,
+    file: &Plan,
+    robots: &[usize],
+    gates: &[Gate],
+    cfg: Config,
+    dt: f64,
+    on_decision: &mut dyn FnMut(Decision),
+    bounds: &SpeedBounds,
+) -> Prediction {
     let n = robots.len();
     let lines: Vec<Timeline> = robots
         .iter()
@@ -122,19 +148,8 @@ pub fn replay(
         .collect();
     let total: Vec<f64> = lines.iter().map(Timeline::total).collect();
     let dwells: Vec<Vec<(f64, f64)>> = lines.iter().map(Timeline::weld_dwells).collect();
-    let bounds: Vec<weldcell_safety::SpeedBound> = robots
-        .iter()
-        .zip(&lines)
-        .map(|(&r, line)| {
-            weldcell_safety::SpeedBound::new(
-                cell,
-                r,
-                line,
-                weldcell_safety::timeline::SPEED_STEP,
-                weldcell_safety::timeline::SPEED_HORIZON,
-            )
-        })
-        .collect();
+    let bounds: Vec<std::sync::Arc<weldcell_safety::SpeedBound>> =
+        robots.iter().zip(&lines).map(|(&r, line)| bounds.get(cell, r, line)).collect();
     // A replan's robots out of the cell: frozen where last seen from the start, never
     // stepped, never waited for (their part is empty).
     let frozen: Vec<Option<&weldcell_proto::plan::FrozenRobot>> = file

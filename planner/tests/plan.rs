@@ -137,6 +137,43 @@ fn the_coordination_diagram_s_bounds_give_the_zones_of_computing_every_state() {
 }
 
 #[test]
+fn speed_bounds_kept_across_checks_are_the_ones_computed_afresh() {
+    use weldcell_planner::coordination::{coordinate, coordinate_with};
+    use weldcell_planner::simulate::{simulate, simulate_with};
+    use weldcell_planner::speed_bounds::SpeedBounds;
+    use weldcell_safety::timeline::{SPEED_HORIZON, SPEED_STEP};
+    use weldcell_safety::{SpeedBound, Timeline};
+    let c = cell();
+    let (costs, p) = planned(CostMode::Lazy, 3);
+    let f = plan_file(c, &costs, &p);
+    let store = SpeedBounds::default();
+    for (k, rp) in f.robots.iter().enumerate() {
+        let r = p.tours[k].robot;
+        let line = Timeline::new(c, r, rp, f.time_model);
+        let fresh = SpeedBound::new(c, r, &line, SPEED_STEP, SPEED_HORIZON);
+        let (a, b) = (store.get(c, r, &line), store.get(c, r, &line.clone()));
+        assert!(std::sync::Arc::ptr_eq(&a, &b), "robot {r}: the same timeline computed twice");
+        let mut t = 0.0;
+        while t <= line.total() {
+            assert_eq!(a.at(t), fresh.at(t), "robot {r} at {t} s");
+            t += 0.0007;
+        }
+    }
+    // The other robot's timeline is another bound.
+    let l0 = Timeline::new(c, p.tours[0].robot, &f.robots[0], f.time_model);
+    let other = store.get(c, p.tours[1].robot, &l0);
+    assert!(!std::sync::Arc::ptr_eq(&other, &store.get(c, p.tours[0].robot, &l0)));
+    // A shared store, used twice, changes neither the diagram's gates nor the simulation.
+    for _ in 0..2 {
+        assert_eq!(
+            coordinate_with(c, &f, &store).map(|x| x.gates),
+            coordinate(c, &f).map(|x| x.gates)
+        );
+        assert_eq!(simulate_with(c, &costs, &p, &store), simulate(c, &costs, &p));
+    }
+}
+
+#[test]
 fn the_plan_is_reproducible_by_seed() {
     for mode in MODES {
         assert_eq!(planned(mode, 5).1, planned(mode, 5).1, "{mode:?}");

@@ -24,7 +24,7 @@ pub const SPEED_STEP: f64 = 0.002;
 pub const SPEED_HORIZON: f64 = 0.1;
 
 /// One piece of a robot's timeline: a dwell in place or a path from rest to rest.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Piece {
     /// Standing at `q` for `secs`: a weld (`weld`) or a reversal pause.
     Dwell {
@@ -196,7 +196,7 @@ pub fn pieces(cell: &Cell, r: usize, rp: &RobotPlan, tm: TimeModel) -> Vec<Piece
 
 /// A robot's part of the plan as a function of planned work time: the one timeline the agent
 /// follows and the planner's simulation predicts with.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Timeline {
     pieces: Vec<Piece>,
     total: f64,

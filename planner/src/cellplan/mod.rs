@@ -54,6 +54,7 @@ use weldcell_proto::plan::TimeModel;
 
 use crate::conflicts::{Conflicts, Walk};
 use crate::costs::{CostModel, Node, RobotCosts};
+use crate::speed_bounds::SpeedBounds;
 use crate::tsp::Params;
 use sequencing::{DEADLOCK, coordinate, quick, score, sequence};
 
@@ -363,6 +364,8 @@ fn plan_split(
     let mut balanced_time: Option<f64> = None;
     let mut simulated = 0usize;
     let unsimulated = |orders: &[Vec<usize>; 2]| unsimulated_two(cell, costs, conf, orders);
+    // The timelines' speed bounds, shared by the variants' threads.
+    let bounds = SpeedBounds::default();
     // One split variant, sequenced and checked: its best safe plan, the last unsafe one, and
     // how many simulations it ran. The variants are independent, so they run on threads of
     // their own (the machine's cores) and are reduced below in their order, exactly as one
@@ -425,7 +428,7 @@ fn plan_split(
                 }
                 continue;
             }
-            let (ok, unsafe_last, sims) = check_two(cell, costs, conf, &cands);
+            let (ok, unsafe_last, sims) = check_two(cell, costs, conf, &cands, &bounds);
             simulated += sims;
             if unsafe_last.is_some() {
                 last = unsafe_last;
@@ -511,6 +514,7 @@ pub(super) fn check_two(
     costs: &CostModel,
     conf: &Conflicts,
     cands: &[[Vec<usize>; 2]],
+    bounds: &SpeedBounds,
 ) -> (Option<CellPlan>, Option<CellPlan>, usize) {
     let mut simulated = 0usize;
     let mut last: Option<CellPlan> = None;
@@ -518,7 +522,7 @@ pub(super) fn check_two(
         .iter()
         .map(|orders| {
             let (cp, estimate) = unsimulated_two(cell, costs, conf, orders);
-            let pred = crate::simulate::simulate(cell, costs, &cp);
+            let pred = crate::simulate::simulate_with(cell, costs, &cp, bounds);
             simulated += 1;
             let ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
             let key = if ok {
@@ -532,11 +536,12 @@ pub(super) fn check_two(
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
     for (_, mut cp, reactive) in ranked.into_iter().take(GATED_TRIES) {
         let ungated = cp.clone();
-        if let Some(c) = crate::coordination::coordinate(cell, &plan_file(cell, costs, &cp)) {
+        let file = plan_file(cell, costs, &cp);
+        if let Some(c) = crate::coordination::coordinate_with(cell, &file, bounds) {
             cp.gates = c.gates;
             cp.coordination = Some((c.blocked_share, c.cell_time));
         }
-        let mut pred = crate::simulate::simulate(cell, costs, &cp);
+        let mut pred = crate::simulate::simulate_with(cell, costs, &cp, bounds);
         simulated += 1;
         let mut ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
         // Gates are an optimisation: where the reactive rules alone are safe and

@@ -83,11 +83,30 @@ struct Coordinated<'a> {
     k: usize,
     conf: &'a Conflicts,
     other: &'a [Segment],
+    /// Walk scores of the tours seen (the swarm meets the same local optima again and
+    /// again; a walk is a pure function of the tour). Cleared when it holds [`SEEN`].
+    seen: std::sync::Mutex<std::collections::HashMap<Vec<u32>, f64>>,
 }
+
+/// Tours whose walk score a [`Coordinated`] keeps at most.
+const SEEN: usize = 1 << 16;
 
 impl Coordinated<'_> {
     fn order(&self, tour: &[u32]) -> Vec<usize> {
         tour[1..].iter().map(|&n| self.joints[n as usize - 1]).collect()
+    }
+
+    /// The walk's score of `tour` against the other robot's segments.
+    fn walk_score(&self, tour: &[u32]) -> f64 {
+        let mut segs = Vec::with_capacity(2 * tour.len() + 1);
+        let w = self.conf.segments(self.k, &self.order(tour), &mut segs).map(|()| {
+            if self.k == 0 {
+                self.conf.walk([&segs, self.other])
+            } else {
+                self.conf.walk([self.other, &segs])
+            }
+        });
+        score(w, self.inner.fitness(tour))
     }
 }
 
@@ -103,15 +122,17 @@ impl Problem for Coordinated<'_> {
     }
 
     fn fitness(&self, tour: &[u32]) -> f64 {
-        let mut segs = Vec::with_capacity(2 * tour.len() + 1);
-        let w = self.conf.segments(self.k, &self.order(tour), &mut segs).map(|()| {
-            if self.k == 0 {
-                self.conf.walk([&segs, self.other])
-            } else {
-                self.conf.walk([self.other, &segs])
+        if let Some(f) = self.seen.lock().ok().and_then(|m| m.get(tour).copied()) {
+            return f;
+        }
+        let f = self.walk_score(tour);
+        if let Ok(mut m) = self.seen.lock() {
+            if m.len() >= SEEN {
+                m.clear();
             }
-        });
-        score(w, self.inner.fitness(tour))
+            m.insert(tour.to_vec(), f);
+        }
+        f
     }
 
     fn scratch(&self) -> Self::Scratch {
@@ -161,6 +182,7 @@ pub(super) fn coordinate(
                 k,
                 conf,
                 other: &other,
+                seen: Default::default(),
             };
             let seed = pso.seed.wrapping_add((round * 2 + k) as u64 * 104_729);
             let out = Algorithm::GcPso.run(&problem, &Params { seed, ..*pso });

@@ -95,7 +95,8 @@ pub fn plan_from(
         let conf = Conflicts::new(cell, model, [0, 1]);
         let two: Vec<[Vec<usize>; 2]> =
             cands.iter().map(|c| [c[0].clone(), c[1].clone()]).collect();
-        let (best, last, simulated) = super::check_two(cell, model, &conf, &two);
+        let (best, last, simulated) =
+            super::check_two(cell, model, &conf, &two, &Default::default());
         match best {
             Some(mut cp) => {
                 cp.simulated = simulated;

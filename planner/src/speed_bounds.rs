@@ -1,0 +1,56 @@
+//! The speed bounds of robots' timelines, computed once per timeline in a planning run.
+//!
+//! The coordination diagram and the simulation both judge a robot at the speed bound of its
+//! timeline ([`SpeedBound`], sampled every [`SPEED_STEP`] with [`SPEED_HORIZON`] of
+//! look-ahead: thousands of posed robots per timeline). The candidates the planner checks
+//! share most of their timelines (a robot's runner-up orders are tried against the other's
+//! one order, a gated candidate is simulated after its diagram), so the bounds are kept here,
+//! by robot and timeline, and shared by the planning threads. A bound is a pure function of
+//! the two: a kept one is the one that would be computed.
+
+use std::collections::HashMap;
+use std::hash::{Hash, Hasher};
+use std::sync::{Arc, Mutex};
+
+use weldcell_model::Cell;
+use weldcell_safety::timeline::{SPEED_HORIZON, SPEED_STEP};
+use weldcell_safety::{SpeedBound, Timeline};
+
+/// Timelines kept at most; past it the store starts again (a store only saves time).
+const KEPT: usize = 512;
+
+/// The speed bounds computed so far, per robot and timeline.
+#[derive(Debug, Default)]
+pub struct SpeedBounds {
+    /// By a hash of (robot, timeline): every (robot, timeline, bound) with that hash.
+    seen: Mutex<HashMap<u64, Vec<(usize, Timeline, Arc<SpeedBound>)>>>,
+}
+
+impl SpeedBounds {
+    /// The speed bound of robot `r` following `line` (computed on first use; two threads
+    /// asking at once both compute the same bound).
+    pub fn get(&self, cell: &Cell, r: usize, line: &Timeline) -> Arc<SpeedBound> {
+        let key = {
+            let mut h = std::collections::hash_map::DefaultHasher::new();
+            r.hash(&mut h);
+            line.total().to_bits().hash(&mut h);
+            h.finish()
+        };
+        let found = |m: &HashMap<u64, Vec<(usize, Timeline, Arc<SpeedBound>)>>| {
+            m.get(&key)?.iter().find(|(s, l, _)| *s == r && l == line).map(|(_, _, b)| b.clone())
+        };
+        if let Some(b) = self.seen.lock().ok().as_ref().and_then(|m| found(m)) {
+            return b;
+        }
+        let b = Arc::new(SpeedBound::new(cell, r, line, SPEED_STEP, SPEED_HORIZON));
+        if let Ok(mut m) = self.seen.lock() {
+            if m.values().map(Vec::len).sum::<usize>() >= KEPT {
+                m.clear();
+            }
+            if found(&m).is_none() {
+                m.entry(key).or_default().push((r, line.clone(), b.clone()));
+            }
+        }
+        b
+    }
+}
