@@ -199,18 +199,11 @@ impl<C: Cost + ?Sized> Search<'_, C> {
             self.s.pos[v as usize] = p as u32;
         }
         if !self.sym {
-            let m = self.t.len();
             self.s.fwd.clear();
             self.s.bwd.clear();
             self.s.fwd.push(0.0);
             self.s.bwd.push(0.0);
-            for p in 0..m - 1 {
-                let (a, b) = (self.t[p], self.t[p + 1]);
-                let f = self.s.fwd[p] + self.arc(a, b);
-                let r = self.s.bwd[p] + self.arc(b, a);
-                self.s.fwd.push(f);
-                self.s.bwd.push(r);
-            }
+            self.prefix_from(0);
         }
     }
 
@@ -291,7 +284,24 @@ impl<C: Cost + ?Sized> Search<'_, C> {
             r -= 1;
         }
         if !self.sym {
-            self.index();
+            // Positions are set above; the path sums up to t[i] did not change.
+            self.prefix_from(i);
+        }
+    }
+
+    /// Recomputes the forward and backward path sums from position `p0` on (those up to
+    /// `p0` kept, at least the first): the same additions in the same order as from the
+    /// start.
+    fn prefix_from(&mut self, p0: usize) {
+        let m = self.t.len();
+        self.s.fwd.truncate(p0 + 1);
+        self.s.bwd.truncate(p0 + 1);
+        for p in p0..m - 1 {
+            let (a, b) = (self.t[p], self.t[p + 1]);
+            let f = self.s.fwd[p] + self.arc(a, b);
+            let r = self.s.bwd[p] + self.arc(b, a);
+            self.s.fwd.push(f);
+            self.s.bwd.push(r);
         }
     }
 
