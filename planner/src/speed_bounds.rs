@@ -16,15 +16,26 @@ use weldcell_model::Cell;
 use weldcell_safety::timeline::{SPEED_HORIZON, SPEED_STEP};
 use weldcell_safety::{SpeedBound, Timeline};
 
-/// Timelines kept at most; past it the store starts again (a store only saves time).
-const KEPT: usize = 512;
+/// Bytes of timelines and bounds kept at most (a default-cell timeline and its bound take
+/// about 0.4 MB, a 120-joint cell's about 3 MB); past it the store starts again (a store only
+/// saves time).
+const KEPT_BYTES: usize = 16 << 20;
+
+/// The bytes a timeline and its bound take in the store.
+fn bytes(line: &Timeline) -> usize {
+    let bound = (line.total() / SPEED_STEP) as usize + 1;
+    8 * bound + std::mem::size_of::<weldcell_model::kinematics::Joints>() * line.samples()
+}
 
 /// The speed bounds computed so far, per robot and timeline.
 #[derive(Debug, Default)]
 pub struct SpeedBounds {
-    /// By a hash of (robot, timeline): every (robot, timeline, bound) with that hash.
-    seen: Mutex<HashMap<u64, Vec<(usize, Timeline, Arc<SpeedBound>)>>>,
+    /// The timelines seen and their bounds.
+    seen: Mutex<Kept>,
 }
+
+/// By a hash of (robot, timeline): every (robot, timeline, bound) with that hash.
+type Kept = HashMap<u64, Vec<(usize, Timeline, Arc<SpeedBound>)>>;
 
 impl SpeedBounds {
     /// The speed bound of robot `r` following `line` (computed on first use; two threads
@@ -36,7 +47,7 @@ impl SpeedBounds {
             line.total().to_bits().hash(&mut h);
             h.finish()
         };
-        let found = |m: &HashMap<u64, Vec<(usize, Timeline, Arc<SpeedBound>)>>| {
+        let found = |m: &Kept| {
             m.get(&key)?.iter().find(|(s, l, _)| *s == r && l == line).map(|(_, _, b)| b.clone())
         };
         if let Some(b) = self.seen.lock().ok().as_ref().and_then(|m| found(m)) {
@@ -44,7 +55,8 @@ impl SpeedBounds {
         }
         let b = Arc::new(SpeedBound::new(cell, r, line, SPEED_STEP, SPEED_HORIZON));
         if let Ok(mut m) = self.seen.lock() {
-            if m.values().map(Vec::len).sum::<usize>() >= KEPT {
+            let kept: usize = m.values().flatten().map(|(_, l, _)| bytes(l)).sum();
+            if kept + bytes(line) > KEPT_BYTES {
                 m.clear();
             }
             if found(&m).is_none() {

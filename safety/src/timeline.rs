@@ -216,6 +216,17 @@ impl Timeline {
         self.total
     }
 
+    /// The joint samples its paths hold (its size in memory, about 56 bytes each).
+    pub fn samples(&self) -> usize {
+        self.pieces
+            .iter()
+            .map(|p| match p {
+                Piece::Dwell { .. } => 1,
+                Piece::Path { q, .. } => q.len(),
+            })
+            .sum()
+    }
+
     /// The weld dwells as intervals of planned work time `[start, end)` (s), in order.
     pub fn weld_dwells(&self) -> Vec<(f64, f64)> {
         let mut t = 0.0;

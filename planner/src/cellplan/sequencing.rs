@@ -84,12 +84,14 @@ struct Coordinated<'a> {
     conf: &'a Conflicts,
     other: &'a [Segment],
     /// Walk scores of the tours seen (the swarm meets the same local optima again and
-    /// again; a walk is a pure function of the tour). Cleared when it holds [`SEEN`].
+    /// again; a walk is a pure function of the tour). Cleared when its tours hold
+    /// [`SEEN_NODES`] nodes.
     seen: std::sync::Mutex<std::collections::HashMap<Vec<u32>, f64>>,
 }
 
-/// Tours whose walk score a [`Coordinated`] keeps at most.
-const SEEN: usize = 1 << 16;
+/// Nodes of the tours a [`Coordinated`] keeps the scores of, at most (2 MB of tours: 16,384
+/// tours of 32 nodes, 2,800 of 185).
+const SEEN_NODES: usize = 1 << 19;
 
 impl Coordinated<'_> {
     fn order(&self, tour: &[u32]) -> Vec<usize> {
@@ -127,7 +129,7 @@ impl Problem for Coordinated<'_> {
         }
         let f = self.walk_score(tour);
         if let Ok(mut m) = self.seen.lock() {
-            if m.len() >= SEEN {
+            if (m.len() + 1) * tour.len() > SEEN_NODES {
                 m.clear();
             }
             m.insert(tour.to_vec(), f);
