@@ -182,23 +182,23 @@ impl<'a> CostEngine<'a> {
             let avoidance = self.p.avoidance;
             let grid = self.grid()?;
             let mp = MovePlanner { cell, grid, aco, avoidance };
+            // Each thread takes the next move (moves differ by orders of magnitude: a
+            // straight one is checked, a blocked one searched), and the results go back in
+            // the moves' order, whichever thread planned them.
+            let next = std::sync::atomic::AtomicUsize::new(0);
             let results: Vec<store::Outcome> = std::thread::scope(|s| {
                 let handles: Vec<_> = (0..threads)
-                    .map(|t| {
-                        let (todo, mp) = (&todo, &mp);
+                    .map(|_| {
+                        let (todo, mp, next) = (&todo, &mp, &next);
                         s.spawn(move || {
-                            todo.iter()
-                                .enumerate()
-                                .filter(|(i, _)| i % threads == t)
-                                .map(|(i, (r, a, b))| {
-                                    (
-                                        i,
-                                        mp.plan(*r, a, b)
-                                            .map(StoredMove::from)
-                                            .map_err(|e| e.to_string()),
-                                    )
-                                })
-                                .collect::<Vec<_>>()
+                            let mut done = Vec::new();
+                            loop {
+                                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                                let Some((r, a, b)) = todo.get(i) else { break };
+                                let o = mp.plan(*r, a, b).map(StoredMove::from);
+                                done.push((i, o.map_err(|e| e.to_string())));
+                            }
+                            done
                         })
                     })
                     .collect();
