@@ -144,9 +144,10 @@ impl Diagram {
         let moved = |k: usize, a: usize, b: usize| (travel[k][a] - travel[k][b]).abs();
         // Exact clearances only where they matter. A clearance changes at most by what both
         // robots move (`travel`), so the clearance at a block's centre less (more) the most
-        // both robots move within the block is a lower (upper) bound for every state of it. Blocks from TOP × TOP states down to
-        // BLOCK × BLOCK: a block whose lower bound clears the largest margin it could need is
-        // free and stores that bound; any other block is split in four. In a BLOCK × BLOCK
+        // both robots move within the block is a lower (upper) bound for every state of it.
+        // Blocks from TOP × TOP states down to BLOCK × BLOCK: a block whose lower bound clears
+        // the largest margin it could need is free and stores that bound; any other block is
+        // split in four. In a BLOCK × BLOCK
         // block each state is bounded from the centre by its own offset: free where the lower
         // bound clears the state's own margin, blocked where the upper bound is under its own
         // blocked distance, in the margin zone with both speed fractions 1 where both bounds
