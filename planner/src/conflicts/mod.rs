@@ -49,7 +49,7 @@ use weldcell_model::motion::profiled_duration;
 use weldcell_safety::Config;
 use weldcell_safety::timeline::{approach_time, planned_ramp, step_time};
 
-use crate::costs::{CostModel, Node};
+use crate::costs::CostModel;
 use volume::{LazyVolume, thin};
 use weldcell_model::robot::Robot;
 
@@ -126,14 +126,6 @@ impl Clone for Conflicts {
 pub const PIECE_SECS: f64 = 0.25;
 
 impl Conflicts {
-    /// Node index: 0 is home, `1 + j` is joint `j`.
-    fn node(n: Node) -> usize {
-        match n {
-            Node::Home => 0,
-            Node::Joint(j) => 1 + j,
-        }
-    }
-
     fn stand_item(&self, node: usize) -> u32 {
         node as u32
     }
@@ -209,7 +201,7 @@ impl Conflicts {
             }
             let mut share = vec![0.0; vol.len()];
             for e in &rc.edges {
-                let (a, b) = (Self::node(e.from), Self::node(e.to));
+                let (a, b) = (e.from.index(), e.to.index());
                 let work = if b > 0 { me.work[k][b - 1] } else { 0.0 };
                 me.moves[k][a * n + b] = e.time - work - me.reversal[a * n + b];
                 let pi = me.pair(a, b);
@@ -335,6 +327,7 @@ impl Conflicts {
 
 #[cfg(test)]
 mod tests {
+    use crate::costs::Node;
     use weldcell_model::kinematics::Joints;
 
     use super::*;

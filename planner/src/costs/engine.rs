@@ -287,15 +287,11 @@ fn bounds(cell: &Cell, r: usize, joints: &[usize], tm: TimeModel) -> Vec<f64> {
     let mut out = vec![f64::INFINITY; n * n];
     let mut nodes = vec![Node::Home];
     nodes.extend(joints.iter().map(|&j| Node::Joint(j)));
-    let ix = |x: Node| match x {
-        Node::Home => 0,
-        Node::Joint(j) => 1 + j,
-    };
     for &a in &nodes {
         for &b in &nodes {
             if a != b {
                 let (qa, qb) = (node_q(cell, r, a), node_q(cell, r, b));
-                out[ix(a) * n + ix(b)] = move_time(cell, r, a, b, &[qa, qb], tm);
+                out[a.index() * n + b.index()] = move_time(cell, r, a, b, &[qa, qb], tm);
             }
         }
     }

@@ -50,6 +50,16 @@ pub enum Node {
     Joint(usize),
 }
 
+impl Node {
+    /// Its index in a table over a cell's nodes: 0 is home, `1 + j` is joint `j`.
+    pub fn index(self) -> usize {
+        match self {
+            Node::Home => 0,
+            Node::Joint(j) => 1 + j,
+        }
+    }
+}
+
 /// One planned move in the table.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Edge {
@@ -125,12 +135,12 @@ impl Index {
     fn new(edges: &[Edge], infeasible: &[Infeasible]) -> Index {
         let ends =
             edges.iter().map(|e| (e.from, e.to)).chain(infeasible.iter().map(|e| (e.from, e.to)));
-        let dim = ends.map(|(a, b)| 1 + node_index(a).max(node_index(b))).max().unwrap_or(0);
+        let dim = ends.map(|(a, b)| 1 + a.index().max(b.index())).max().unwrap_or(0);
         let table = |pairs: &mut dyn Iterator<Item = (Node, Node)>| {
             let mut t = vec![NONE; dim * dim];
             // Of two entries for one pair, the later one (as a map built from the list).
             for (i, (a, b)) in pairs.enumerate() {
-                t[node_index(a) * dim + node_index(b)] = i as u32;
+                t[a.index() * dim + b.index()] = i as u32;
             }
             t
         };
@@ -144,20 +154,12 @@ impl Index {
 
     /// The entry of (a, b) in `table` (one of this index's).
     fn get(&self, table: &[u32], a: Node, b: Node) -> Option<usize> {
-        let (a, b) = (node_index(a), node_index(b));
+        let (a, b) = (a.index(), b.index());
         if a >= self.dim || b >= self.dim {
             return None;
         }
         let i = table[a * self.dim + b];
         (i != NONE).then_some(i as usize)
-    }
-}
-
-/// Node 0 is home, node 1 + j is joint j.
-fn node_index(n: Node) -> usize {
-    match n {
-        Node::Home => 0,
-        Node::Joint(j) => 1 + j,
     }
 }
 
@@ -187,11 +189,7 @@ impl RobotCosts {
         if !optimistic || self.bounds.is_empty() || self.infeasible(a, b).is_some() {
             return unreachable;
         }
-        let ix = |n: Node| match n {
-            Node::Home => 0,
-            Node::Joint(j) => 1 + j,
-        };
-        self.bounds.get(ix(a) * self.nodes() + ix(b)).copied().unwrap_or(unreachable)
+        self.bounds.get(a.index() * self.nodes() + b.index()).copied().unwrap_or(unreachable)
     }
 
     fn index(&self) -> Option<&Index> {
