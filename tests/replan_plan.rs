@@ -7,6 +7,7 @@ use std::process::{Command, Output};
 
 use weldcell_model::Cell;
 use weldcell_planner::simulate::{SIM_DT, replay};
+use weldcell_planner::speed_bounds::SpeedBounds;
 use weldcell_proto::Plan;
 use weldcell_proto::replan::{ReplanRequest, RobotNow, Standing};
 use weldcell_safety::{Config, Timeline};
@@ -39,7 +40,7 @@ fn request(cell: &Cell, plan: &Plan, lost: &str, at: f64) -> ReplanRequest {
     let cfg = Config { judge_workpiece: false, ..Config::for_cell(cell) };
     let until = at * plan.predicted_cell_time;
     let mut last: HashMap<usize, ([f64; 6], f64)> = HashMap::new();
-    replay(cell, plan, &ix, &gates, cfg, SIM_DT, &mut |d| {
+    replay(cell, plan, &ix, &gates, cfg, SIM_DT, &SpeedBounds::default(), &mut |d| {
         if d.pose.t <= until {
             last.insert(d.robot, (d.pose.q, d.pose.progress));
         }
@@ -261,7 +262,7 @@ fn a_robot_standing_at_a_finished_weld_leaves_it_at_the_joint() {
     // r2's last pose by the time r1's progress first reaches each weld's end.
     let mut r1_progress = 0.0;
     let mut r2_at: Vec<Option<([f64; 6], f64)>> = vec![None; ends.len()];
-    replay(&cell, &old, &ix, &gates, cfg, SIM_DT, &mut |d| {
+    replay(&cell, &old, &ix, &gates, cfg, SIM_DT, &SpeedBounds::default(), &mut |d| {
         if d.robot == r1 {
             r1_progress = d.pose.progress;
         } else if d.robot == r2 {

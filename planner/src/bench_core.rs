@@ -30,6 +30,7 @@ use weldcell_safety::gates::{gates_of_plan, robot_indices};
 use weldcell_safety::{Config, Motion};
 
 use crate::simulate::{Decision, replay};
+use crate::speed_bounds::SpeedBounds;
 
 /// Errors of `bench core`.
 #[derive(Debug, thiserror::Error)]
@@ -108,7 +109,9 @@ pub fn bench_core(
     let mut decisions: Vec<Decision> = Vec::new();
     let t0 = Instant::now();
     let cfg = Config::for_cell(cell);
-    let pred = replay(cell, plan, &robots, &gates, cfg, dt, &mut |d| decisions.push(d));
+    let pred = replay(cell, plan, &robots, &gates, cfg, dt, &SpeedBounds::default(), &mut |d| {
+        decisions.push(d)
+    });
     let wall = t0.elapsed().as_secs_f64();
     // The poses whose angles changed since the robot's previous one: the decisions that
     // compute geometry (a robot standing still, welding or held, reuses its last).
@@ -149,7 +152,7 @@ pub fn bench_core(
     let cold_replay = |gap: &mut dyn FnMut()| {
         let mut cold: Vec<u64> = Vec::with_capacity(decisions.len());
         let mut i = 0usize;
-        replay(cell, plan, &robots, &gates, cfg, dt, &mut |d| {
+        replay(cell, plan, &robots, &gates, cfg, dt, &SpeedBounds::default(), &mut |d| {
             if moved.get(i).copied().unwrap_or(true) {
                 cold.push(d.ns);
             }

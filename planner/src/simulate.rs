@@ -87,7 +87,7 @@ pub fn simulate_with(
     let file = plan_file(cell, costs, plan);
     let robots: Vec<usize> = plan.tours.iter().map(|t| t.robot).collect();
     let cfg = Config { judge_workpiece: false, ..Config::for_cell(cell) };
-    replay_with(cell, &file, &robots, &plan.gates, cfg, SIM_DT, &mut |_| {}, bounds)
+    replay(cell, &file, &robots, &plan.gates, cfg, SIM_DT, bounds, &mut |_| {})
 }
 
 /// Simulates plan file `file` with its own gates as [`simulate`] does; a replan's frozen
@@ -98,7 +98,7 @@ pub fn simulate_file(cell: &Cell, file: &Plan) -> Result<Prediction, String> {
     let robots = weldcell_safety::gates::robot_indices(cell, file).map_err(|e| e.to_string())?;
     let gates = weldcell_safety::gates::gates_of_plan(cell, file, &robots);
     let cfg = Config { judge_workpiece: false, ..Config::for_cell(cell) };
-    Ok(replay(cell, file, &robots, &gates, cfg, SIM_DT, &mut |_| {}))
+    Ok(replay(cell, file, &robots, &gates, cfg, SIM_DT, &SpeedBounds::default(), &mut |_| {}))
 }
 
 /// One pose decision of a [`replay`]: the robot, its reported pose, and the core's time for it.
@@ -113,9 +113,10 @@ pub struct Decision {
 }
 
 /// Runs plan file `file` (its parts for cell robots `robots`, with `gates`) under a core of
-/// configuration `cfg` in steps of `dt`, handing every pose decision to `on_decision`:
-/// [`simulate`] at [`SIM_DT`], and `weldcell bench core` at the agents' pose rate with the
-/// runtime's configuration.
+/// configuration `cfg` in steps of `dt`, handing every pose decision to `on_decision`, the
+/// timelines' speed bounds taken from (and added to) `bounds`: [`simulate`] at [`SIM_DT`],
+/// and `weldcell bench core` at the agents' pose rate with the runtime's configuration.
+#[allow(clippy::too_many_arguments)]
 pub fn replay(
     cell: &Cell,
     file: &Plan,
@@ -123,22 +124,8 @@ pub fn replay(
     gates: &[Gate],
     cfg: Config,
     dt: f64,
-    on_decision: &mut dyn FnMut(Decision),
-) -> Prediction {
-    replay_with(cell, file, robots, gates, cfg, dt, on_decision, &SpeedBounds::default())
-}
-
-/// [`replay`], the timelines' speed bounds taken from (and added to) `bounds`.
-#[allow(clippy::too_many_arguments)]
-fn replay_with(
-    cell: &Cell,
-    file: &Plan,
-    robots: &[usize],
-    gates: &[Gate],
-    cfg: Config,
-    dt: f64,
-    on_decision: &mut dyn FnMut(Decision),
     bounds: &SpeedBounds,
+    on_decision: &mut dyn FnMut(Decision),
 ) -> Prediction {
     let n = robots.len();
     let lines: Vec<Timeline> = robots
