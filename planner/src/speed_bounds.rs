@@ -34,8 +34,14 @@ pub struct SpeedBounds {
     seen: Mutex<Kept>,
 }
 
-/// By a hash of (robot, timeline): every (robot, timeline, bound) with that hash.
-type Kept = HashMap<u64, Vec<(usize, Timeline, Arc<SpeedBound>)>>;
+/// The store's content.
+#[derive(Debug, Default)]
+struct Kept {
+    /// By a hash of (robot, timeline): every (robot, timeline, bound) with that hash.
+    by_hash: HashMap<u64, Vec<(usize, Timeline, Arc<SpeedBound>)>>,
+    /// The bytes they take ([`bytes`]).
+    bytes: usize,
+}
 
 impl SpeedBounds {
     /// The speed bound of robot `r` following `line` (computed on first use; two threads
@@ -48,19 +54,20 @@ impl SpeedBounds {
             h.finish()
         };
         let found = |m: &Kept| {
-            m.get(&key)?.iter().find(|(s, l, _)| *s == r && l == line).map(|(_, _, b)| b.clone())
+            let same = m.by_hash.get(&key)?.iter().find(|(s, l, _)| *s == r && l == line);
+            same.map(|(_, _, b)| b.clone())
         };
         if let Some(b) = self.seen.lock().ok().as_ref().and_then(|m| found(m)) {
             return b;
         }
         let b = Arc::new(SpeedBound::new(cell, r, line, SPEED_STEP, SPEED_HORIZON));
         if let Ok(mut m) = self.seen.lock() {
-            let kept: usize = m.values().flatten().map(|(_, l, _)| bytes(l)).sum();
-            if kept + bytes(line) > KEPT_BYTES {
-                m.clear();
+            if m.bytes + bytes(line) > KEPT_BYTES {
+                *m = Kept::default();
             }
             if found(&m).is_none() {
-                m.entry(key).or_default().push((r, line.clone(), b.clone()));
+                m.bytes += bytes(line);
+                m.by_hash.entry(key).or_default().push((r, line.clone(), b.clone()));
             }
         }
         b
