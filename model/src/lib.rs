@@ -19,6 +19,7 @@ pub mod joints;
 pub mod kinematics;
 pub mod mesh_io;
 pub mod motion;
+pub mod parallel;
 pub mod parry;
 pub mod robot;
 pub mod stats;

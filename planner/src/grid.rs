@@ -148,43 +148,68 @@ impl VoxelGrid {
             build_seconds: 0.0,
         };
         let grow = p.threshold + p.dilation;
-        for t in 0..mesh.triangles.len() {
-            let [a, b, c] = mesh.triangle(t);
-            let nrm = (b - a).cross(&(c - a));
-            let area2 = nrm.norm();
-            if area2 <= 0.0 {
-                continue;
-            }
-            let nrm = nrm / area2;
-            let (ilo, ihi) = g.box_of(&[a, b, c], grow);
-            for z in ilo[2]..=ihi[2] {
-                for y in ilo[1]..=ihi[1] {
-                    for x in ilo[0]..=ihi[0] {
-                        let i = g.linear([x, y, z]);
-                        let obst = g.obstacle.get(i);
-                        let dil = g.dilated.get(i);
-                        if obst && dil {
-                            continue;
-                        }
-                        let pc = g.centre([x, y, z]);
-                        if !obst {
-                            // The paper: projection inside the triangle, perpendicular < threshold.
-                            let perp = (pc - a).dot(&nrm);
-                            if perp.abs() < p.threshold
-                                && inside(&(pc - nrm * perp), &a, &b, &c, &nrm)
-                            {
-                                g.obstacle.set(i);
-                                g.dilated.set(i);
+        // Each triangle's plane and the cubes its grown box covers.
+        let tris: Vec<([P3; 3], Vector3<f64>, Idx, Idx)> = (0..mesh.triangles.len())
+            .filter_map(|t| {
+                let [a, b, c] = mesh.triangle(t);
+                let nrm = (b - a).cross(&(c - a));
+                let area2 = nrm.norm();
+                (area2 > 0.0).then(|| {
+                    let (lo, hi) = g.box_of(&[a, b, c], grow);
+                    ([a, b, c], nrm / area2, lo, hi)
+                })
+            })
+            .collect();
+        // A cube is an obstacle, or dilated, if any triangle makes it one: the same grid in
+        // any order. One job per layer of cubes (z) on the machine's cores; each returns the
+        // layer's set cubes.
+        let layers: Vec<i32> = (0..dims[2] as i32).collect();
+        let layer_len = dims[0] * dims[1];
+        let per_layer =
+            weldcell_model::parallel::map_in_order(&layers, usize::MAX, "a voxel layer", |&z| {
+                let (mut obstacle, mut dilated) =
+                    (BitGrid::new(layer_len), BitGrid::new(layer_len));
+                for ([a, b, c], nrm, ilo, ihi) in &tris {
+                    if z < ilo[2] || z > ihi[2] {
+                        continue;
+                    }
+                    for y in ilo[1]..=ihi[1] {
+                        for x in ilo[0]..=ihi[0] {
+                            let i = x as usize + dims[0] * y as usize;
+                            let (obst, dil) = (obstacle.get(i), dilated.get(i));
+                            if obst && dil {
                                 continue;
                             }
-                        }
-                        if !dil {
-                            let q = closest_point_triangle(&pc, &a, &b, &c);
-                            if (pc - q).norm_squared() < grow * grow {
-                                g.dilated.set(i);
+                            let pc = g.centre([x, y, z]);
+                            if !obst {
+                                // The paper: projection inside the triangle, perpendicular < threshold.
+                                let perp = (pc - a).dot(nrm);
+                                if perp.abs() < p.threshold
+                                    && inside(&(pc - nrm * perp), a, b, c, nrm)
+                                {
+                                    obstacle.set(i);
+                                    dilated.set(i);
+                                    continue;
+                                }
+                            }
+                            if !dil {
+                                let q = closest_point_triangle(&pc, a, b, c);
+                                if (pc - q).norm_squared() < grow * grow {
+                                    dilated.set(i);
+                                }
                             }
                         }
                     }
+                }
+                (obstacle, dilated)
+            });
+        for (z, (obstacle, dilated)) in per_layer.iter().enumerate() {
+            for i in 0..layer_len {
+                if obstacle.get(i) {
+                    g.obstacle.set(z * layer_len + i);
+                }
+                if dilated.get(i) {
+                    g.dilated.set(z * layer_len + i);
                 }
             }
         }

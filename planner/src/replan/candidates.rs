@@ -69,31 +69,15 @@ pub(super) fn check_all(
     plans: Vec<Plan>,
     working: &[usize],
 ) -> Vec<Result<Checked, String>> {
-    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 4);
-    let next = std::sync::atomic::AtomicUsize::new(0);
+    // Each plan is taken out of its slot by the worker that checks it (a plan is large).
     let plans: Vec<std::sync::Mutex<Option<Plan>>> =
         plans.into_iter().map(|p| std::sync::Mutex::new(Some(p))).collect();
-    let mut out: Vec<(usize, Result<Checked, String>)> = std::thread::scope(|sc| {
-        let handles: Vec<_> = (0..workers.min(plans.len().max(1)))
-            .map(|_| {
-                sc.spawn(|| {
-                    let mut done = Vec::new();
-                    loop {
-                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(slot) = plans.get(i) else { break };
-                        let plan = slot.lock().map(|mut s| s.take()).ok().flatten();
-                        if let Some(plan) = plan {
-                            done.push((i, check(cell, plan, working)));
-                        }
-                    }
-                    done
-                })
-            })
-            .collect();
-        handles.into_iter().flat_map(|h| h.join().expect("a replan check panicked")).collect()
-    });
-    out.sort_by_key(|(i, _)| *i);
-    out.into_iter().map(|(_, r)| r).collect()
+    weldcell_model::parallel::map_in_order(&plans, 4, "a replan check", |slot| {
+        match slot.lock().map(|mut s| s.take()).ok().flatten() {
+            Some(plan) => check(cell, plan, working),
+            None => Err("the plan was taken twice".into()),
+        }
+    })
 }
 
 /// The error of a replan with no safe candidate (`tries` of them): the two robots, the joints
