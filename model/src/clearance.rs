@@ -128,6 +128,60 @@ pub fn robot_robot(r1: &Robot, p1: &PosedRobot, r2: &Robot, p2: &PosedRobot) -> 
     RobotPair { robot, gun }
 }
 
+/// The whole-arm clearance of two posed robots (`robot_robot(..).robot.distance`) and the
+/// capsule pair that attains it, computed first at `guess` (a capsule pair; out of range: the
+/// first pair): a sweep over a sampled path passes the last sample's nearest pair, which is
+/// nearly always the next one's, so the minimum starts tight.
+///
+/// A pair is computed only where the reach bound (see [`robot_robot`]) could undercut the
+/// minimum so far, compared squared: |m₁ − m₂|² against (minimum + both reaches)², no square
+/// root per pair. The minimum is the one of testing every pair (up to rounding in the bound's
+/// last bits), as [`robot_robot`]'s.
+pub fn robot_distance_from(
+    r1: &Robot,
+    p1: &PosedRobot,
+    r2: &Robot,
+    p2: &PosedRobot,
+    guess: (usize, usize),
+) -> (f64, (usize, usize)) {
+    let (n1, n2) = (p1.caps.len().min(r1.capsules.len()), p2.caps.len().min(r2.capsules.len()));
+    if n1 == 0 || n2 == 0 {
+        return (f64::INFINITY, (0, 0));
+    }
+    let guess = if guess.0 < n1 && guess.1 < n2 { guess } else { (0, 0) };
+    let mut best = capsule_capsule(&p1.caps[guess.0], &p2.caps[guess.1]).distance;
+    let mut at = guess;
+    // The second robot's midpoints and reaches, gathered once.
+    let mut sph2_stack = [(P3::origin(), 0.0f64); 32];
+    let sph2_heap: Vec<(P3, f64)>;
+    let sphere = |(c, m): (&Capsule, &LinkCapsule)| (nalgebra::center(&c.a, &c.b), m.reach);
+    let sph2: &[(P3, f64)] = if n2 <= sph2_stack.len() {
+        for (s, x) in sph2_stack.iter_mut().zip(p2.caps.iter().zip(&r2.capsules)) {
+            *s = sphere(x);
+        }
+        &sph2_stack[..n2]
+    } else {
+        sph2_heap = p2.caps.iter().zip(&r2.capsules).map(sphere).collect();
+        &sph2_heap
+    };
+    for (i, x) in p1.caps.iter().zip(&r1.capsules).enumerate().take(n1) {
+        let (m1, reach1) = sphere(x);
+        for (j, &(m2, reach2)) in sph2.iter().enumerate() {
+            // |m₁ − m₂| − reaches ≥ best ⟺ |m₁ − m₂|² ≥ (best + reaches)², where that is ≥ 0.
+            let t = best + reach1 + reach2;
+            if t <= 0.0 || (m1 - m2).norm_squared() >= t * t || (i, j) == guess {
+                continue;
+            }
+            let d = capsule_capsule(x.0, &p2.caps[j]).distance;
+            if d < best {
+                best = d;
+                at = (i, j);
+            }
+        }
+    }
+    (best, at)
+}
+
 /// Which capsules of a robot a workpiece query includes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum WorkpieceParts {

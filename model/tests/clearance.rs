@@ -7,7 +7,9 @@ use std::sync::OnceLock;
 
 use proptest::prelude::*;
 use weldcell_model::Cell;
-use weldcell_model::clearance::{WorkpieceParts, robot_robot, robot_workpiece};
+use weldcell_model::clearance::{
+    WorkpieceParts, robot_distance_from, robot_robot, robot_workpiece,
+};
 use weldcell_model::geometry::{Capsule, P3};
 use weldcell_model::kinematics::Joints;
 use weldcell_model::parry;
@@ -111,6 +113,28 @@ proptest! {
         prop_assert!((span - got.robot.distance).abs() < 1e-9);
         let on_axis = |c: &Capsule, p: &P3| weldcell_model::geometry::segment_segment(&c.a, &c.b, p, p).distance;
         prop_assert!(on_axis(ca, &got.robot.p1) < 1e-9 && on_axis(cb, &got.robot.p2) < 1e-9);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 1000, rng_seed: proptest::test_runner::RngSeed::Fixed(SEED), ..ProptestConfig::default() })]
+
+    /// From any first guess (in range or not), the whole-arm clearance of `robot_robot`, at
+    /// the capsule pair it names.
+    #[test]
+    fn robot_distance_from_any_guess_is_robot_robots(
+        q1 in near_or_random(0),
+        q2 in near_or_random(1),
+        guess in (0usize..40, 0usize..40),
+    ) {
+        let c = cell();
+        let (r1, r2) = (&c.robots[0], &c.robots[1]);
+        let (p1, p2) = (r1.posed(&q1), r2.posed(&q2));
+        let want = robot_robot(r1, &p1, r2, &p2).robot.distance;
+        let (got, (i, j)) = robot_distance_from(r1, &p1, r2, &p2, guess);
+        prop_assert!((got - want).abs() < 1e-12, "from {:?}: {} against {}", guess, got, want);
+        let at = weldcell_model::geometry::capsule_capsule(&p1.caps[i], &p2.caps[j]).distance;
+        prop_assert_eq!(at, got);
     }
 }
 

@@ -28,7 +28,7 @@
 //! robot with less remaining work waits.
 
 use weldcell_model::Cell;
-use weldcell_model::clearance::robot_robot;
+use weldcell_model::clearance::{robot_distance_from, robot_robot};
 use weldcell_model::robot::PosedRobot;
 use weldcell_safety::Timeline;
 use weldcell_safety::{Config, Gate, MIN_SPEED, SPEED_MEMORY};
@@ -106,11 +106,20 @@ impl Diagram {
             // Sampled as the core's (every 2 ms, 0.1 s of look-ahead): the simulation's bound.
             let bound = bounds.get(cell, r, lines[k]);
             let mut held = 0.0f64;
+            let mut last_q = None;
             for i in 0..n[k] {
                 let p = (i as f64 * STEP).min(total[k]);
                 let (q, _) = lines[k].at(p);
-                let mut pr = PosedRobot::default();
-                cell.robots[r].pose_capsules(&q, &mut links, &mut pr);
+                let pr = match posed[k].last() {
+                    // Standing (a weld, a pause): the same pose.
+                    Some(same) if last_q == Some(q) => same.clone(),
+                    _ => {
+                        let mut pr = PosedRobot::default();
+                        cell.robots[r].pose_capsules(&q, &mut links, &mut pr);
+                        pr
+                    }
+                };
+                last_q = Some(q);
                 posed[k].push(pr);
                 // The core's speed estimate holds its peak with a 1 s time constant: so here.
                 held = bound.at(p).max(held * (-STEP / SPEED_MEMORY).exp());
@@ -156,23 +165,29 @@ impl Diagram {
         // computed exactly only elsewhere, where they depend on the exact value.
         const BLOCK: usize = 5;
         const TOP: usize = BLOCK * 8;
+        // The nearest capsule pair of the last state computed: the first guess of the next.
+        let nearest = std::cell::Cell::new((0, 0));
         let pair = |i: usize, j: usize| {
-            robot_robot(
+            let (d, at) = robot_distance_from(
                 &cell.robots[robots[0]],
                 &posed[0][i],
                 &cell.robots[robots[1]],
                 &posed[1][j],
-            )
-            .robot
-            .distance
+                nearest.get(),
+            );
+            nearest.set(at);
+            d
         };
         let vmax =
             |k: usize, a: usize, e: usize| speed[k][a..e].iter().copied().fold(0.0, f64::max);
         let mut dist = vec![0f32; n[0] * n[1]];
         if exact {
+            // The reference: every state by the plain query.
             for i in 0..n[0] {
                 for j in 0..n[1] {
-                    dist[i * n[1] + j] = pair(i, j) as f32;
+                    let (r0, r1) = (&cell.robots[robots[0]], &cell.robots[robots[1]]);
+                    let d = robot_robot(r0, &posed[0][i], r1, &posed[1][j]).robot.distance;
+                    dist[i * n[1] + j] = d as f32;
                 }
             }
             return Diagram { n, dist, speed, total, cfg };
