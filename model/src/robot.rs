@@ -329,8 +329,20 @@ impl Robot {
     /// decides (2 m/s at the TCP can exceed the IRB 2400's 150 °/s on the first axes, and a
     /// wrist turn can exceed 450 °/s on joint 6).
     pub fn move_time(&self, a: &Joints, b: &Joints, v_tcp: f64) -> f64 {
-        let d = (self.tcp(b).translation.vector - self.tcp(a).translation.vector).norm();
-        (d / v_tcp).max(joint_time(a, b, &self.chain.limits))
+        let (ta, tb) = (self.tcp(a).translation.vector, self.tcp(b).translation.vector);
+        ((tb - ta).norm() / v_tcp).max(joint_time(a, b, &self.chain.limits))
+    }
+
+    /// [`Robot::move_time`] of every step of `path` (one fewer than its configurations), each
+    /// TCP pose computed once rather than twice: the same times, bit for bit.
+    pub fn step_times(&self, path: &[Joints], v_tcp: f64) -> Vec<f64> {
+        let tcps: Vec<Vector3<f64>> = path.iter().map(|q| self.tcp(q).translation.vector).collect();
+        path.windows(2)
+            .zip(tcps.windows(2))
+            .map(|(q, t)| {
+                ((t[1] - t[0]).norm() / v_tcp).max(joint_time(&q[0], &q[1], &self.chain.limits))
+            })
+            .collect()
     }
 
     /// World pose of the TCP at `q`.

@@ -99,6 +99,20 @@ pub fn step_time(cell: &Cell, r: usize, a: &Joints, b: &Joints, tm: TimeModel) -
     }
 }
 
+/// [`step_time`] of every step of `path` (one fewer than its configurations), each TCP pose
+/// computed once: the same times, bit for bit.
+pub fn step_times(cell: &Cell, r: usize, path: &[Joints], tm: TimeModel) -> Vec<f64> {
+    let robot = &cell.robots[r];
+    let v = cell.process.travel_speed;
+    match tm {
+        TimeModel::Limits => robot.step_times(path, v),
+        TimeModel::Paper => {
+            let tcps: Vec<_> = path.iter().map(|q| robot.tcp(q).translation.vector).collect();
+            tcps.windows(2).map(|t| (t[1] - t[0]).norm() / v).collect()
+        }
+    }
+}
+
 /// The ramp time of planned moves under `tm` (s): the cell's `v / a`
 /// ([`weldcell_model::motion`]), or 0 for the paper's plain L / v.
 pub fn planned_ramp(cell: &Cell, tm: TimeModel) -> f64 {
@@ -124,9 +138,9 @@ pub fn approach_time(
 /// A path timed by [`step_time`], from rest to rest at [`planned_ramp`]; `s` holds the
 /// cumulative time at full speed.
 fn path(cell: &Cell, r: usize, q: Vec<Joints>, state: MotionState, tm: TimeModel) -> Piece {
-    let mut s = vec![0.0];
-    for w in q.windows(2) {
-        let dt = step_time(cell, r, &w[0], &w[1], tm);
+    let mut s = Vec::with_capacity(q.len());
+    s.push(0.0);
+    for dt in step_times(cell, r, &q, tm) {
         s.push(s.last().copied().unwrap_or(0.0) + dt);
     }
     Piece::Path { q, s, ramp: planned_ramp(cell, tm), state }
@@ -276,9 +290,16 @@ impl SpeedBound {
         let mut prev = weldcell_model::robot::PosedRobot::default();
         let mut cur = weldcell_model::robot::PosedRobot::default();
         let mut raw = Vec::with_capacity(n);
+        let mut last_q: Option<Joints> = None;
         for i in 0..n {
             // Sample at the pieces' joins too: a piece's first step is covered by the window.
             let (q, _) = line.at(i as f64 * step);
+            if last_q == Some(q) {
+                // Standing (a weld, a pause): the same pose, no move.
+                raw.push(0.0);
+                continue;
+            }
+            last_q = Some(q);
             robot.pose_capsules(&q, &mut links, &mut cur);
             let v = if i == 0 {
                 0.0

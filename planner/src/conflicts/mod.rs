@@ -47,7 +47,7 @@ use std::sync::atomic::{AtomicU8, Ordering};
 use weldcell_model::Cell;
 use weldcell_model::motion::profiled_duration;
 use weldcell_safety::Config;
-use weldcell_safety::timeline::{approach_time, planned_ramp, step_time};
+use weldcell_safety::timeline::{approach_time, planned_ramp, step_times};
 
 use crate::costs::CostModel;
 use volume::{LazyVolume, thin};
@@ -214,8 +214,7 @@ impl Conflicts {
                     samples.reverse();
                 }
                 let dense = thin(&samples);
-                let steps: Vec<f64> =
-                    dense.windows(2).map(|w| step_time(cell, r, &w[0], &w[1], tm)).collect();
+                let steps: Vec<f64> = step_times(cell, r, &dense, tm);
                 let total: f64 = steps.iter().sum();
                 let first = vol.len() as u32;
                 let mut start = 0;

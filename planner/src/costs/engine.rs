@@ -12,11 +12,12 @@ use weldcell_proto::plan::TimeModel;
 use super::store::{self, MoveStore, StoredMove, store_key};
 use super::{
     CostMode, CostModel, CostParams, Edge, Infeasible, Node, RobotCosts, grid_params, move_time,
-    node_q, travel_bound,
+    node_q, timed_move, travel_bound,
 };
 use crate::grid::{GridError, VoxelGrid};
 use crate::moves::MovePlanner;
 use crate::search::AcoParams;
+use weldcell_safety::timeline::step_times;
 
 /// Builds the cost model: the candidate or every move ([`CostMode`]), planned or read from a
 /// [`MoveStore`], and more moves on demand.
@@ -185,30 +186,12 @@ impl<'a> CostEngine<'a> {
             // Each thread takes the next move (moves differ by orders of magnitude: a
             // straight one is checked, a blocked one searched), and the results go back in
             // the moves' order, whichever thread planned them.
-            let next = std::sync::atomic::AtomicUsize::new(0);
-            let results: Vec<store::Outcome> = std::thread::scope(|s| {
-                let handles: Vec<_> = (0..threads)
-                    .map(|_| {
-                        let (todo, mp, next) = (&todo, &mp, &next);
-                        s.spawn(move || {
-                            let mut done = Vec::new();
-                            loop {
-                                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                                let Some((r, a, b)) = todo.get(i) else { break };
-                                let o = mp.plan(*r, a, b).map(StoredMove::from);
-                                done.push((i, o.map_err(|e| e.to_string())));
-                            }
-                            done
-                        })
-                    })
-                    .collect();
-                let mut all: Vec<(usize, store::Outcome)> = handles
-                    .into_iter()
-                    .flat_map(|h| h.join().expect("a move's planning panicked"))
-                    .collect();
-                all.sort_by_key(|(i, _)| *i);
-                all.into_iter().map(|(_, o)| o).collect()
-            });
+            let results: Vec<store::Outcome> = weldcell_model::parallel::map_in_order(
+                &todo,
+                threads,
+                "a move's planning",
+                |(r, a, b)| mp.plan(*r, a, b).map(StoredMove::from).map_err(|e| e.to_string()),
+            );
             for ((r, a, b), o) in todo.iter().zip(results) {
                 self.store.insert(*r, a, b, o);
             }
@@ -228,8 +211,13 @@ impl<'a> CostEngine<'a> {
                     rev.reverse();
                     let (ab, ba) =
                         if a_first { (m.samples.clone(), rev) } else { (rev, m.samples.clone()) };
-                    for (from, to, samples) in [(a, b, ab), (b, a, ba)] {
-                        let time = move_time(cell, r, from, to, &samples, self.p.time_model);
+                    // A step takes as long either way (the same distances), so the steps are
+                    // timed once and summed in each direction's order.
+                    let steps = step_times(cell, r, &ab, self.p.time_model);
+                    let travel = [steps.iter().sum(), steps.iter().rev().sum()];
+                    for (k, (from, to, samples)) in [(a, b, ab), (b, a, ba)].into_iter().enumerate()
+                    {
+                        let time = timed_move(cell, r, from, to, travel[k], self.p.time_model);
                         per_robot[r].0.push(Edge {
                             from,
                             to,

@@ -32,7 +32,7 @@ use weldcell_model::Cell;
 use weldcell_model::kinematics::Joints;
 use weldcell_model::motion::profiled_duration;
 use weldcell_proto::plan::TimeModel;
-use weldcell_safety::timeline::{approach_time, planned_ramp, step_time};
+use weldcell_safety::timeline::{approach_time, planned_ramp, step_time, step_times};
 
 use crate::grid::{DEFAULT_MAX_CELLS, GridParams};
 use crate::moves::{Avoidance, gun_clearance_radius};
@@ -389,6 +389,7 @@ pub(crate) fn node_q(cell: &Cell, r: usize, n: Node) -> Joints {
     }
 }
 
+/// The time of robot `r`'s move `from` → `to` through `samples` (in that direction).
 pub(crate) fn move_time(
     cell: &Cell,
     r: usize,
@@ -397,15 +398,26 @@ pub(crate) fn move_time(
     samples: &[Joints],
     tm: TimeModel,
 ) -> f64 {
+    let travel = step_times(cell, r, samples, tm).iter().sum();
+    timed_move(cell, r, from, to, travel, tm)
+}
+
+/// [`move_time`] of a move whose steps take `travel` (s at full speed, summed in the move's
+/// direction).
+pub(crate) fn timed_move(
+    cell: &Cell,
+    r: usize,
+    from: Node,
+    to: Node,
+    travel: f64,
+    tm: TimeModel,
+) -> f64 {
     let p = &cell.process;
     // The one time model of planner and agents (weldcell_safety::timeline::step_time,
     // planned_ramp, approach_time): under `Limits` each sample step at the TCP speed and
     // within every joint's speed limit, each move from rest to rest; under `Paper` L / v.
     let ramp = planned_ramp(cell, tm);
-    let mut t = profiled_duration(
-        samples.windows(2).map(|w| step_time(cell, r, &w[0], &w[1], tm)).sum(),
-        ramp,
-    );
+    let mut t = profiled_duration(travel, ramp);
     if let Node::Joint(j) = to {
         let nominal = cell.reach[j][r].as_ref().map_or(p.standoff / p.travel_speed, |x| {
             approach_time(cell, r, &x.approach, &x.weld.q, tm)

@@ -6,7 +6,7 @@ use weldcell_model::Cell;
 use weldcell_model::kinematics::Joints;
 use weldcell_model::motion::{profiled_duration, profiled_progress};
 use weldcell_proto::plan::{RobotPlan, TimeModel};
-use weldcell_safety::timeline::{Piece, approach_time, pieces, planned_ramp, step_time};
+use weldcell_safety::timeline::{Piece, approach_time, pieces, planned_ramp, step_times};
 
 use crate::costs::Node;
 
@@ -307,7 +307,7 @@ pub(super) fn subdivide(path: &[Joints]) -> Vec<Joints> {
 /// retract of its first joint if it keeps one.
 pub(super) fn lead_time(cell: &Cell, r: usize, l: &Lead, tm: TimeModel) -> f64 {
     let ramp = planned_ramp(cell, tm);
-    let travel: f64 = l.path.windows(2).map(|w| step_time(cell, r, &w[0], &w[1], tm)).sum();
+    let travel: f64 = step_times(cell, r, &l.path, tm).iter().sum();
     let mut t = if l.path.len() > 1 { profiled_duration(travel, ramp) } else { 0.0 };
     if let Some(j) = l.first
         && let Ok(x) = &cell.reach[j][r]
