@@ -42,6 +42,7 @@
 //!
 //! [`Algorithm::GcPso`]: crate::tsp::Algorithm::GcPso
 
+mod checks;
 mod lazy;
 mod many;
 pub(crate) use many::sweep;
@@ -54,9 +55,9 @@ use weldcell_proto::plan::TimeModel;
 
 use crate::conflicts::{Conflicts, Walk};
 use crate::costs::{CostModel, Node, RobotCosts};
-use crate::speed_bounds::SpeedBounds;
 use crate::tsp::Params;
-use sequencing::{DEADLOCK, coordinate, quick, score, sequence};
+use checks::{Checks, check_two, unsimulated_two};
+use sequencing::{coordinate, quick, score, sequence};
 
 pub use lazy::{LAZY_ROUNDS, SPLIT_ROUNDS, plan_lazily};
 pub use many::{MAX_PLANNED_ROBOTS, planned_gates};
@@ -364,8 +365,8 @@ fn plan_split(
     let mut balanced_time: Option<f64> = None;
     let mut simulated = 0usize;
     let unsimulated = |orders: &[Vec<usize>; 2]| unsimulated_two(cell, costs, conf, orders);
-    // The timelines' speed bounds, shared by the variants' threads.
-    let bounds = SpeedBounds::default();
+    // The checks made (and the timelines' speed bounds), shared by the variants' threads.
+    let checks = Checks::default();
     // One split variant, sequenced and checked: its best safe plan, the last unsafe one, and
     // how many simulations it ran. The variants are independent, so they run on threads of
     // their own (the machine's cores) and are reduced below in their order, exactly as one
@@ -428,7 +429,7 @@ fn plan_split(
                 }
                 continue;
             }
-            let (ok, unsafe_last, sims) = check_two(cell, costs, conf, &cands, &bounds);
+            let (ok, unsafe_last, sims) = check_two(cell, costs, conf, &cands, &checks);
             simulated += sims;
             if unsafe_last.is_some() {
                 last = unsafe_last;
@@ -504,107 +505,11 @@ fn plan_split(
     }
 }
 
-/// Checks two robots' candidate orders (every move known) under the coordinator's core: ranked
-/// by its reactive rules alone (no gates: cheap), then the best given the coordination
-/// diagram's gates and simulated exactly, the next one only if that one is unsafe
-/// ([`GATED_TRIES`] at most). The first safe plan, the last unsafe one, and the simulations
-/// run.
-pub(super) fn check_two(
-    cell: &Cell,
-    costs: &CostModel,
-    conf: &Conflicts,
-    cands: &[[Vec<usize>; 2]],
-    bounds: &SpeedBounds,
-) -> (Option<CellPlan>, Option<CellPlan>, usize) {
-    let mut simulated = 0usize;
-    let mut last: Option<CellPlan> = None;
-    let mut ranked: Vec<(f64, CellPlan, Option<crate::simulate::Prediction>)> = cands
-        .iter()
-        .map(|orders| {
-            let (cp, estimate) = unsimulated_two(cell, costs, conf, orders);
-            let pred = crate::simulate::simulate_with(cell, costs, &cp, bounds);
-            simulated += 1;
-            let ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
-            let key = if ok {
-                pred.cell_time
-            } else {
-                DEADLOCK + estimate.map_or(DEADLOCK, |w| w.cell_time().min(DEADLOCK))
-            };
-            (key, cp, ok.then_some(pred))
-        })
-        .collect();
-    ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for (_, mut cp, reactive) in ranked.into_iter().take(GATED_TRIES) {
-        let ungated = cp.clone();
-        let file = plan_file(cell, costs, &cp);
-        if let Some(c) = crate::coordination::coordinate_with(cell, &file, bounds) {
-            cp.gates = c.gates;
-            cp.coordination = Some((c.blocked_share, c.cell_time));
-        }
-        let mut pred = crate::simulate::simulate_with(cell, costs, &cp, bounds);
-        simulated += 1;
-        let mut ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
-        // Gates are an optimisation: where the reactive rules alone are safe and
-        // faster, the plan carries none.
-        if let Some(r) = reactive
-            && (!ok || r.cell_time < pred.cell_time)
-        {
-            cp = ungated;
-            pred = r;
-            ok = true;
-        }
-        cp.cell_time = pred.cell_time;
-        cp.balanced = (pred.finish[0] - pred.finish[1]).abs() < cell.process.balance_tolerance;
-        cp.waits_modelled = true;
-        cp.prediction = Some(pred);
-        if ok {
-            return (Some(cp), last, simulated);
-        }
-        last = Some(cp);
-    }
-    (None, last, simulated)
-}
-
-/// A candidate's plan before any simulation: the tours, the cell time without waits, and the
-/// walk's estimate.
-fn unsimulated_two(
-    cell: &Cell,
-    costs: &CostModel,
-    conf: &Conflicts,
-    orders: &[Vec<usize>; 2],
-) -> (CellPlan, Option<Walk>) {
-    let mut cp = many::unsimulated(cell, costs, orders);
-    let w = walk(conf, [&orders[0], &orders[1]]);
-    cp.estimate = w.map(|w| (w.cell_time(), w.waits));
-    (cp, w)
-}
-
-/// `f` of every job, in the jobs' order, run on as many workers as cores (each taking the next
-/// job): the results do not depend on which worker ran them, so a plan is the same on any
-/// number of cores, and at most one job's diagram per core is in memory at once.
+/// `f` of every job, in the jobs' order, on the machine's cores (each worker taking the next
+/// job): a plan is the same on any number of cores, and at most one job's diagram per core is
+/// in memory at once.
 fn in_parallel<J: Sync, R: Send>(jobs: &[J], f: impl Fn(&J) -> R + Sync) -> Vec<R> {
-    let workers =
-        std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, jobs.len().max(1));
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let mut results: Vec<(usize, R)> = std::thread::scope(|sc| {
-        let (f, next) = (&f, &next);
-        let handles: Vec<_> = (0..workers)
-            .map(|_| {
-                sc.spawn(move || {
-                    let mut done = Vec::new();
-                    loop {
-                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(job) = jobs.get(i) else { break };
-                        done.push((i, f(job)));
-                    }
-                    done
-                })
-            })
-            .collect();
-        handles.into_iter().flat_map(|h| h.join().expect("a planning job panicked")).collect()
-    });
-    results.sort_by_key(|(i, _)| *i);
-    results.into_iter().map(|(_, r)| r).collect()
+    weldcell_model::parallel::map_in_order(jobs, usize::MAX, "a planning job", f)
 }
 
 /// How many GC-PSO sequencings (seeds) the planner tries before giving up on a split whose
