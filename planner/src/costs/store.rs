@@ -86,6 +86,22 @@ struct StoreFile {
     moves: Vec<Entry>,
 }
 
+/// An [`Entry`] written from the store without copying its outcome: the same JSON.
+#[derive(Serialize)]
+struct EntryRef<'a> {
+    robot: usize,
+    from: Joints,
+    to: Joints,
+    outcome: &'a Outcome,
+}
+
+/// A [`StoreFile`] written from the store: the same JSON.
+#[derive(Serialize)]
+struct StoreFileRef<'a> {
+    key: &'a str,
+    moves: Vec<EntryRef<'a>>,
+}
+
 /// The moves of one geometry.
 #[derive(Debug, Default)]
 pub struct MoveStore {
@@ -187,21 +203,21 @@ impl MoveStore {
         if self.added == 0 {
             return Ok(());
         }
-        let mut moves: Vec<Entry> = self
+        let mut moves: Vec<EntryRef<'_>> = self
             .moves
             .iter()
             .filter(|((r, a, b), _)| keep(*r, a) && keep(*r, b))
-            .map(|(&(robot, a, b), o)| Entry {
+            .map(|(&(robot, a, b), outcome)| EntryRef {
                 robot,
                 from: a.map(f64::from_bits),
                 to: b.map(f64::from_bits),
-                outcome: o.clone(),
+                outcome,
             })
             .collect();
         moves.sort_by_key(|e| (e.robot, bits(&e.from), bits(&e.to)));
-        let bytes = serde_json::to_vec(&StoreFile { key: self.key.clone(), moves })
-            .map_err(std::io::Error::other)?;
-        write_atomic(file, &bytes)
+        // Streamed to the file: a store of thousands of moves is tens of MB of JSON.
+        let store = StoreFileRef { key: &self.key, moves };
+        write_atomic(file, |w| serde_json::to_writer(w, &store).map_err(std::io::Error::other))
     }
 }
 
@@ -247,14 +263,26 @@ fn near(a: &Joints, b: &Joints) -> bool {
     (0..6).all(|i| (a[i] - b[i]).abs() <= 1e-9)
 }
 
-fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+fn write_atomic(
+    path: &Path,
+    write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> std::io::Result<()>,
+) -> std::io::Result<()> {
     use std::io::Write;
     if let Some(d) = path.parent() {
         std::fs::create_dir_all(d)?;
     }
     let tmp = path.with_extension(format!("tmp{}", std::process::id()));
-    let mut f = std::fs::File::create(&tmp)?;
-    f.write_all(bytes)?;
-    f.sync_all()?;
+    let f = std::fs::File::create(&tmp)?;
+    let written = (|| {
+        let mut w = std::io::BufWriter::new(&f);
+        write(&mut w)?;
+        w.flush()?;
+        f.sync_all()
+    })();
+    if let Err(e) = written {
+        // Nothing half-written is left behind under the store's name or beside it.
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
     std::fs::rename(&tmp, path)
 }
