@@ -8,7 +8,7 @@
 //! a candidate first. Two jobs that reach a candidate at the same time both compute it.
 
 use std::collections::HashMap;
-use std::sync::Mutex;
+use std::sync::{Condvar, Mutex};
 
 use weldcell_model::Cell;
 use weldcell_safety::Gate;
@@ -17,6 +17,7 @@ use super::output::plan_file;
 use super::sequencing::DEADLOCK;
 use super::{CellPlan, GATED_TRIES, walk};
 use crate::conflicts::{Conflicts, Walk};
+use crate::coordination::STEP;
 use crate::costs::CostModel;
 use crate::simulate::Prediction;
 use crate::speed_bounds::SpeedBounds;
@@ -24,16 +25,57 @@ use crate::speed_bounds::SpeedBounds;
 /// Both robots' orders.
 type Orders = [Vec<usize>; 2];
 
+/// The most bytes of coordination diagrams that the planning jobs build at once: a second
+/// diagram waits for the first where both would not fit (a 120-joint cell's diagram is some
+/// 165 MB). One diagram is always let through, however large.
+pub(super) const DIAGRAM_BYTES: usize = 192 << 20;
+
 /// The checks made by the planning jobs of one cost model (see the module doc).
 #[derive(Default)]
 pub(super) struct Checks {
     /// The timelines' speed bounds.
     pub bounds: SpeedBounds,
+    /// The bytes of the diagrams being built, under [`DIAGRAM_BYTES`].
+    diagrams: Budget,
     /// The simulation without gates, per candidate.
     reactive: Mutex<HashMap<Orders, Prediction>>,
     /// The diagram's gates, its blocked share and schedule time, and the simulation with the
     /// gates, per candidate.
     gated: Mutex<HashMap<Orders, Gated>>,
+}
+
+/// Bytes in use out of a limit, waited for.
+#[derive(Default)]
+struct Budget {
+    used: Mutex<usize>,
+    freed: Condvar,
+}
+
+impl Budget {
+    /// Takes `bytes` of `limit`, waiting while others hold some and all would not fit; gives
+    /// them back when the guard drops.
+    fn take(&self, bytes: usize, limit: usize) -> impl Drop + '_ {
+        let mut used = self.used.lock().unwrap_or_else(|p| p.into_inner());
+        while *used > 0 && *used + bytes > limit {
+            used = self.freed.wait(used).unwrap_or_else(|p| p.into_inner());
+        }
+        *used += bytes;
+        Taken { budget: self, bytes }
+    }
+}
+
+/// [`Budget::take`]'s guard.
+struct Taken<'a> {
+    budget: &'a Budget,
+    bytes: usize,
+}
+
+impl Drop for Taken<'_> {
+    fn drop(&mut self) {
+        let mut used = self.budget.used.lock().unwrap_or_else(|p| p.into_inner());
+        *used -= self.bytes;
+        self.budget.freed.notify_all();
+    }
 }
 
 /// A candidate's coordination diagram and its simulation with the gates.
@@ -100,7 +142,13 @@ pub(super) fn check_two(
         let g = Checks::kept(&checks.gated, &orders, || {
             let mut gated = cp.clone();
             let file = plan_file(cell, costs, &gated);
-            if let Some(c) = crate::coordination::coordinate_with(cell, &file, bounds) {
+            // A state is an f32 clearance and an f64 time to go; the tours' times give the
+            // samples, near enough to budget the memory.
+            let samples = |r: usize| (cp.tours[r].time / STEP).ceil() as usize + 1;
+            let permit = checks.diagrams.take(samples(0) * samples(1) * 12, DIAGRAM_BYTES);
+            let coordination = crate::coordination::coordinate_with(cell, &file, bounds);
+            drop(permit);
+            if let Some(c) = coordination {
                 gated.gates = c.gates;
                 gated.coordination = Some((c.blocked_share, c.cell_time));
             }
