@@ -34,65 +34,15 @@ pub fn astar(
 /// and among equal f the node pushed last — the deepest — is expanded first, which walks
 /// straight down a tie plateau instead of widening it (the same optimal length in steps).
 fn astar_box(grid: &VoxelGrid, bx: &SearchBox, s: Idx, g: Idx) -> Option<(Vec<Idx>, usize)> {
-    SCRATCH.with_borrow_mut(|scratch| {
-        let found = astar_in(grid, bx, s, g, scratch);
-        if scratch.rec.len() > KEPT_RECORDS {
-            // A box as large as most of the grid: not kept for the thread's next search.
-            *scratch = Scratch::default();
-        }
-        found
-    })
-}
-
-/// The most voxel records a thread keeps between searches (8 bytes each: 16 MB).
-const KEPT_RECORDS: usize = 1 << 21;
-
-/// A search's working memory, kept per thread from one search to the next: the per-voxel
-/// records are reset where the last search wrote them, not cleared in full (a box may hold
-/// millions of voxels; a search touches a small part of them).
-#[derive(Default)]
-struct Scratch {
-    /// Per voxel of the box (g, parent), side by side: a relaxation reads one and writes both,
-    /// so one cache line instead of two. Unvisited: (u32::MAX, u32::MAX).
-    rec: Vec<(u32, u32)>,
-    /// The records written since the last reset.
-    touched: Vec<u32>,
-    /// buckets[k]: the open nodes with f = f0 + k, as (voxel, g) pairs.
-    buckets: Vec<Vec<(Idx, u32)>>,
-}
-
-thread_local! {
-    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::default();
-}
-
-fn astar_in(
-    grid: &VoxelGrid,
-    bx: &SearchBox,
-    s: Idx,
-    g: Idx,
-    scratch: &mut Scratch,
-) -> Option<(Vec<Idx>, usize)> {
     let n = bx.len();
-    let Scratch { rec, touched, buckets } = scratch;
-    for &i in touched.iter() {
-        rec[i as usize] = (u32::MAX, u32::MAX);
-    }
-    touched.clear();
-    if rec.len() < n {
-        rec.resize(n, (u32::MAX, u32::MAX));
-    }
-    for b in buckets.iter_mut() {
-        b.clear();
-    }
+    // Per voxel (g, parent), side by side: a relaxation reads one and writes both, so one
+    // cache line instead of two.
+    let mut rec = vec![(u32::MAX, u32::MAX); n];
     let h = |i: Idx| ((i[0] - g[0]).abs() + (i[1] - g[1]).abs() + (i[2] - g[2]).abs()) as u32;
     let f0 = h(s);
-    if buckets.is_empty() {
-        buckets.push(Vec::new());
-    }
-    buckets[0].push((s, 0));
-    let si = bx.local(s);
-    rec[si].0 = 0;
-    touched.push(si as u32);
+    // buckets[k]: the open nodes with f = f0 + k, as (voxel, g) pairs.
+    let mut buckets: Vec<Vec<(Idx, u32)>> = vec![vec![(s, 0)]];
+    rec[bx.local(s)].0 = 0;
     let mut expanded = 0usize;
     let mut found = false;
     let mut k = 0usize;
@@ -114,9 +64,6 @@ fn astar_in(
                 }
                 let ni = bx.local(nb);
                 if gc + 1 < rec[ni].0 {
-                    if rec[ni].0 == u32::MAX {
-                        touched.push(ni as u32);
-                    }
                     rec[ni] = (gc + 1, ci as u32);
                     let f = (gc + 1 + h(nb) - f0) as usize;
                     if f >= buckets.len() {
