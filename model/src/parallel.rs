@@ -45,6 +45,30 @@ pub fn map_in_order<J: Sync, R: Send>(
     results.into_iter().map(|(_, r)| r).collect()
 }
 
+/// `f(k, chunk)` for the `k`-th chunk of `chunk_len` items of `data` (the last may be
+/// shorter), every chunk once, on the machine's cores through [`map_in_order`]: a chunk whose
+/// contents depend only on `k` comes out the same on any number of cores.
+///
+/// # Panics
+/// If `chunk_len` is 0, or `f` panics (re-raised with `what` in the message).
+pub fn for_chunks_mut<T: Send>(
+    data: &mut [T],
+    chunk_len: usize,
+    what: &str,
+    f: impl Fn(usize, &mut [T]) + Sync,
+) {
+    let chunks: Vec<std::sync::Mutex<Option<&mut [T]>>> =
+        data.chunks_mut(chunk_len).map(|c| std::sync::Mutex::new(Some(c))).collect();
+    let jobs: Vec<usize> = (0..chunks.len()).collect();
+    map_in_order(&jobs, usize::MAX, what, |&k| {
+        // Each chunk is taken by the one job of its index.
+        let chunk = chunks[k].lock().unwrap_or_else(|p| p.into_inner()).take();
+        if let Some(chunk) = chunk {
+            f(k, chunk);
+        }
+    });
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -59,5 +83,16 @@ mod tests {
             assert_eq!(map_in_order(&jobs, workers, "a test job", f), want, "{workers} workers");
         }
         assert!(map_in_order(&[] as &[u64], 4, "a test job", f).is_empty());
+    }
+
+    #[test]
+    fn every_chunk_is_filled_once_by_its_index() {
+        let mut data = vec![0usize; 103];
+        for_chunks_mut(&mut data, 10, "a test chunk", |k, chunk| {
+            for (i, x) in chunk.iter_mut().enumerate() {
+                *x += k * 10 + i + 1;
+            }
+        });
+        assert_eq!(data, (1..=103).collect::<Vec<_>>());
     }
 }

@@ -165,9 +165,9 @@ impl Diagram {
         // computed exactly only elsewhere, where they depend on the exact value.
         const BLOCK: usize = 5;
         const TOP: usize = BLOCK * 8;
-        // The nearest capsule pair of the last state computed: the first guess of the next.
-        let nearest = std::cell::Cell::new((0, 0));
-        let pair = |i: usize, j: usize| {
+        // `nearest`: the nearest capsule pair of the last state computed, the first guess of
+        // the next.
+        let pair = |nearest: &std::cell::Cell<(usize, usize)>, i: usize, j: usize| {
             let (d, at) = robot_distance_from(
                 &cell.robots[robots[0]],
                 &posed[0][i],
@@ -192,77 +192,93 @@ impl Diagram {
             }
             return Diagram { n, dist, speed, total, cfg };
         }
-        let mut todo: Vec<(usize, usize, usize, usize)> = Vec::new();
-        for bi in (0..n[0]).step_by(TOP) {
-            for bj in (0..n[1]).step_by(TOP) {
-                todo.push((bi, (bi + TOP).min(n[0]), bj, (bj + TOP).min(n[1])));
-            }
-        }
-        while let Some((bi, ie, bj, je)) = todo.pop() {
-            let (ic, jc) = ((bi + ie - 1) / 2, (bj + je - 1) / 2);
-            let (v0, v1) = (vmax(0, bi, ie), vmax(1, bj, je));
-            let dc = pair(ic, jc);
-            let spread = moved(0, ic, bi).max(moved(0, ic, ie - 1))
-                + moved(1, jc, bj).max(moved(1, jc, je - 1));
-            let free_at = cfg.margin(v0, v1) + cfg.hysteresis;
-            // Checked as stored: rounding to f32 is monotone, so a stored bound in a zone puts
-            // the stored exact value there too.
-            if f64::from((dc - spread) as f32) >= free_at {
-                let lb = (dc - spread) as f32;
-                for i in bi..ie {
-                    dist[i * n[1] + bj..i * n[1] + je].fill(lb);
+        // A band of TOP rows at a time, on the cores: a band's states depend on the band alone.
+        let band_len = TOP * n[1];
+        weldcell_model::parallel::for_chunks_mut(
+            &mut dist,
+            band_len,
+            "a diagram band",
+            |band_k, band| {
+                let row0 = band_k * TOP;
+                let nearest = std::cell::Cell::new((0, 0));
+                let pair = |i: usize, j: usize| pair(&nearest, i, j);
+                let mut todo: Vec<(usize, usize, usize, usize)> = Vec::new();
+                for bj in (0..n[1]).step_by(TOP) {
+                    todo.push((row0, (row0 + TOP).min(n[0]), bj, (bj + TOP).min(n[1])));
                 }
-                continue;
-            }
-            if ie - bi > BLOCK || je - bj > BLOCK {
-                // Split in four (halves of at least BLOCK states where the block is larger).
-                let split = |a: usize, e: usize| {
-                    if e - a > BLOCK { a + ((e - a) / 2).div_ceil(BLOCK) * BLOCK } else { e }
-                };
-                let (im, jm) = (split(bi, ie), split(bj, je));
-                for (a, e) in [(bi, im), (im, ie)] {
-                    for (c, f) in [(bj, jm), (jm, je)] {
-                        if a < e && c < f {
-                            todo.push((a, e, c, f));
+                while let Some((bi, ie, bj, je)) = todo.pop() {
+                    let (ic, jc) = ((bi + ie - 1) / 2, (bj + je - 1) / 2);
+                    let (v0, v1) = (vmax(0, bi, ie), vmax(1, bj, je));
+                    let dc = pair(ic, jc);
+                    let spread = moved(0, ic, bi).max(moved(0, ic, ie - 1))
+                        + moved(1, jc, bj).max(moved(1, jc, je - 1));
+                    let free_at = cfg.margin(v0, v1) + cfg.hysteresis;
+                    // Checked as stored: rounding to f32 is monotone, so a stored bound in a zone puts
+                    // the stored exact value there too.
+                    if f64::from((dc - spread) as f32) >= free_at {
+                        let lb = (dc - spread) as f32;
+                        for i in bi..ie {
+                            band[(i - row0) * n[1] + bj..(i - row0) * n[1] + je].fill(lb);
+                        }
+                        continue;
+                    }
+                    if ie - bi > BLOCK || je - bj > BLOCK {
+                        // Split in four (halves of at least BLOCK states where the block is larger).
+                        let split = |a: usize, e: usize| {
+                            if e - a > BLOCK {
+                                a + ((e - a) / 2).div_ceil(BLOCK) * BLOCK
+                            } else {
+                                e
+                            }
+                        };
+                        let (im, jm) = (split(bi, ie), split(bj, je));
+                        for (a, e) in [(bi, im), (im, ie)] {
+                            for (c, f) in [(bj, jm), (jm, je)] {
+                                if a < e && c < f {
+                                    todo.push((a, e, c, f));
+                                }
+                            }
+                        }
+                        continue;
+                    }
+                    // Whether bound `x`, as stored (f32), lies in [lo, hi).
+                    let within = |x: f64, lo: f64, hi: f64| {
+                        let stored = f64::from(x as f32);
+                        stored >= lo && stored < hi
+                    };
+                    let reach = cfg.latency.max(cfg.lease) + cfg.stop_time;
+                    for i in bi..ie {
+                        for j in bj..je {
+                            let off = moved(0, i, ic) + moved(1, j, jc);
+                            let (vi, vj) = (speed[0][i], speed[1][j]);
+                            let (lo, hi) = (dc - off, dc + off);
+                            let free_at = cfg.margin(vi, vj) + cfg.hysteresis;
+                            let blocked_under =
+                                cfg.d_safe + 2.0 * cfg.uncertainty + (vi + vj) * STEP;
+                            // In the margin zone at full speed for both (`zone`'s fractions are 1;
+                            // 1 µm above the limit, so that rounding cannot make one 1 − ε).
+                            let full_at =
+                                cfg.d_safe + 2.0 * cfg.uncertainty + vi.max(vj) * reach + 1e-6;
+                            let d = if (i, j) == (ic, jc) {
+                                dc
+                            } else if within(lo, free_at, f64::INFINITY) {
+                                lo
+                            } else if within(hi, f64::NEG_INFINITY, blocked_under) {
+                                hi
+                            } else if full_at >= blocked_under
+                                && within(lo, full_at, free_at)
+                                && within(hi, full_at, free_at)
+                            {
+                                lo
+                            } else {
+                                pair(i, j)
+                            };
+                            band[(i - row0) * n[1] + j] = d as f32;
                         }
                     }
                 }
-                continue;
-            }
-            // Whether bound `x`, as stored (f32), lies in [lo, hi).
-            let within = |x: f64, lo: f64, hi: f64| {
-                let stored = f64::from(x as f32);
-                stored >= lo && stored < hi
-            };
-            let reach = cfg.latency.max(cfg.lease) + cfg.stop_time;
-            for i in bi..ie {
-                for j in bj..je {
-                    let off = moved(0, i, ic) + moved(1, j, jc);
-                    let (vi, vj) = (speed[0][i], speed[1][j]);
-                    let (lo, hi) = (dc - off, dc + off);
-                    let free_at = cfg.margin(vi, vj) + cfg.hysteresis;
-                    let blocked_under = cfg.d_safe + 2.0 * cfg.uncertainty + (vi + vj) * STEP;
-                    // In the margin zone at full speed for both (`zone`'s fractions are 1;
-                    // 1 µm above the limit, so that rounding cannot make one 1 − ε).
-                    let full_at = cfg.d_safe + 2.0 * cfg.uncertainty + vi.max(vj) * reach + 1e-6;
-                    let d = if (i, j) == (ic, jc) {
-                        dc
-                    } else if within(lo, free_at, f64::INFINITY) {
-                        lo
-                    } else if within(hi, f64::NEG_INFINITY, blocked_under) {
-                        hi
-                    } else if full_at >= blocked_under
-                        && within(lo, full_at, free_at)
-                        && within(hi, full_at, free_at)
-                    {
-                        lo
-                    } else {
-                        pair(i, j)
-                    };
-                    dist[i * n[1] + j] = d as f32;
-                }
-            }
-        }
+            },
+        );
         Diagram { n, dist, speed, total, cfg }
     }
 
