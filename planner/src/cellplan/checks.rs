@@ -116,25 +116,29 @@ pub(super) fn check_two(
     checks: &Checks,
 ) -> (Option<CellPlan>, Option<CellPlan>, usize) {
     let bounds = &checks.bounds;
-    let mut simulated = 0usize;
     let mut last: Option<CellPlan> = None;
-    let mut ranked: Vec<(f64, CellPlan, Option<Prediction>)> = cands
-        .iter()
-        .map(|orders| {
-            let (cp, estimate) = unsimulated_two(cell, costs, conf, orders);
-            let pred = Checks::kept(&checks.reactive, orders, || {
-                crate::simulate::simulate_with(cell, costs, &cp, bounds)
-            });
-            simulated += 1;
-            let ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
-            let key = if ok {
-                pred.cell_time
-            } else {
-                DEADLOCK + estimate.map_or(DEADLOCK, |w| w.cell_time().min(DEADLOCK))
-            };
-            (key, cp, ok.then_some(pred))
-        })
-        .collect();
+    // The candidates' simulations are independent: on the cores (the last planning job's
+    // check would otherwise run on one), in the candidates' order.
+    let mut ranked: Vec<(f64, CellPlan, Option<Prediction>)> =
+        weldcell_model::parallel::map_in_order(
+            cands,
+            usize::MAX,
+            "a candidate's check",
+            |orders| {
+                let (cp, estimate) = unsimulated_two(cell, costs, conf, orders);
+                let pred = Checks::kept(&checks.reactive, orders, || {
+                    crate::simulate::simulate_with(cell, costs, &cp, bounds)
+                });
+                let ok = !pred.deadlock && pred.violations == 0 && pred.cell_time.is_finite();
+                let key = if ok {
+                    pred.cell_time
+                } else {
+                    DEADLOCK + estimate.map_or(DEADLOCK, |w| w.cell_time().min(DEADLOCK))
+                };
+                (key, cp, ok.then_some(pred))
+            },
+        );
+    let mut simulated = cands.len();
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
     for (_, mut cp, reactive) in ranked.into_iter().take(GATED_TRIES) {
         let ungated = cp.clone();
