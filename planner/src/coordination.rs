@@ -213,8 +213,8 @@ impl Diagram {
                     let spread = moved(0, ic, bi).max(moved(0, ic, ie - 1))
                         + moved(1, jc, bj).max(moved(1, jc, je - 1));
                     let free_at = cfg.margin(v0, v1) + cfg.hysteresis;
-                    // Checked as stored: rounding to f32 is monotone, so a stored bound in a zone puts
-                    // the stored exact value there too.
+                    // Checked as stored: rounding to f32 is monotone, so a stored bound in a
+                    // zone puts the stored exact value there too.
                     if f64::from((dc - spread) as f32) >= free_at {
                         let lb = (dc - spread) as f32;
                         for i in bi..ie {
@@ -223,7 +223,8 @@ impl Diagram {
                         continue;
                     }
                     if ie - bi > BLOCK || je - bj > BLOCK {
-                        // Split in four (halves of at least BLOCK states where the block is larger).
+                        // Split in four (halves of at least BLOCK states where the block is
+                        // larger).
                         let split = |a: usize, e: usize| {
                             if e - a > BLOCK {
                                 a + ((e - a) / 2).div_ceil(BLOCK) * BLOCK

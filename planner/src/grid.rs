@@ -182,7 +182,8 @@ impl VoxelGrid {
                             }
                             let pc = g.centre([x, y, z]);
                             if !obst {
-                                // The paper: projection inside the triangle, perpendicular < threshold.
+                                // The paper: projection inside the triangle, perpendicular
+                                // < threshold.
                                 let perp = (pc - a).dot(nrm);
                                 if perp.abs() < p.threshold
                                     && inside(&(pc - nrm * perp), a, b, c, nrm)
