@@ -265,19 +265,23 @@ fn a_plan_from_the_plan_before_an_edit_keeps_each_robots_joints_and_places_the_m
 }
 
 /// Invariant (ARCHITECTURE.md): a plan is the same on any number of cores. The default cell
-/// planned cold on every core and pinned to one (`taskset -c 0`: the planner's work queues see
+/// planned cold on every core and pinned to one (`taskset -c N`: the planner's work queues see
 /// one core and run every job in turn) gives the same plan file, byte for byte.
 #[test]
 fn the_plan_is_the_same_on_one_core_as_on_all() {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     assert!(cores >= 2, "one core here: this test shows nothing");
+    // The first processor this process may run on (not necessarily 0 in a container).
+    let status = std::fs::read_to_string("/proc/self/status").unwrap();
+    let allowed = status.lines().find_map(|l| l.strip_prefix("Cpus_allowed_list:")).unwrap();
+    let first: String = allowed.trim().chars().take_while(|c| c.is_ascii_digit()).collect();
     let dir = tempfile::tempdir().unwrap();
     let plan = |pinned: bool| {
         let name = if pinned { "one-core" } else { "all-cores" };
         let out = dir.path().join(format!("{name}.json"));
         let mut c = if pinned {
             let mut c = Command::new("taskset");
-            c.args(["-c", "0", BIN]);
+            c.args(["-c", &first, BIN]);
             c
         } else {
             Command::new(BIN)
