@@ -32,6 +32,33 @@ pub struct RobotPair {
     pub gun: Clearance,
 }
 
+/// A posed capsule's axis midpoint and reach: every point of the capsule lies within the reach
+/// of the midpoint.
+fn sphere((c, m): (&Capsule, &LinkCapsule)) -> (P3, f64) {
+    (nalgebra::center(&c.a, &c.b), m.reach)
+}
+
+/// Every posed capsule's [`sphere`], in `stack` where they fit (the common case, no
+/// allocation), else in `heap`.
+fn spheres<'a>(
+    robot: &Robot,
+    posed: &PosedRobot,
+    stack: &'a mut [(P3, f64); 32],
+    heap: &'a mut Vec<(P3, f64)>,
+) -> &'a [(P3, f64)] {
+    let caps = posed.caps.iter().zip(&robot.capsules);
+    let n = caps.len();
+    if n <= stack.len() {
+        for (s, x) in stack.iter_mut().zip(caps) {
+            *s = sphere(x);
+        }
+        &stack[..n]
+    } else {
+        heap.extend(caps.map(sphere));
+        heap
+    }
+}
+
 fn worst() -> Clearance {
     Clearance { distance: f64::INFINITY, p1: P3::origin(), p2: P3::origin(), part1: 0, part2: 0 }
 }
@@ -65,18 +92,8 @@ pub fn robot_robot(r1: &Robot, p1: &PosedRobot, r2: &Robot, p2: &PosedRobot) -> 
         &mut heap
     };
     // The second robot's midpoints and reaches, gathered once.
-    let mut sph2_stack = [(P3::origin(), 0.0f64); 32];
-    let sph2_heap: Vec<(P3, f64)>;
-    let sphere = |(c, m): (&Capsule, &LinkCapsule)| (nalgebra::center(&c.a, &c.b), m.reach);
-    let sph2: &[(P3, f64)] = if n2 <= sph2_stack.len() {
-        for (s, x) in sph2_stack.iter_mut().zip(p2.caps.iter().zip(&r2.capsules)) {
-            *s = sphere(x);
-        }
-        &sph2_stack[..n2]
-    } else {
-        sph2_heap = p2.caps.iter().zip(&r2.capsules).map(sphere).collect();
-        &sph2_heap
-    };
+    let (mut sph2_stack, mut sph2_heap) = ([(P3::origin(), 0.0f64); 32], Vec::new());
+    let sph2 = spheres(r2, p2, &mut sph2_stack, &mut sph2_heap);
     for (i, x) in p1.caps.iter().zip(&r1.capsules).enumerate() {
         let (m1, reach1) = sphere(x);
         for (l, &(m2, reach2)) in lower[i * n2..(i + 1) * n2].iter_mut().zip(sph2) {
@@ -152,18 +169,8 @@ pub fn robot_distance_from(
     let mut best = capsule_capsule(&p1.caps[guess.0], &p2.caps[guess.1]).distance;
     let mut at = guess;
     // The second robot's midpoints and reaches, gathered once.
-    let mut sph2_stack = [(P3::origin(), 0.0f64); 32];
-    let sph2_heap: Vec<(P3, f64)>;
-    let sphere = |(c, m): (&Capsule, &LinkCapsule)| (nalgebra::center(&c.a, &c.b), m.reach);
-    let sph2: &[(P3, f64)] = if n2 <= sph2_stack.len() {
-        for (s, x) in sph2_stack.iter_mut().zip(p2.caps.iter().zip(&r2.capsules)) {
-            *s = sphere(x);
-        }
-        &sph2_stack[..n2]
-    } else {
-        sph2_heap = p2.caps.iter().zip(&r2.capsules).map(sphere).collect();
-        &sph2_heap
-    };
+    let (mut sph2_stack, mut sph2_heap) = ([(P3::origin(), 0.0f64); 32], Vec::new());
+    let sph2 = spheres(r2, p2, &mut sph2_stack, &mut sph2_heap);
     for (i, x) in p1.caps.iter().zip(&r1.capsules).enumerate().take(n1) {
         let (m1, reach1) = sphere(x);
         for (j, &(m2, reach2)) in sph2.iter().enumerate() {
