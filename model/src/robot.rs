@@ -330,18 +330,21 @@ impl Robot {
     /// wrist turn can exceed 450 °/s on joint 6).
     pub fn move_time(&self, a: &Joints, b: &Joints, v_tcp: f64) -> f64 {
         let (ta, tb) = (self.tcp(a).translation.vector, self.tcp(b).translation.vector);
+        self.step_between(&ta, &tb, a, b, v_tcp)
+    }
+
+    /// [`Robot::move_time`] of the step `a` → `b`, the TCP at `ta` and `tb`.
+    fn step_between(&self, ta: &V3, tb: &V3, a: &Joints, b: &Joints, v_tcp: f64) -> f64 {
         ((tb - ta).norm() / v_tcp).max(joint_time(a, b, &self.chain.limits))
     }
 
     /// [`Robot::move_time`] of every step of `path` (one fewer than its configurations), each
     /// TCP pose computed once rather than twice: the same times, bit for bit.
     pub fn step_times(&self, path: &[Joints], v_tcp: f64) -> Vec<f64> {
-        let tcps: Vec<Vector3<f64>> = path.iter().map(|q| self.tcp(q).translation.vector).collect();
+        let tcps: Vec<V3> = path.iter().map(|q| self.tcp(q).translation.vector).collect();
         path.windows(2)
             .zip(tcps.windows(2))
-            .map(|(q, t)| {
-                ((t[1] - t[0]).norm() / v_tcp).max(joint_time(&q[0], &q[1], &self.chain.limits))
-            })
+            .map(|(q, t)| self.step_between(&t[0], &t[1], &q[0], &q[1], v_tcp))
             .collect()
     }
 
