@@ -30,37 +30,35 @@ impl DistanceField {
         let origin = P3::new(lo.x - margin, lo.y - margin, lo.z - margin);
         let dims =
             [0, 1, 2].map(|k| (((hi[k] - lo[k]) + 2.0 * margin) / cell).ceil().max(1.0) as usize);
-        // One job per layer of cells (z), on the machine's cores, joined in order: each cell's
-        // entry is its centre's exact distance, whichever core computed it.
-        let layers: Vec<usize> = (0..dims[2]).collect();
-        let per_layer =
-            crate::parallel::map_in_order(&layers, usize::MAX, "a distance-field layer", |&iz| {
-                let mut cells = Vec::with_capacity(dims[0] * dims[1]);
+        // One job per layer of cells (z), on the machine's cores, each filling its own layer:
+        // each cell's entry is its centre's exact distance, whichever core computed it.
+        let mut cells = vec![(0f32, 0u32); dims[0] * dims[1] * dims[2]];
+        let layer_len = dims[0] * dims[1];
+        crate::parallel::for_chunks_mut(
+            &mut cells,
+            layer_len,
+            "a distance-field layer",
+            |iz, layer| {
                 let mut hint: Option<u32> = None;
-                for iy in 0..dims[1] {
-                    for ix in 0..dims[0] {
-                        let c = origin
-                            + nalgebra::Vector3::new(
-                                ix as f64 + 0.5,
-                                iy as f64 + 0.5,
-                                iz as f64 + 0.5,
-                            ) * cell;
-                        // The previous cell's nearest triangle is a good first bound.
-                        let bound = hint
-                            .map(|t| segment_triangle(&c, &c, &bvh.corners[t as usize]).distance)
-                            .unwrap_or(f64::INFINITY);
-                        let (d, t) = match bvh.nearest(&c, &c, bound) {
-                            Some((s, t)) => (s.distance, t),
-                            None => (bound, hint.unwrap_or(0)),
-                        };
-                        hint = Some(t);
-                        // Rounded down so that the stored value stays a lower bound in f32.
-                        cells.push((f32_down(d), t));
-                    }
+                for (k, entry) in layer.iter_mut().enumerate() {
+                    let (ix, iy) = (k % dims[0], k / dims[0]);
+                    let c = origin
+                        + nalgebra::Vector3::new(ix as f64 + 0.5, iy as f64 + 0.5, iz as f64 + 0.5)
+                            * cell;
+                    // The previous cell's nearest triangle is a good first bound.
+                    let bound = hint
+                        .map(|t| segment_triangle(&c, &c, &bvh.corners[t as usize]).distance)
+                        .unwrap_or(f64::INFINITY);
+                    let (d, t) = match bvh.nearest(&c, &c, bound) {
+                        Some((s, t)) => (s.distance, t),
+                        None => (bound, hint.unwrap_or(0)),
+                    };
+                    hint = Some(t);
+                    // Rounded down so that the stored value stays a lower bound in f32.
+                    *entry = (f32_down(d), t);
                 }
-                cells
-            });
-        let cells: Vec<(f32, u32)> = per_layer.into_iter().flatten().collect();
+            },
+        );
         DistanceField { origin, cell, inv_cell: 1.0 / cell, dims, mesh_lo: lo, mesh_hi: hi, cells }
     }
 
