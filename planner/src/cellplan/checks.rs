@@ -26,8 +26,8 @@ use crate::speed_bounds::SpeedBounds;
 type Orders = [Vec<usize>; 2];
 
 /// The most bytes of coordination diagrams that the planning jobs build at once: a second
-/// diagram waits for the first where both would not fit (a 120-joint cell's diagram is some
-/// 165 MB). One diagram is always let through, however large.
+/// diagram waits for the first where both would not fit (12 bytes a state: some 65 MB at 120
+/// joints, some 250 MB at 240). One diagram is always let through, however large.
 pub(super) const DIAGRAM_BYTES: usize = 192 << 20;
 
 /// The checks made by the planning jobs of one cost model (see the module doc).
